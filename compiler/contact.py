@@ -1,0 +1,230 @@
+"""The contact model of §3: every candidate pair, h(q) of eq. (6), a_i(q) of eq. (10).
+
+A pair is a vertex phi of one body on a surface psi of the other. With q = (x, y, alpha),
+p = (x, y), R = R(alpha), J = [[0, -1], [1, 0]] (so dR/dalpha = J R):
+
+  workpiece vertex v (frame b) on fixture surface (d, n in frame a):
+      h = (p + R v - d) . n                         a = [n_x, n_y, (J R v) . n]
+  fixture vertex w (frame a) on workpiece surface (d, m in frame b):
+      h = (w - p - R d) . (R m)                     a = [-(R m)_x, -(R m)_y, (w - p) . (J R m)]
+
+(the alpha-derivative of the second collapses because (J R d).(R m) + (R d).(J R m) = 0).
+n and m are outward normals, so h > 0 is separation and h = 0 is contact (eq. 7).
+
+A pair is *active* at q when h = 0, the contact point lies on the closed surface segment,
+and the body carrying the vertex lies locally on the outer side of the surface's line (both
+edges at the vertex point away from the surface). The last condition decides corner-on-
+corner contacts: when vertex b reaches the corner 1 that ends surface 5, the active pairs
+are b-5 and the 1-on-face pair of the face about to slide over the corner, as in the
+paper's {b-5, 1-e}, not every pair whose h happens to vanish there.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import geometry
+from .model import Pair, Task
+
+_J = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+class ContactModel:
+    """All candidate contact pairs of a task, evaluated in closed form for many q at once."""
+
+    def __init__(self, task: Task):
+        self.task = task
+        scale = max(max(abs(c) for p in b.polygons for v in p.vertices for c in v)
+                    for b in (task.workpiece, task.fixture))
+        self.tol_h = 1e-9 * scale          # mm: |h| below this is contact
+        self.tol_overlap = 1e-8 * scale    # mm: overlap below this is touching
+        self.tol_t = 1e-9                  # fraction of a surface's length
+        self.tol_cone = 1e-9
+        self.pieces_b = _pieces(task.workpiece)
+        self.pieces_a = _pieces(task.fixture)
+        wv = _vertices(task.workpiece)
+        fv = _vertices(task.fixture)
+        ws = _surfaces(task.workpiece)
+        fs = _surfaces(task.fixture)
+        pairs, rows_w, rows_f = [], [], []
+        for v in wv:
+            for s in fs:
+                pairs.append(Pair(v["label"], s["label"], True))
+                rows_w.append((v, s))
+        for v in fv:
+            for s in ws:
+                pairs.append(Pair(v["label"], s["label"], False))
+                rows_f.append((v, s))
+        self.pairs = pairs
+        self.labels = [p.label for p in pairs]
+        self.index = {lab: i for i, lab in enumerate(self.labels)}
+        self.n_w = len(rows_w)
+
+        def stack(rows, key, part):
+            return np.array([r[part][key] for r in rows], float).reshape(len(rows), -1)
+
+        # workpiece-vertex pairs: vertex in b, surface in a
+        self.w_v = stack(rows_w, "p", 0)
+        self.w_edges = stack(rows_w, "edges", 0).reshape(-1, 2, 2)
+        self.w_d, self.w_u = stack(rows_w, "d", 1), stack(rows_w, "u", 1)
+        self.w_n, self.w_len = stack(rows_w, "n", 1), stack(rows_w, "len", 1)[:, 0]
+        # fixture-vertex pairs: vertex in a, surface in b
+        self.f_w = stack(rows_f, "p", 0)
+        self.f_edges = stack(rows_f, "edges", 0).reshape(-1, 2, 2)
+        self.f_d, self.f_u = stack(rows_f, "d", 1), stack(rows_f, "u", 1)
+        self.f_m, self.f_len = stack(rows_f, "n", 1), stack(rows_f, "len", 1)[:, 0]
+
+    # --- closed-form evaluation -------------------------------------------------------
+    def evaluate(self, q, which=None):
+        """h, a, contact-point fraction t and cone margin for configurations q (N, 3).
+
+        Returns a dict of arrays: h (N, P), a (N, P, 3), t (N, P), cone (N, P).
+        `which` restricts to a subset of pair indices (array), in that order.
+        """
+        q = np.atleast_2d(np.asarray(q, float))
+        p, alpha = q[:, :2], q[:, 2]
+        R = geometry.rotation(alpha)                                  # (N, 2, 2)
+        JR = _J @ R
+        iw, jf = self._split(which)
+        out = {}
+        # workpiece vertex on fixture surface
+        v, d, u, n, L = self.w_v[iw], self.w_d[iw], self.w_u[iw], self.w_n[iw], self.w_len[iw]
+        Rv = np.einsum("nij,pj->npi", R, v)                           # (N, Pw, 2)
+        rel = p[:, None, :] + Rv - d[None]
+        h_w = np.einsum("npi,pi->np", rel, n)
+        t_w = np.einsum("npi,pi->np", rel, u) / L
+        JRv = np.einsum("nij,pj->npi", JR, v)
+        a_w = np.concatenate([np.broadcast_to(n, rel.shape), np.einsum("npi,pi->np", JRv, n)[..., None]], -1)
+        e = np.einsum("nij,pkj->npki", R, self.w_edges[iw])          # (N, Pw, 2, 2)
+        cone_w = np.einsum("npki,pi->npk", e, n).min(-1)
+        # fixture vertex on workpiece surface
+        w, d, u, m, L = self.f_w[jf], self.f_d[jf], self.f_u[jf], self.f_m[jf], self.f_len[jf]
+        Rm = np.einsum("nij,pj->npi", R, m)
+        Rd = np.einsum("nij,pj->npi", R, d)
+        Ru = np.einsum("nij,pj->npi", R, u)
+        wp = w[None] - p[:, None, :]
+        rel = wp - Rd
+        h_f = np.einsum("npi,npi->np", rel, Rm)
+        t_f = np.einsum("npi,npi->np", rel, Ru) / L
+        JRm = np.einsum("nij,pj->npi", JR, m)
+        a_f = np.concatenate([-Rm, np.einsum("npi,npi->np", wp, JRm)[..., None]], -1)
+        cone_f = np.einsum("pki,npi->npk", self.f_edges[jf], Rm).min(-1)
+        out["h"] = np.concatenate([h_w, h_f], 1)
+        out["a"] = np.concatenate([a_w, a_f], 1)
+        out["t"] = np.concatenate([t_w, t_f], 1)
+        out["cone"] = np.concatenate([cone_w, cone_f], 1)
+        if which is not None:  # restore the caller's order
+            order = np.concatenate([np.flatnonzero(np.asarray(which) < self.n_w),
+                                    np.flatnonzero(np.asarray(which) >= self.n_w)])
+            inv = np.empty_like(order)
+            inv[order] = np.arange(len(order))
+            out = {k: val[:, inv] for k, val in out.items()}
+        return out
+
+    def _split(self, which):
+        if which is None:
+            return slice(None), slice(None)
+        which = np.asarray(which)
+        return which[which < self.n_w], which[which >= self.n_w] - self.n_w
+
+    def h(self, q, which=None):
+        return self.evaluate(q, which)["h"]
+
+    def gradients(self, q, which=None):
+        """a_i(q) = dh_i/dq (eq. 10), shape (N, P, 3)."""
+        return self.evaluate(q, which)["a"]
+
+    def active(self, q, which=None, tol_h=None):
+        """Boolean (N, P): the pair is in contact at q (see the module docstring)."""
+        ev = self.evaluate(q, which)
+        tol = self.tol_h if tol_h is None else tol_h
+        return ((np.abs(ev["h"]) <= tol) & (ev["t"] >= -self.tol_t)
+                & (ev["t"] <= 1 + self.tol_t) & (ev["cone"] >= -self.tol_cone))
+
+    def separation(self, q):
+        """Signed workpiece-fixture separation (mm): negative is overlap (N,)."""
+        return geometry.separation(self.pieces_b, self.pieces_a, q)
+
+    def marking_at(self, q) -> frozenset:
+        act = self.active(np.asarray(q, float)[None])[0]
+        return frozenset(self.labels[i] for i in np.flatnonzero(act))
+
+    def constraint_matrix(self, q, places):
+        """A of eq. (11): rows a_i(q) for the given place labels, shape (len(places), 3)."""
+        idx = [self.index[p] for p in places]
+        return self.gradients(np.asarray(q, float)[None], idx)[0]
+
+    def gamma(self, marking, places):
+        """Gamma = diag(gamma) of eq. (12) for a marking over the given place labels."""
+        return np.diag([1.0 if p in marking else 0.0 for p in places])
+
+
+def _vertices(body):
+    """Convex vertices of a body with their position and the two edge directions (unit)."""
+    out = []
+    for poly in body.polygons:
+        pts = np.array(poly.vertices)
+        convex = geometry.convex_flags(pts)
+        for i, label in enumerate(poly.vertex_labels):
+            if not convex[i]:
+                continue  # a reflex corner can only touch a surface along a flush edge
+            prev, nxt = pts[i - 1] - pts[i], pts[(i + 1) % len(pts)] - pts[i]
+            edges = np.array([prev / np.linalg.norm(prev), nxt / np.linalg.norm(nxt)])
+            out.append({"label": label, "p": pts[i], "edges": edges})
+    return out
+
+
+def _surfaces(body):
+    out = []
+    for poly in body.polygons:
+        pts = np.array(poly.vertices)
+        normals = geometry.outward_normals(pts)
+        for i, label in enumerate(poly.surface_labels):
+            a, b = pts[i], pts[(i + 1) % len(pts)]
+            length = float(np.linalg.norm(b - a))
+            out.append({"label": label, "d": a, "u": (b - a) / length, "n": normals[i],
+                        "len": [length]})
+    return out
+
+
+def _pieces(body):
+    pieces = []
+    for poly in body.polygons:
+        pts = np.array(poly.vertices)
+        for idx in geometry.convex_decomposition(pts):
+            pieces.append(pts[idx])
+    return pieces
+
+
+def evaluate_pairs(model: ContactModel, q, idx):
+    """h, t and cone margin of pair idx[k] at configuration q[k] (one pair per row).
+
+    The gathered form of ContactModel.evaluate, for candidates that each constrain their
+    own pairs. Returns three arrays of shape (N,).
+    """
+    q = np.atleast_2d(np.asarray(q, float))
+    idx = np.asarray(idx)
+    p, alpha = q[:, :2], q[:, 2]
+    R = geometry.rotation(alpha)
+    h = np.empty(len(q))
+    t = np.empty(len(q))
+    cone = np.empty(len(q))
+    w = idx < model.n_w
+    if w.any():
+        i = idx[w]
+        Rw = R[w]
+        Rv = np.einsum("nij,nj->ni", Rw, model.w_v[i])
+        rel = p[w] + Rv - model.w_d[i]
+        h[w] = np.einsum("ni,ni->n", rel, model.w_n[i])
+        t[w] = np.einsum("ni,ni->n", rel, model.w_u[i]) / model.w_len[i]
+        e = np.einsum("nij,nkj->nki", Rw, model.w_edges[i])
+        cone[w] = np.einsum("nki,ni->nk", e, model.w_n[i]).min(-1)
+    f = ~w
+    if f.any():
+        j = idx[f] - model.n_w
+        Rf = R[f]
+        Rm = np.einsum("nij,nj->ni", Rf, model.f_m[j])
+        rel = model.f_w[j] - p[f] - np.einsum("nij,nj->ni", Rf, model.f_d[j])
+        h[f] = np.einsum("ni,ni->n", rel, Rm)
+        t[f] = np.einsum("ni,ni->n", rel, np.einsum("nij,nj->ni", Rf, model.f_u[j])) / model.f_len[j]
+        cone[f] = np.einsum("nki,ni->nk", model.f_edges[j], Rm).min(-1)
+    return h, t, cone

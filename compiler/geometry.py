@@ -1,0 +1,186 @@
+"""Planar polygon geometry: checks, convex decomposition, rigid motion, overlap depth.
+
+Pure numpy. Polygons are (n, 2) arrays listed with positive signed area.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def rotation(alpha):
+    """R(alpha) for a scalar or an array of angles: shape (..., 2, 2)."""
+    c, s = np.cos(alpha), np.sin(alpha)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def transform(points, q):
+    """Points of frame b expressed in frame a for configurations q (..., 3) -> (..., n, 2)."""
+    q = np.asarray(q, float)
+    c, s = np.cos(q[..., 2])[..., None], np.sin(q[..., 2])[..., None]
+    px, py = points[:, 0], points[:, 1]
+    return np.stack([q[..., 0:1] + c * px - s * py, q[..., 1:2] + s * px + c * py], -1)
+
+
+def signed_area(pts) -> float:
+    pts = np.asarray(pts, float)
+    x, y = pts[:, 0], pts[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _cross(o, a, b) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _segments_intersect(p1, p2, p3, p4) -> bool:
+    d1, d2 = _cross(p3, p4, p1), _cross(p3, p4, p2)
+    d3, d4 = _cross(p1, p2, p3), _cross(p1, p2, p4)
+    if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)) and d1 * d2 < 0 and d3 * d4 < 0:
+        return True
+
+    def on(p, q, r):  # r collinear with p-q and within its box
+        return (min(p[0], q[0]) - 1e-12 <= r[0] <= max(p[0], q[0]) + 1e-12
+                and min(p[1], q[1]) - 1e-12 <= r[1] <= max(p[1], q[1]) + 1e-12)
+
+    eps = 1e-12
+    return ((abs(d1) < eps and on(p3, p4, p1)) or (abs(d2) < eps and on(p3, p4, p2))
+            or (abs(d3) < eps and on(p1, p2, p3)) or (abs(d4) < eps and on(p1, p2, p4)))
+
+
+def self_intersection(pts):
+    """(i, j) of two non-adjacent edges that touch or cross, or None if the polygon is simple."""
+    pts = [tuple(p) for p in np.asarray(pts, float)]
+    n = len(pts)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if j == i + 1 or (i == 0 and j == n - 1):
+                continue
+            if _segments_intersect(pts[i], pts[(i + 1) % n], pts[j], pts[(j + 1) % n]):
+                return i, j
+    return None
+
+
+def convex_flags(pts) -> np.ndarray:
+    """True where the interior angle at a vertex is below 180 degrees."""
+    pts = np.asarray(pts, float)
+    prev, nxt = np.roll(pts, 1, 0), np.roll(pts, -1, 0)
+    e1, e2 = pts - prev, nxt - pts
+    return (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) > 1e-12
+
+
+def outward_normals(pts) -> np.ndarray:
+    """Unit outward normal of each edge i (from vertex i to i+1) of a CCW polygon."""
+    pts = np.asarray(pts, float)
+    d = np.roll(pts, -1, 0) - pts
+    n = np.stack([d[:, 1], -d[:, 0]], -1)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def _is_convex(poly) -> bool:
+    return bool(np.all(convex_flags(poly) | _collinear(poly)))
+
+
+def _collinear(pts) -> np.ndarray:
+    pts = np.asarray(pts, float)
+    prev, nxt = np.roll(pts, 1, 0), np.roll(pts, -1, 0)
+    e1, e2 = pts - prev, nxt - pts
+    return np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) <= 1e-12
+
+
+def convex_decomposition(pts) -> list:
+    """Split a simple CCW polygon into convex pieces (lists of vertex indices).
+
+    Ear clipping, then Hertel-Mehlhorn: drop diagonals while the merged piece stays convex.
+    At most four times the optimal number of pieces; for assembly parts (a few notches) it
+    is the obvious decomposition.
+    """
+    pts = np.asarray(pts, float)
+    idx = list(range(len(pts)))
+    if _is_convex(pts):
+        return [idx]
+    tris = []
+    while len(idx) > 3:
+        for k in range(len(idx)):
+            i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
+            a, b, c = pts[i0], pts[i1], pts[i2]
+            if _cross(a, b, c) <= 1e-12:
+                continue
+            inside = False
+            for j in idx:
+                if j in (i0, i1, i2):
+                    continue
+                p = pts[j]
+                if _cross(a, b, p) >= -1e-12 and _cross(b, c, p) >= -1e-12 and _cross(c, a, p) >= -1e-12:
+                    inside = True
+                    break
+            if not inside:
+                tris.append([i0, i1, i2])
+                idx.pop(k)
+                break
+        else:  # numerically degenerate remainder
+            break
+    tris.append(idx)
+    pieces = tris
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(pieces)):
+            for b in range(a + 1, len(pieces)):
+                m = _merge(pieces[a], pieces[b])
+                if m is not None and _is_convex(pts[m]):
+                    pieces[a] = m
+                    pieces.pop(b)
+                    merged = True
+                    break
+            if merged:
+                break
+    return pieces
+
+
+def _merge(p, q):
+    """Merge two index cycles sharing exactly one edge, or None."""
+    for i in range(len(p)):
+        u, v = p[i], p[(i + 1) % len(p)]
+        for j in range(len(q)):
+            if q[j] == v and q[(j + 1) % len(q)] == u:
+                rest_q = [q[(j + 2 + k) % len(q)] for k in range(len(q) - 2)]
+                return p[: i + 1] + rest_q + p[i + 1:]
+    return None
+
+
+def separation(pieces_b, pieces_a, q) -> np.ndarray:
+    """Signed separation of the workpiece from the fixture at configurations q (N, 3).
+
+    Separating-axis theorem over every pair of convex pieces: positive = apart by at least
+    that much, zero = touching, negative = overlapping by at least that depth (the true
+    penetration depth for the deepest piece pair). Returns shape (N,).
+    """
+    q = np.atleast_2d(np.asarray(q, float))
+    worst = np.full(len(q), np.inf)
+    for pb in pieces_b:
+        wb = transform(pb, q)                                   # (N, k, 2)
+        nb = np.roll(wb, -1, 1) - wb
+        nb = np.stack([nb[..., 1], -nb[..., 0]], -1)
+        nb /= np.linalg.norm(nb, axis=-1, keepdims=True)
+        for pa in pieces_a:
+            na = outward_normals(pa)                            # (m, 2)
+            # axes of the workpiece piece: min over fixture vertices of (f - w_i) . n_i
+            rel = pa[None, None, :, :] - wb[:, :, None, :]      # (N, k, m, 2)
+            s1 = np.einsum("nkmd,nkd->nkm", rel, nb).min(-1).max(-1)
+            # axes of the fixture piece: min over workpiece vertices of (w - a_j) . n_j
+            rel2 = wb[:, None, :, :] - pa[None, :, None, :]     # (N, m, k, 2)
+            s2 = np.einsum("nmkd,md->nmk", rel2, na).min(-1).max(-1)
+            worst = np.minimum(worst, np.maximum(s1, s2))
+    return worst
+
+
+def polygon_inertia(pts, density=1.0):
+    """Area, centroid and second moment about the origin of a CCW polygon."""
+    pts = np.asarray(pts, float)
+    x0, y0 = pts[:, 0], pts[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    cr = x0 * y1 - x1 * y0
+    area = 0.5 * cr.sum()
+    cx = ((x0 + x1) * cr).sum() / (6 * area)
+    cy = ((y0 + y1) * cr).sum() / (6 * area)
+    j = ((x0 * x0 + x0 * x1 + x1 * x1 + y0 * y0 + y0 * y1 + y1 * y1) * cr).sum() / 12.0
+    return area, (cx, cy), density * j

@@ -1,0 +1,141 @@
+"""The Petri net of contact states (§2 of the paper).
+
+Places are contact pairs plus the null place p0 (no contact). A marking gamma in {0,1}^p
+holds a token in each active pair's place, or in p0 alone when nothing touches. A
+transition gains or loses exactly one pair; its input places are the pairs of its source
+state (p0 if none), its output places those of its target (p0 if none). There is one
+binary control b_t per transition (the set B).
+
+Enabling. The paper calls a transition place-enabled when each of its input places holds
+a token. Because a marking here is the *whole* contact state and a transition names its
+whole source state, that reading would let t8, (e-2) -> (e-2)(f-3), fire from (e-2)(b-12)
+and produce a state that does not exist. deca therefore uses the equivalent state-machine
+reading: a transition is place-enabled exactly when the marking equals its source (inputs
+marked, every other place empty, i.e. inhibitor arcs on the rest). A transition fires
+only when place-enabled and control-enabled (b_t = 1); firing moves the tokens from the
+input to the output places.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+NULL_PLACE = "null"
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One gain or loss of a single contact pair."""
+
+    name: str            # t1, t2, ... (deterministic order: by source, then target)
+    source: frozenset    # marking before
+    target: frozenset    # marking after
+    pair: str            # the pair gained or lost
+    delta: int           # +1 gain, -1 loss (Delta gamma of eqs. (14), (16))
+
+
+class PetriNet:
+    """Places, transitions, input/output functions and markings of a contact-state net."""
+
+    def __init__(self, places, transitions):
+        self.places = (NULL_PLACE,) + tuple(places)      # p0 = null, then the pairs
+        self.transitions = tuple(transitions)
+        self.by_name = {t.name: t for t in self.transitions}
+        self._from: dict = {}
+        for t in self.transitions:
+            self._from.setdefault(t.source, []).append(t)
+        self.markings = tuple(sorted({t.source for t in self.transitions}
+                                     | {t.target for t in self.transitions},
+                                     key=lambda m: (len(m), sorted(m))))
+
+    @classmethod
+    def from_pairs(cls, places, edges):
+        """Build from (source, target) marking pairs that differ by one contact pair."""
+        transitions = []
+        for k, (src, dst) in enumerate(edges, start=1):
+            (pair,) = src ^ dst
+            transitions.append(Transition(f"t{k}", src, dst, pair, 1 if pair in dst else -1))
+        return cls(places, transitions)
+
+    # --- the paper's vocabulary -------------------------------------------------------
+    def vector(self, marking) -> np.ndarray:
+        """Marking vector gamma (p x 1 in the paper), places in self.places order."""
+        g = np.zeros(len(self.places), dtype=np.int8)
+        if not marking:
+            g[0] = 1
+        for pair in marking:
+            g[self.places.index(pair)] = 1
+        return g
+
+    def marking_of(self, vector) -> frozenset:
+        return frozenset(p for p, v in zip(self.places[1:], vector[1:]) if v)
+
+    def inputs(self, t: Transition) -> tuple:
+        """Input function: the places that must hold tokens for t to fire."""
+        return tuple(sorted(t.source)) or (NULL_PLACE,)
+
+    def outputs(self, t: Transition) -> tuple:
+        """Output function: the places holding tokens after t fires."""
+        return tuple(sorted(t.target)) or (NULL_PLACE,)
+
+    def place_enabled(self, marking) -> list:
+        """Transitions whose source is this marking (see the module docstring)."""
+        return list(self._from.get(frozenset(marking), ()))
+
+    def controls(self, marking, chosen: Transition) -> np.ndarray:
+        """B for a chosen next transition: 1 for it, 0 for every other transition."""
+        if chosen not in self.place_enabled(marking):
+            raise ValueError(f"{chosen.name} is not place-enabled in this marking")
+        return np.array([1 if t == chosen else 0 for t in self.transitions], dtype=np.int8)
+
+    def enabled(self, marking, controls) -> list:
+        """Transitions both place-enabled and control-enabled."""
+        on = {t.name for t, b in zip(self.transitions, controls) if b}
+        return [t for t in self.place_enabled(marking) if t.name in on]
+
+    def fire(self, marking, t: Transition) -> frozenset:
+        if frozenset(marking) != t.source:
+            raise ValueError(f"{t.name} is not place-enabled")
+        return t.target
+
+    def between(self, source, target) -> Transition | None:
+        for t in self._from.get(frozenset(source), ()):
+            if t.target == frozenset(target):
+                return t
+        return None
+
+    def reachability_graph(self, initial) -> nx.DiGraph:
+        """Markings reachable from `initial` by firing place-enabled transitions."""
+        initial = frozenset(initial)
+        graph = nx.DiGraph()
+        graph.add_node(initial)
+
+        def successors(m):
+            return [t.target for t in self.place_enabled(m)]
+
+        for src, dst in nx.generic_bfs_edges(graph, initial, neighbors=successors,
+                                             depth_limit=len(self.markings) + 1):
+            graph.add_edge(src, dst, transition=self.between(src, dst).name)
+        # generic_bfs_edges yields tree edges only: add the remaining arcs among reached nodes
+        for m in list(graph.nodes):
+            for t in self.place_enabled(m):
+                if t.target in graph:
+                    graph.add_edge(m, t.target, transition=t.name)
+        return graph
+
+
+def build_net(task, space) -> PetriNet:
+    """The net of a task: realizable states, restricted to listed places if the file says so."""
+    edges = space.transitions()
+    places = list(space.places)
+    if task.net_mode == "restrict":
+        if task.net_places is not None:
+            allowed = set(task.net_places)
+            edges = [(s, d) for s, d in edges if s <= allowed and d <= allowed]
+            places = [p for p in places if p in allowed]
+        if task.net_transitions is not None:
+            listed = {(t.source, t.target) for t in task.net_transitions}
+            edges = [e for e in edges if e in listed]
+    return PetriNet.from_pairs(places, edges)

@@ -1,0 +1,96 @@
+"""Strict YAML reading with a line number for every key path.
+
+PyYAML resolves YAML 1.1 scalars: `no`, `on`, `y` become booleans and `1:30` becomes 90.
+Task files are YAML 1.2 in spirit, so such scalars are refused with a message asking to
+quote them; duplicate keys (silently last-wins in PyYAML) are refused too.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import yaml
+
+from .errors import TaskError
+
+KeyPath = tuple  # tuple of str | int, e.g. ("workpiece", "polygons", 0, "outline")
+
+_BOOL_OK = {"true", "false"}
+_SEXAGESIMAL = re.compile(r"^[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?$")
+
+
+@dataclass
+class Document:
+    """A parsed YAML document and where each of its nodes came from."""
+
+    file: str
+    data: object
+    lines: dict = field(default_factory=dict)  # KeyPath -> 1-based line
+
+    def line_of(self, path: KeyPath) -> int | None:
+        """Line of the deepest existing prefix of `path` (the culprit or its parent)."""
+        path = tuple(path)
+        while path:
+            if path in self.lines:
+                return self.lines[path]
+            path = path[:-1]
+        return self.lines.get((), 1)
+
+    def error(self, path: KeyPath, message: str) -> TaskError:
+        return TaskError(message, file=self.file, line=self.line_of(path), key=format_path(path))
+
+
+def format_path(path: KeyPath) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "<top>"
+
+
+def read_yaml(text: str, file: str) -> Document:
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else None
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise TaskError(f"not valid YAML: {problem}", file=file, line=line) from None
+    doc = Document(file=file, data=None)
+    if root is None:
+        raise TaskError("the file is empty", file=file, line=1)
+    loader = yaml.SafeLoader("")
+    doc.data = _build(root, (), doc, loader)
+    return doc
+
+
+def _build(node, path: KeyPath, doc: Document, loader) -> object:
+    doc.lines[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        out: dict = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                raise TaskError("mapping keys must be plain names", file=doc.file,
+                                line=key_node.start_mark.line + 1, key=format_path(path))
+            key = key_node.value
+            if key in out:
+                raise TaskError(f"duplicate key '{key}' (first given on line "
+                                f"{doc.lines[path + (key,)]})", file=doc.file,
+                                line=key_node.start_mark.line + 1,
+                                key=format_path(path + (key,)))
+            doc.lines[path + (key,)] = key_node.start_mark.line + 1
+            out[key] = _build(value_node, path + (key,), doc, loader)
+            doc.lines[path + (key,)] = key_node.start_mark.line + 1
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_build(item, path + (i,), doc, loader) for i, item in enumerate(node.value)]
+    if isinstance(node, yaml.AliasEvent):  # pragma: no cover - compose resolves aliases
+        raise doc.error(path, "aliases are not supported")
+    value = loader.construct_object(node, deep=True)
+    if node.style is None:  # plain scalar: check for YAML 1.1 surprises
+        if isinstance(value, bool) and node.value.lower() not in _BOOL_OK:
+            raise doc.error(path, f"'{node.value}' is read as the boolean {value} by YAML 1.1;"
+                                  f" write true/false, or quote it if you mean text")
+        if isinstance(value, int) and _SEXAGESIMAL.match(node.value):
+            raise doc.error(path, f"'{node.value}' is read as a base-60 number by YAML 1.1;"
+                                  f" quote it")
+    return value
