@@ -90,7 +90,8 @@ def _build(node, path: KeyPath, doc: Document, loader) -> object:
         if isinstance(value, bool) and node.value.lower() not in _BOOL_OK:
             raise doc.error(path, f"'{node.value}' is read as the boolean {value} by YAML 1.1;"
                                   f" write true/false, or quote it if you mean text")
-        if isinstance(value, int) and _SEXAGESIMAL.match(node.value):
+        if (isinstance(value, (int, float)) and not isinstance(value, bool)
+                and _SEXAGESIMAL.match(node.value)):
             raise doc.error(path, f"'{node.value}' is read as a base-60 number by YAML 1.1;"
                                   f" quote it")
     return value
