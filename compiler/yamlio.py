@@ -1,8 +1,9 @@
 """Strict YAML reading with a line number for every key path.
 
-PyYAML resolves YAML 1.1 scalars: `no`, `on`, `y` become booleans and `1:30` becomes 90.
-Task files are YAML 1.2 in spirit, so such scalars are refused with a message asking to
-quote them; duplicate keys (silently last-wins in PyYAML) are refused too.
+PyYAML resolves YAML 1.1 scalars: `no`, `on`, `yes`, `off` become booleans, `1:30` becomes
+90, `010` becomes 8 (octal), `0x1f` 31 and `1_000` 1000. Task files are YAML 1.2 in spirit,
+so such plain scalars are refused with a message asking to write them plainly or quote them;
+duplicate keys (silently last-wins in PyYAML) are refused too.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from .errors import TaskError
 KeyPath = tuple  # tuple of str | int, e.g. ("workpiece", "polygons", 0, "outline")
 
 _BOOL_OK = {"true", "false"}
+_NON_DECIMAL_INT = re.compile(r"^[-+]?(0[0-9_]+|0x[0-9a-fA-F_]+|0b[01_]+|[0-9]+_[0-9_]*)$")
 _SEXAGESIMAL = re.compile(r"^[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?$")
 
 
@@ -94,4 +96,9 @@ def _build(node, path: KeyPath, doc: Document, loader) -> object:
                 and _SEXAGESIMAL.match(node.value)):
             raise doc.error(path, f"'{node.value}' is read as a base-60 number by YAML 1.1;"
                                   f" quote it")
+        if (isinstance(value, int) and not isinstance(value, bool)
+                and _NON_DECIMAL_INT.match(node.value)):
+            raise doc.error(path, f"'{node.value}' is read as the number {value} by YAML 1.1 "
+                                  f"(octal, hexadecimal or with '_'); write {value}, or quote "
+                                  f"it if you mean text")
     return value
