@@ -131,7 +131,10 @@ def _validate_schema(doc: Document) -> TaskSpec:
     try:
         return TaskSpec.model_validate(doc.data)
     except ValidationError as exc:
-        err = exc.errors()[0]
+        errors = exc.errors()
+        # a misspelt key shows up as both 'missing' and 'extra_forbidden'; the unknown key
+        # is the one to name (pydantic reports the missing one first)
+        err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
         loc = tuple(err["loc"])
         # pydantic reports union branches as extra loc parts (e.g. 'int', 'str'); keep the
         # path into the document only.
