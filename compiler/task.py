@@ -295,7 +295,8 @@ def _check_against_geometry(task: Task, doc: Document) -> Task:
             if label not in known:
                 raise doc.error(path + (i,), f"'{label}' is not a candidate contact pair of "
                                              f"this geometry ({_why_unknown(task, label)})")
-        if len(set(labels)) != len(labels):
+        canonical = [canonical_pair(x, known) for x in labels]  # 'e-1' is '1-e'
+        if len(set(canonical)) != len(canonical):
             raise doc.error(path, "a contact pair is listed twice")
 
     raw = doc.data
