@@ -172,3 +172,17 @@ def test_toy_net_semantics():
     assert {(a, b): d["transition"] for a, b, d in g.edges(data=True)} == {
         (null, x): "t1", (x, null): "t2", (x, xy): "t3", (xy, x): "t4"}
     assert set(net.reachability_graph(y).nodes) == {null, x, xy, y}
+
+
+@pytest.mark.xfail(strict=True, reason="petri.build_net renumbers the listed transitions t1.. "
+                   "in its own order under net.mode: restrict, so Table 3's names are lost "
+                   "(the paper's t7 becomes t2)")
+def test_restrict_mode_keeps_the_listed_transition_names(dual):
+    from dataclasses import replace
+
+    from compiler.petri import build_net
+    net = build_net(replace(dual.task, net_mode="restrict"), dual.space)
+    listed = {(t.source, t.target): t.name for t in dual.task.net_transitions}
+    assert net.transitions
+    for t in net.transitions:
+        assert t.name == listed[(t.source, t.target)]
