@@ -1,0 +1,1 @@
+"""deca runtime: the pymunk plant, contact-state monitors, outcomes, scripted runs."""
