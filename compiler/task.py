@@ -93,9 +93,12 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         transitions = []
         for i, t in enumerate(net.transitions):
             src, dst = frozenset(t.source), frozenset(t.to)
-            if len(src ^ dst) != 1:
+            # compare spelling-independently ('1-e' and Table 3's 'e-1' are one pair); the
+            # exact check is repeated on canonical labels in _check_against_geometry
+            changed = _unordered(src) ^ _unordered(dst)
+            if len(changed) != 1:
                 raise doc.error(("net", "transitions", i), f"transition {t.name} changes "
-                                f"{len(src ^ dst)} contact pairs; a transition gains or "
+                                f"{len(changed)} contact pairs; a transition gains or "
                                 f"loses exactly one")
             transitions.append(ListedTransition(t.name, src, dst))
         transitions = tuple(transitions)
@@ -118,6 +121,10 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         net_transitions=transitions, lines=dict(doc.lines),
     )
     return _check_against_geometry(task, doc)
+
+
+def _unordered(labels) -> frozenset:
+    return frozenset(frozenset(x.split("-", 1)) for x in labels)
 
 
 def spec_value(spec, key):
@@ -298,6 +305,12 @@ def _check_against_geometry(task: Task, doc: Document) -> Task:
         canonical = [canonical_pair(x, known) for x in labels]  # 'e-1' is '1-e'
         if len(set(canonical)) != len(canonical):
             raise doc.error(path, "a contact pair is listed twice")
+
+    for i, t in enumerate(task.net_transitions or ()):
+        if len(t.source ^ t.target) != 1:
+            raise doc.error(("net", "transitions", i), f"transition {t.name} changes "
+                            f"{len(t.source ^ t.target)} contact pairs; a transition gains "
+                            f"or loses exactly one")
 
     raw = doc.data
     check_pairs(raw["goal"]["marking"], ("goal", "marking"))
