@@ -132,3 +132,14 @@ def test_good_tasks_load():
     for name in ("single_peg", "dual_peg"):
         task = load_task(root / f"{name}.yaml")
         assert task.name == name
+
+
+def test_transition_pairs_may_mix_spellings():
+    """Table 3 writes e-2 for 2-e; one transition may use both spellings of one pair."""
+    text = (Path(__file__).parent.parent / "tasks" / "single_peg.yaml").read_text()
+    text += ("  transitions:\n    - {name: t11, from: [b-5], to: [b-5, e-1]}\n"
+             "    - {name: t19, from: [b-5, 1-e], to: [e-1]}\n")
+    task = parse_task(text, "mixed.yaml")
+    assert [(t.source, t.target) for t in task.net_transitions] == [
+        (frozenset({"b-5"}), frozenset({"b-5", "1-e"})),
+        (frozenset({"b-5", "1-e"}), frozenset({"1-e"}))]
