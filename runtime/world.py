@@ -211,6 +211,7 @@ class World:
         self._win_sum, self._win_n = 0.0, 0
         self._arb: list = []
         self.unlabelled = 0                # arbiter points that matched no labelled pair
+        self.max_overlap = 0.0             # mm, deepest arbiter penetration since reset
         self._step_forces: dict = {}
 
     def command(self, qdot):
@@ -302,6 +303,9 @@ class World:
         jn = [raw.contacts[i].jnAcc for i in range(raw.count)] if raw.count == len(pts) else \
             [abs(arbiter.total_impulse.dot(n)) / max(len(pts), 1)] * len(pts)
         imp = arbiter.total_impulse
+        for c in pts:
+            if -c.distance > self.max_overlap:
+                self.max_overlap = -c.distance
         self._arb.append(((n.x, n.y), [((c.point_a.x, c.point_a.y), (c.point_b.x, c.point_b.y))
                                        for c in pts], jn, math.hypot(imp.x, imp.y)))
 

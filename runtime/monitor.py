@@ -1,0 +1,218 @@
+"""Contact-state monitors: what the controller may know about the marking.
+
+Common interface: `update(sensed) -> marking` (a frozenset of pair labels), called every
+control tick with a runtime.world.Sensed; `marking` holds the latest answer; `reset()`.
+
+ContactMonitor  the ideal sensor: the labelled contacts the simulation reports.
+
+WrenchMonitor   recognition from the wrist wrench and the estimated pose, in the spirit of
+                McCarragher & Asada's process monitor ([9] of the paper), sampled at `rate` Hz
+                (the paper: 300 Hz) with seeded Gaussian sensor noise.
+
+  Quasi-static balance. A contact pair i pushes on the part with a normal force lambda_i >= 0
+  along a_i = dh_i/dq (eq. 10), and with friction |tau_i| <= mu lambda_i along the surface
+  tangent; the wrist wrench w balances them:
+        -w = sum_i lambda_i a_i + tau_i t_i = sum_i (mu_i+ g_i+ + mu_i- g_i-),
+        g_i+- = a_i +- mu t_i,   coefficients >= 0        (the friction cone's two edges)
+  where t_i = [u, (c_i - p) x u] is the generalised direction of a unit tangential force at
+  the contact point c_i. Moments are divided by the lever l so all rows are in N.
+  For a candidate marking m the fit is an NNLS problem,  r_m = min_{x>=0} ||G_m x + w||.
+
+  Candidates: the current marking and the targets of its place-enabled transitions (the
+  Petri net's successors), plus -- with an extra `jump_penalty` -- any other marking of the
+  net, so a missed event can be recovered. A candidate must be geometrically plausible at the
+  estimated pose: every pair within `pose_tol` mm of contact (h of eq. 6, surface segment
+  and cone tests of compiler.contact with loose tolerances). Score:
+        score(m) = r_m + penalty * |m|  (+ jump_penalty if m is not a successor)
+  so a pair is only believed when it carries force above the noise; the lowest score wins.
+  With `confirm` > 1 a new marking must win that many consecutive samples.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from scipy.optimize import nnls as _scipy_nnls
+except ImportError:  # pragma: no cover - scipy is optional
+    _scipy_nnls = None
+
+
+class ContactMonitor:
+    """The ideal contact sensor: the simulation's labelled contact pairs."""
+
+    name = "contact"
+
+    def __init__(self, initial=frozenset()):
+        self.initial = frozenset(initial)
+        self.reset()
+
+    def reset(self, marking=None):
+        self.marking = self.initial if marking is None else frozenset(marking)
+
+    def update(self, sensed) -> frozenset:
+        self.marking = frozenset(sensed.contacts)
+        return self.marking
+
+
+def nnls(G, c):
+    """min ||G x - c|| over x >= 0: (x, residual norm). scipy if present, else active set."""
+    if _scipy_nnls is not None:
+        x, r = _scipy_nnls(G, c)
+        return x, float(r)
+    return _nnls_numpy(G, c)
+
+
+def _nnls_numpy(G, c, tol=1e-12):
+    """Lawson-Hanson active-set NNLS (small problems)."""
+    n = G.shape[1]
+    x = np.zeros(n)
+    P = np.zeros(n, bool)
+    w = G.T @ (c - G @ x)
+    for _ in range(3 * n + 10):
+        if P.all() or w[~P].max(initial=-np.inf) <= tol:
+            break
+        j = np.flatnonzero(~P)[np.argmax(w[~P])]
+        P[j] = True
+        while True:
+            z = np.zeros(n)
+            z[P] = np.linalg.lstsq(G[:, P], c, rcond=None)[0]
+            if (z[P] > tol).all():
+                x = z
+                break
+            neg = P & (z <= tol)
+            alpha = np.min(x[neg] / (x[neg] - z[neg]))
+            x = x + alpha * (z - x)
+            P &= x > tol
+        w = G.T @ (c - G @ x)
+    return x, float(np.linalg.norm(G @ x - c))
+
+
+class WrenchMonitor:
+    """Contact state from the wrist wrench and the estimated pose (see the module docstring)."""
+
+    name = "wrench"
+
+    def __init__(self, model, net, friction: float, lever: float, rate: float = 300.0,
+                 noise: float = 0.0, pose_noise: float = 0.0, seed: int = 0,
+                 initial=frozenset(), pose_tol: float = 0.1, penalty: float = 0.1,
+                 jump_penalty: float = 0.3, confirm: int = 1):
+        if rate <= 0:
+            raise ValueError(f"rate must be positive, got {rate} Hz")
+        self.model, self.net = model, net
+        self.mu, self.lever = float(friction), float(lever)
+        self.rate, self.noise, self.pose_noise = float(rate), float(noise), float(pose_noise)
+        self.seed = seed
+        self.initial = frozenset(initial)
+        self.pose_tol = pose_tol + 3.0 * pose_noise
+        self.penalty = penalty + 3.0 * noise
+        self.jump_penalty = jump_penalty + 3.0 * noise
+        self.confirm = max(1, int(confirm))
+        lengths = np.concatenate([model.w_len, model.f_len])
+        self._tt = self.pose_tol / lengths
+        self._markings = [frozenset(m) for m in net.markings]
+        self.reset()
+
+    def reset(self, marking=None):
+        self.rng = np.random.default_rng(self.seed)
+        self.marking = self.initial if marking is None else frozenset(marking)
+        self._next = 0.0
+        self._pending, self._count = None, 0
+        self.last_scores: dict = {}
+
+    def update(self, sensed) -> frozenset:
+        if sensed.t + 1e-12 < self._next:
+            return self.marking                        # between samples: hold
+        period = 1.0 / self.rate
+        while self._next <= sensed.t + 1e-12:
+            self._next += period
+        w = np.array(sensed.wrench, float)
+        q = np.array(sensed.q, float)
+        if self.noise > 0:
+            w = w + self.rng.normal(0.0, self.noise, 3) * np.array([1.0, 1.0, self.lever])
+        if self.pose_noise > 0:
+            q = q + self.rng.normal(0.0, self.pose_noise, 3) * np.array([1, 1, 1 / self.lever])
+        best = self.recognise(w, q)
+        if best == self.marking:
+            self._pending, self._count = None, 0
+        elif best == self._pending:
+            self._count += 1
+        else:
+            self._pending, self._count = best, 1
+        if self._pending is not None and self._count >= self.confirm:
+            self.marking, self._pending, self._count = best, None, 0
+        return self.marking
+
+    def recognise(self, w, q) -> frozenset:
+        """The best-scoring candidate marking for wrench w (N, N, N mm) at pose q."""
+        model = self.model
+        ev = model.evaluate(q[None])
+        h, t, cone, a = ev["h"][0], ev["t"][0], ev["cone"][0], ev["a"][0]
+        near = ((np.abs(h) <= self.pose_tol) & (t >= -self._tt) & (t <= 1 + self._tt)
+                & (cone >= -1e-2))
+        plausible = {model.labels[i] for i in np.flatnonzero(near)}
+        gen = self._generators(q, a)
+        c = -w / np.array([1.0, 1.0, self.lever])
+        succ = {self.marking} | {tr.target for tr in self.net.place_enabled(self.marking)}
+        scores = {}
+        for m in set(self._markings) | succ | {frozenset()}:
+            if not m <= plausible:
+                continue
+            if m:
+                idx = [model.index[p] for p in m]
+                G = np.concatenate([gen[i] for i in idx], 1)
+                _, r = nnls(G, c)
+            else:
+                r = float(np.linalg.norm(c))
+            s = r + self.penalty * len(m) + (0.0 if m in succ else self.jump_penalty)
+            scores[m] = s
+        self.last_scores = scores
+        if not scores:
+            return self.marking
+        return min(scores, key=lambda m: (scores[m], len(m), sorted(m)))
+
+    def _generators(self, q, a):
+        """Per pair: the two friction-cone edges a_i +- mu t_i, scaled rows (3, 2)."""
+        model = self.model
+        p = q[:2]
+        c, s = np.cos(q[2]), np.sin(q[2])
+        R = np.array([[c, -s], [s, c]])
+        # contact points and tangents in frame a
+        cw = p + model.w_v @ R.T                 # workpiece vertex positions
+        uw = model.w_u                           # fixture surface directions
+        cf = model.f_w                           # fixture vertex positions
+        uf = model.f_u @ R.T                     # workpiece surface directions
+        cp = np.concatenate([cw, cf]) - p
+        u = np.concatenate([uw, uf])
+        tg = np.concatenate([u, (cp[:, 0] * u[:, 1] - cp[:, 1] * u[:, 0])[:, None]], 1)
+        scale = np.array([1.0, 1.0, 1.0 / self.lever])
+        gp = (a + self.mu * tg) * scale
+        gm = (a - self.mu * tg) * scale
+        return np.stack([gp, gm], -1)            # (P, 3, 2)
+
+
+def recognition_metrics(times, truth, recognised) -> dict:
+    """Accuracy and detection delay of a monitor against ground truth, tick by tick.
+
+    accuracy: fraction of ticks whose recognised marking equals the true one.
+    delay: for every true transition (the truth changes to a new marking at tick k), the time
+    until the monitor first reports that marking, if it does so before the truth changes
+    again; otherwise the event counts as missed. Delays are quantised to the tick.
+    """
+    n = len(times)
+    if n == 0:
+        return {"accuracy": None, "delay_ms": {"median": None, "p95": None},
+                "events": 0, "detected": 0}
+    acc = sum(1 for a, b in zip(truth, recognised) if a == b) / n
+    changes = [k for k in range(1, n) if truth[k] != truth[k - 1]]
+    delays = []
+    for j, k in enumerate(changes):
+        end = changes[j + 1] if j + 1 < len(changes) else n
+        for i in range(k, end):
+            if recognised[i] == truth[k]:
+                delays.append((times[i] - times[k]) * 1e3)
+                break
+    d = np.array(delays)
+    return {"accuracy": round(acc, 4),
+            "delay_ms": {"median": round(float(np.median(d)), 3) if len(d) else None,
+                         "p95": round(float(np.percentile(d, 95)), 3) if len(d) else None},
+            "events": len(changes), "detected": len(delays)}
