@@ -51,12 +51,17 @@ class PetriNet:
                                      key=lambda m: (len(m), sorted(m))))
 
     @classmethod
-    def from_pairs(cls, places, edges):
-        """Build from (source, target) marking pairs that differ by one contact pair."""
+    def from_pairs(cls, places, edges, names=None):
+        """Build from (source, target) marking pairs that differ by one contact pair.
+
+        Transitions are named t1, t2, ... in the given order, or by `names`
+        {(source, target): name} where the task file listed them (the paper's Table 3).
+        """
         transitions = []
         for k, (src, dst) in enumerate(edges, start=1):
             (pair,) = src ^ dst
-            transitions.append(Transition(f"t{k}", src, dst, pair, 1 if pair in dst else -1))
+            name = (names or {}).get((src, dst), f"t{k}")
+            transitions.append(Transition(name, src, dst, pair, 1 if pair in dst else -1))
         return cls(places, transitions)
 
     # --- the paper's vocabulary -------------------------------------------------------
@@ -136,6 +141,9 @@ def build_net(task, space) -> PetriNet:
             edges = [(s, d) for s, d in edges if s <= allowed and d <= allowed]
             places = [p for p in places if p in allowed]
         if task.net_transitions is not None:
-            listed = {(t.source, t.target) for t in task.net_transitions}
+            listed = {(t.source, t.target): t.name for t in task.net_transitions}
             edges = [e for e in edges if e in listed]
+            used = {p for s, d in edges for p in s | d}
+            places = [p for p in places if p in used]
+            return PetriNet.from_pairs(places, edges, names=listed)
     return PetriNet.from_pairs(places, edges)

@@ -18,9 +18,30 @@ from compiler.errors import DecaError
 
 
 def _commands():
+    """Command modules by name; one that fails to import is reported, not fatal to the rest."""
     names = sorted(m.name[4:] for m in pkgutil.iter_modules(deca.__path__)
                    if m.name.startswith("cmd_"))
-    return {name: importlib.import_module(f"deca.cmd_{name}") for name in names}
+    out = {}
+    for name in names:
+        try:
+            out[name] = importlib.import_module(f"deca.cmd_{name}")
+        except ImportError as exc:
+            out[name] = _Broken(name, exc)
+    return out
+
+
+class _Broken:
+    """Stands in for a command module that cannot be imported (e.g. a missing extra)."""
+
+    def __init__(self, name, exc):
+        self.HELP = f"(unavailable: {exc})"
+        self._msg = f"this command cannot run: {exc}"
+
+    def add_arguments(self, p):
+        p.add_argument("rest", nargs="*")
+
+    def run(self, args):
+        raise DecaError(self._msg)
 
 
 def build_parser():

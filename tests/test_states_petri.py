@@ -174,9 +174,6 @@ def test_toy_net_semantics():
     assert set(net.reachability_graph(y).nodes) == {null, x, xy, y}
 
 
-@pytest.mark.xfail(strict=True, reason="petri.build_net renumbers the listed transitions t1.. "
-                   "in its own order under net.mode: restrict, so Table 3's names are lost "
-                   "(the paper's t7 becomes t2)")
 def test_restrict_mode_keeps_the_listed_transition_names(dual):
     from dataclasses import replace
 
