@@ -16,6 +16,7 @@ def _plt():
 def write_graph(an, path) -> None:
     """The reachability graph as .dot, .png or .svg (markings layered by contact count)."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     order = an.order()
     graph = an.graph
     goal = an.task.goal_marking
@@ -61,6 +62,7 @@ def write_scene(task, model, path, poses=(), title=None) -> None:
     import numpy as np
 
     from .geometry import transform
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     plt = _plt()
     s = 1.0 / task.units.mm
     fig, ax = plt.subplots(figsize=(8, 5))

@@ -7,16 +7,21 @@ from compiler.task import load_task
 from .cli import emit_json
 from .progress import bar, callback
 
-HELP = "show a task's contact pairs, transitions and reachable contact states"
+HELP = ("show a task's contact pairs, transitions and reachable contact states, or verify "
+        "and summarise a table file")
 
 
 def add_arguments(p):
-    p.add_argument("task", help="task file (YAML)")
+    p.add_argument("task", help="task file (YAML) or table file (.h5)")
+    p.add_argument("--task", dest="against", metavar="TASK.yaml",
+                   help="with a table file: refuse it unless it was compiled from this task file")
     p.add_argument("--graph", metavar="FILE", help="draw the reachability graph (.png, .svg, .pdf or .dot)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
 
 
 def run(args) -> int:
+    if args.task.endswith((".h5", ".hdf5")):
+        return _inspect_table(args)
     task = load_task(args.task)
     with bar(1, "contact states", enabled=not args.json) as pbar:
         an = analyse(task, progress=callback(pbar))
@@ -62,3 +67,46 @@ def _print_text(r, graph_file) -> None:
           f"{s['seconds']:.2f} s")
     if graph_file:
         print(f"reachability graph written to {graph_file}")
+
+
+def table_report(tf) -> dict:
+    """The `deca inspect TABLE --json` document."""
+    import hashlib
+    meta = tf.meta
+    embedded = hashlib.sha256(tf.task_text.encode("utf-8")).hexdigest()
+    return {
+        "file": tf.path, "format_version": int(meta["format_version"]),
+        "deca_version": meta["deca_version"], "created": meta["created"],
+        "task": meta["task_name"], "task_sha256": meta["task_sha256"],
+        "task_text_matches_hash": embedded == meta["task_sha256"],
+        "content_sha256": meta["content_sha256"], "verified": True,
+        "trajectory": tf.plan["trajectory"], "transitions": tf.plan["transitions"],
+        "policy": tf.plan["policy"], "dead_ends": tf.plan["dead_ends"],
+        "tables": [{"from": sorted(t.marking), "transition": t.transition,
+                    "grid": list(t.arrays["u"].shape[:3]),
+                    "feasible_fraction": float(t.arrays["feasible"].mean())} for t in tf.tables],
+        "stats": __import__("json").loads(meta["stats"]),
+    }
+
+
+def _inspect_table(args) -> int:
+    from compiler.tablefile import read_table_file
+    tf = read_table_file(args.task, task_file=args.against)
+    r = table_report(tf)
+    if args.json:
+        emit_json(r)
+        return 0
+    print(f"table file {r['file']}: format {r['format_version']}, deca {r['deca_version']}, "
+          f"created {r['created']}")
+    print(f"task {r['task']}  sha256 {r['task_sha256'][:16]}...  (embedded task text "
+          f"{'matches' if r['task_text_matches_hash'] else 'DOES NOT match'})")
+    print("checksums verified: chunk Fletcher-32 and content SHA-256 " + r["content_sha256"][:16] + "...")
+    if args.against:
+        print(f"compiled from {args.against}: yes")
+    traj = " -> ".join(("{" + ", ".join(m) + "}") if m else "null" for m in r["trajectory"])
+    print(f"trajectory ({', '.join(r['transitions'])}): {traj}")
+    print(f"policy: {len(r['policy'])} markings; tables: {len(r['tables'])}")
+    for t in r["tables"]:
+        print(f"  {(', '.join(t['from']) or 'null'):<28} {t['transition']:<6} "
+              f"{'x'.join(map(str, t['grid']))}  feasible {t['feasible_fraction']:.3f}")
+    return 0

@@ -1,0 +1,156 @@
+"""Event-trajectory planning and the contingency policy.
+
+Every transition the net can take from a reachable marking gets a cost from the velocity
+synthesis at the configurations where that marking occurs (the state search's samples):
+
+    cost(M -> M') = 1 + 4 (1 - t~) + 5 r + 20 f
+
+  t~  median max-min margin of the command (distance to the nearest constraint hyperplane
+      in u-space, in [0, 1]; 1 means every unwanted transition is as far excluded as can be)
+  r   fraction of those configurations where disabling constraints had to be dropped
+      (unwanted successors are then no longer excluded: the command is riskier)
+  f   fraction where no direction satisfies even the enabling condition strictly
+
+The 1 counts events (shorter trajectories are simpler, §4.1); the weights make one fully
+relaxed transition cost as much as about six clean ones, and an infeasible one as much as
+twenty. A gain is costed where it happens, at the samples of its target state (on the
+boundary of the source state); a loss at the samples of its source state.
+
+From no contact the geometry makes every single contact adjacent, but the part cannot reach
+them all first from where it starts: arcs out of the null marking are kept only to the
+first contacts of guarded straight moves from the initial uncertainty box (guarded.py),
+costed at those contact configurations. The optimal event trajectory is the cheapest path from the initial marking to the
+goal (Dijkstra); the contingency policy is the first transition of the cheapest path from
+every reachable marking to the goal, so that after any unwanted transition the executor
+knows its recovery (the paper's 4-5-3, then 6-7-3 in §5.2).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from .analysis import Analysis
+from .controls import discrete_control
+from .guarded import first_contacts, initial_box, sphere_directions
+from .synthesis import synthesize_batch
+
+GUARDED_STARTS, GUARDED_DIRECTIONS = 16, 160
+
+W_MARGIN, W_RELAXED, W_INFEASIBLE = 4.0, 5.0, 20.0
+
+
+@dataclass(frozen=True)
+class EdgeCost:
+    transition: str          # transition name
+    source: frozenset
+    target: frozenset
+    cost: float
+    median_margin: float     # t~ above
+    relaxed_fraction: float  # r above
+    infeasible_fraction: float  # f above
+    dropped: tuple           # transitions dropped anywhere in the samples (not guaranteed)
+
+
+@dataclass(frozen=True)
+class Plan:
+    trajectory: tuple        # markings from the initial one to the goal
+    transitions: tuple       # transition names along the trajectory
+    policy: dict             # marking -> transition name (every marking that reaches the goal)
+    cost_to_go: dict         # marking -> cost of its cheapest path to the goal
+    dead_ends: tuple         # reachable markings from which the goal cannot be reached
+    edges: dict              # transition name -> EdgeCost
+    support: dict            # marking -> (k, 3) configurations its table must cover
+
+
+def null_support(an: Analysis) -> dict:
+    """First contacts of guarded moves from the initial box: target marking -> configurations."""
+    starts = initial_box(an.task, GUARDED_STARTS)
+    qc, marks = first_contacts(an.model, starts, sphere_directions(GUARDED_DIRECTIONS),
+                               an.task.lever)
+    out: dict = {}
+    for q, m in zip(qc, marks):
+        if m and m in an.graph:
+            out.setdefault(m, []).append(q)
+    return {m: np.array(v) for m, v in out.items()}, starts
+
+
+def support(an: Analysis):
+    """Configurations per marking for costs and tables (null: the guarded-move region)."""
+    sup = {m: an.space.samples[m] for m in an.graph.nodes if m in an.space.samples}
+    hits, starts = null_support(an)
+    null = frozenset()
+    if null in an.graph:
+        sup[null] = np.vstack([starts] + list(hits.values())) if hits else starts
+    return sup, hits
+
+
+def edge_costs(an: Analysis, recoverable=None, sup=None, hits=None) -> dict:
+    """Cost every transition between reachable markings (see the module docstring)."""
+    if sup is None:
+        sup, hits = support(an)
+    out = {}
+    lever = an.task.lever
+    can_reach = _reaches_goal(an)
+    prefer = frozenset(recoverable if recoverable is not None else can_reach)
+    for m in an.graph.nodes:
+        for t in an.net.place_enabled(m):
+            if t.target not in an.graph:
+                continue
+            if not m:                     # from no contact: guarded-move first contacts only
+                Q = hits.get(t.target)
+            elif t.delta > 0:             # a gain happens on the target's configurations
+                Q = sup.get(t.target)
+            else:                         # a loss on the source's
+                Q = sup.get(m)
+            if Q is None or not len(Q):
+                continue
+            control = discrete_control(an.net, m, t)
+            res = synthesize_batch(an.model, control, Q, lever, recoverable=prefer)
+            relaxed = res.dropped.any(axis=1)
+            margin = float(np.median(res.t))
+            r, f = float(relaxed.mean()), float((~res.feasible).mean())
+            names = sorted({control.rows[k].transition for k in np.flatnonzero(res.dropped.any(0))})
+            cost = 1.0 + W_MARGIN * (1.0 - margin) + W_RELAXED * r + W_INFEASIBLE * f
+            out[t.name] = EdgeCost(t.name, m, t.target, cost, margin, r, f, tuple(names))
+    return out
+
+
+def _reaches_goal(an: Analysis) -> frozenset:
+    goal = an.task.goal_marking
+    if goal not in an.graph:
+        return frozenset()
+    return frozenset(nx.ancestors(an.graph, goal) | {goal})
+
+
+def plan(an: Analysis) -> Plan:
+    """Optimal event trajectory and contingency policy from the edge costs."""
+    sup, hits = support(an)
+    edges = edge_costs(an, sup=sup, hits=hits)
+    goal, initial = an.task.goal_marking, an.initial
+    g = nx.DiGraph()
+    g.add_nodes_from(an.graph.nodes)
+    for e in edges.values():
+        g.add_edge(e.source, e.target, weight=e.cost, transition=e.transition)
+    if goal not in g:
+        return Plan((), (), {}, {}, tuple(sorted(g.nodes, key=_key)), edges, sup)
+    # cheapest path from every marking to the goal: Dijkstra on the reversed graph
+    dist, paths = nx.single_source_dijkstra(g.reverse(copy=False), goal, weight="weight")
+    policy = {}
+    for m, path in paths.items():
+        if m == goal:
+            continue
+        nxt = path[-2]          # reversed path: goal ... m; the step after m is path[-2]
+        policy[m] = g.edges[m, nxt]["transition"]
+    dead = tuple(sorted((m for m in g.nodes if m not in dist), key=_key))
+    if initial in dist:
+        traj = tuple(reversed(paths[initial]))
+        names = tuple(g.edges[a, b]["transition"] for a, b in zip(traj, traj[1:]))
+    else:
+        traj, names = (), ()
+    return Plan(traj, names, policy, dict(dist), dead, edges, sup)
+
+
+def _key(m):
+    return (len(m), sorted(m))

@@ -1,0 +1,184 @@
+"""The table file: one HDF5 file per task, written atomically, verified on load.
+
+Layout (format version 1):
+  /                attrs: format="deca-table", format_version, deca_version, task_name,
+                   task_sha256, created, lever_mm, units, solver, stats, content_sha256
+  /task/yaml       the task file's full text (the runtime needs only the table file)
+  /net/json        places, transitions, reachable markings
+  /plan/json       optimal event trajectory, contingency policy, edge costs, dead ends
+  /tables/NNN      attrs: marking, transition, rows, lo, hi, shape
+                   datasets u, t, feasible, dropped, smooth (chunked, lzf, Fletcher-32)
+
+Fletcher-32 checksums catch corrupted chunks when read; content_sha256, a SHA-256 over
+every dataset's bytes and every table's attributes, catches any other change (tampering,
+truncation that still opens). Writes go to a temporary file in the same directory, then
+os.replace: an interrupted compile leaves no half-written table. h5py and numpy only.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import TableError
+
+FORMAT = "deca-table"
+FORMAT_VERSION = 1
+ARRAYS = ("u", "t", "feasible", "dropped", "smooth")
+
+
+@dataclass(frozen=True)
+class TableRecord:
+    marking: frozenset
+    transition: str
+    rows: list             # [{transition, pair, delta, kind, target}]
+    lo: tuple
+    hi: tuple
+    arrays: dict           # name -> numpy array
+
+
+@dataclass(frozen=True)
+class TableFile:
+    path: str
+    meta: dict             # root attributes (decoded)
+    task_text: str
+    net: dict
+    plan: dict
+    tables: list           # [TableRecord]
+
+
+def _digest(h, name, arr):
+    arr = np.ascontiguousarray(arr)
+    if arr.dtype == bool:  # stored as uint8
+        arr = arr.astype(np.uint8)
+    h.update(name.encode())
+    h.update(str(arr.dtype).encode())
+    h.update(str(arr.shape).encode())
+    h.update(arr.tobytes())
+
+
+def content_hash(task_text, net_json, plan_json, tables) -> str:
+    h = hashlib.sha256()
+    for part in (task_text, net_json, plan_json):
+        h.update(part.encode())
+    for k, rec in enumerate(tables):
+        h.update(json.dumps(_table_attrs(rec), sort_keys=True).encode())
+        for name in ARRAYS:
+            _digest(h, f"{k}/{name}", rec.arrays[name])
+    return h.hexdigest()
+
+
+def _table_attrs(rec: TableRecord) -> dict:
+    return {"marking": sorted(rec.marking), "transition": rec.transition, "rows": rec.rows,
+            "lo": list(map(float, rec.lo)), "hi": list(map(float, rec.hi))}
+
+
+def write_table_file(path, *, task, net: dict, plan: dict, tables: list, solver: dict,
+                     stats: dict) -> int:
+    """Write atomically; returns the file size in bytes."""
+    import h5py
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    net_json, plan_json = json.dumps(net, sort_keys=True), json.dumps(plan, sort_keys=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update({
+                "format": FORMAT, "format_version": FORMAT_VERSION, "deca_version": __version__,
+                "task_name": task.name, "task_sha256": task.sha256,
+                "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                "lever_mm": task.lever,
+                "units": json.dumps({"length": task.units.length, "angle": task.units.angle}),
+                "solver": json.dumps(solver, sort_keys=True),
+                "stats": json.dumps(stats, sort_keys=True),
+                "content_sha256": content_hash(task.text, net_json, plan_json, tables)})
+            f.create_dataset("task/yaml", data=task.text)
+            f.create_dataset("net/json", data=net_json)
+            f.create_dataset("plan/json", data=plan_json)
+            for k, rec in enumerate(tables):
+                g = f.create_group(f"tables/{k:03d}")
+                for key, value in _table_attrs(rec).items():
+                    g.attrs[key] = json.dumps(value)
+                for name in ARRAYS:
+                    arr = np.ascontiguousarray(rec.arrays[name])
+                    if arr.dtype == bool:
+                        arr = arr.astype(np.uint8)
+                    g.create_dataset(name, data=arr, chunks=True, compression="lzf",
+                                     shuffle=True, fletcher32=True)
+            f.flush()
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path.stat().st_size
+
+
+def read_table_file(path, task_file=None) -> TableFile:
+    """Load and verify a table file; with task_file, refuse one compiled from another task."""
+    import h5py
+
+    path = Path(path)
+    if not path.exists():
+        raise TableError(f"{path}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise TableError(f"{path}: not a deca table file (cannot open as HDF5: "
+                         f"{str(exc).splitlines()[0]})") from None
+    try:
+        with f:
+            if f.attrs.get("format") != FORMAT:
+                raise TableError(f"{path}: not a deca table file (no '{FORMAT}' format mark)")
+            version = int(f.attrs.get("format_version", -1))
+            if version != FORMAT_VERSION:
+                raise TableError(f"{path}: table format version {version}; this deca "
+                                 f"({__version__}) reads version {FORMAT_VERSION}: recompile")
+            meta = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+            task_text = f["task/yaml"][()].decode()
+            net_json, plan_json = f["net/json"][()].decode(), f["plan/json"][()].decode()
+            tables = []
+            for key in sorted(f["tables"]) if "tables" in f else []:
+                g = f["tables"][key]
+                attrs = {k: json.loads(g.attrs[k]) for k in ("marking", "transition", "rows", "lo", "hi")}
+                arrays = {}
+                for name in ARRAYS:
+                    try:
+                        arrays[name] = g[name][()]
+                    except OSError as exc:
+                        raise TableError(f"{path}: corrupt data in /tables/{key}/{name} "
+                                         f"({str(exc).splitlines()[0]}): recompile") from None
+                for name in ("feasible", "smooth"):
+                    arrays[name] = arrays[name].astype(bool)
+                tables.append(TableRecord(frozenset(attrs["marking"]), attrs["transition"],
+                                          attrs["rows"], tuple(attrs["lo"]), tuple(attrs["hi"]),
+                                          arrays))
+    except TableError:
+        raise
+    except (OSError, KeyError, ValueError, UnicodeDecodeError) as exc:
+        raise TableError(f"{path}: damaged or incomplete table file "
+                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+    digest = content_hash(task_text, net_json, plan_json, tables)
+    if digest != meta.get("content_sha256"):
+        raise TableError(f"{path}: contents changed since the table was written "
+                         f"(SHA-256 mismatch): recompile it")
+    if task_file is not None:
+        text = Path(task_file).read_text(encoding="utf-8")
+        sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
+        if sha != meta["task_sha256"]:
+            raise TableError(f"{path} was compiled from a different task file than "
+                             f"{task_file} (task SHA-256 {meta['task_sha256'][:12]}... in the "
+                             f"table, {sha[:12]}... on disk): recompile with deca compile "
+                             f"{task_file}")
+    return TableFile(str(path), meta, task_text, json.loads(net_json), json.loads(plan_json),
+                     tables)

@@ -1,0 +1,95 @@
+"""Velocity tables: the optimal command over a grid of q for each (marking, next transition).
+
+For each pair the grid covers the configurations where the marking occurs (the state
+search's samples), padded, inside the compile region. At every node the max-min problem is
+solved exactly (synthesis.synthesize_batch, relaxing when infeasible); the node stores the
+unit command u = W qdot, the margin t, feasibility and which disabling rows were dropped.
+Each grid cell also gets a `smooth` flag: its eight corners are feasible, were relaxed the
+same way, and point within JUMP_DEG of each other. The runtime interpolates only inside
+smooth cells and takes the nearest valid node elsewhere (near t = 0 the optimal direction
+is ill-conditioned and can jump).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controls import DiscreteControl
+from .synthesis import synthesize_batch
+
+JUMP_DEG = 20.0
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    lo: tuple        # (x mm, y mm, alpha rad) of the first node
+    hi: tuple        # of the last node
+    shape: tuple     # (nx, ny, nalpha)
+
+    def axes(self):
+        return [np.linspace(lo, hi, n) for lo, hi, n in zip(self.lo, self.hi, self.shape)]
+
+    def nodes(self) -> np.ndarray:
+        X, Y, A = np.meshgrid(*self.axes(), indexing="ij")
+        return np.stack([X.ravel(), Y.ravel(), A.ravel()], 1)
+
+
+@dataclass(frozen=True)
+class TableData:
+    marking: frozenset
+    transition: str
+    control: DiscreteControl
+    grid: GridSpec
+    u: np.ndarray          # (nx, ny, na, 3) float32, unit command in u-space
+    t: np.ndarray          # (nx, ny, na) float32, max-min margin
+    feasible: np.ndarray   # (nx, ny, na) bool
+    dropped: np.ndarray    # (nx, ny, na) uint32, bit k set when row k was dropped
+    smooth: np.ndarray     # (nx-1, ny-1, na-1) bool, safe to interpolate inside
+
+
+def grid_for(samples: np.ndarray, region, shape, uncertainty) -> GridSpec:
+    """A box around a marking's sample configurations, padded, clipped to the region."""
+    lo, hi = samples.min(0), samples.max(0)
+    span = np.array([r[1] - r[0] for r in region])
+    floor = np.maximum(np.asarray(uncertainty, float), 0.02 * span)  # never a flat box
+    pad = np.maximum(0.1 * (hi - lo), floor)
+    lo = np.maximum(lo - pad, [r[0] for r in region])
+    hi = np.minimum(hi + pad, [r[1] for r in region])
+    return GridSpec(tuple(lo.tolist()), tuple(hi.tolist()), tuple(int(n) for n in shape))
+
+
+def compute_table(model, control: DiscreteControl, grid: GridSpec, lever: float,
+                  recoverable=frozenset()) -> TableData:
+    Q = grid.nodes()
+    res = synthesize_batch(model, control, Q, lever, recoverable=recoverable)
+    shape = grid.shape
+    bits = (res.dropped.astype(np.uint32) << np.arange(res.dropped.shape[1], dtype=np.uint32)).sum(1)
+    u = res.u.reshape(shape + (3,)).astype(np.float32)
+    feasible = res.feasible.reshape(shape)
+    dropped = bits.reshape(shape).astype(np.uint32)
+    return TableData(control.marking, control.chosen.name, control, grid, u,
+                     res.t.reshape(shape).astype(np.float32), feasible, dropped,
+                     smooth_cells(u, feasible, dropped))
+
+
+def smooth_cells(u, feasible, dropped, jump_deg: float = JUMP_DEG) -> np.ndarray:
+    """Cells whose 8 corners are feasible, equally relaxed and within jump_deg of each other."""
+    corners = [(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+
+    def sl(a, c):
+        nx, ny, na = a.shape[:3]
+        return a[c[0]:nx - 1 + c[0], c[1]:ny - 1 + c[1], c[2]:na - 1 + c[2]]
+
+    ok = np.ones(tuple(n - 1 for n in feasible.shape), bool)
+    d0 = sl(dropped, corners[0])
+    mean = np.zeros(ok.shape + (3,))
+    for c in corners:
+        ok &= sl(feasible, c) & (sl(dropped, c) == d0)
+        mean += sl(u, c)
+    norm = np.linalg.norm(mean, axis=-1, keepdims=True)
+    mean = mean / np.maximum(norm, 1e-12)
+    cos_half = np.cos(np.radians(jump_deg) / 2)
+    for c in corners:
+        ok &= np.einsum("...i,...i->...", sl(u, c), mean) >= cos_half
+    return ok

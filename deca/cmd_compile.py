@@ -1,0 +1,130 @@
+"""deca compile TASK.yaml: plan, policy and velocity tables, written to one table file."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from compiler.compile import compile_task, write_result
+from compiler.errors import DecaError
+from compiler.model import marking_list
+from compiler.task import load_task
+
+from .cli import emit_json
+from .progress import bar
+
+HELP = "compile a task file into its event plan, contingency policy and velocity tables"
+
+
+def add_arguments(p):
+    p.add_argument("task", help="task file (YAML)")
+    p.add_argument("-o", "--output", metavar="FILE", help="table file to write (default tables/NAME.h5)")
+    p.add_argument("--grid", metavar="N", help="grid nodes per axis, N or NX,NY,NA (default: the task file's compile.grid)")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="processes for the tables (default 1)")
+    p.add_argument("--json", action="store_true", help="print the compile report as JSON")
+
+
+def _grid(text):
+    if text is None:
+        return None
+    try:
+        parts = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise DecaError(f"--grid {text}: give N or NX,NY,NA as whole numbers") from None
+    if len(parts) == 1:
+        parts = parts * 3
+    if len(parts) != 3 or min(parts) < 2 or max(parts) > 512:
+        raise DecaError(f"--grid {text}: need 1 or 3 values between 2 and 512")
+    return tuple(parts)
+
+
+def run(args) -> int:
+    grid = _grid(args.grid)
+    if args.workers < 1:
+        raise DecaError("--workers must be at least 1")
+    task = load_task(args.task)                      # validate before any work
+    out = Path(args.output) if args.output else Path("tables") / f"{task.name}.h5"
+    t0 = time.perf_counter()
+    bars = {}
+
+    def progress(stage, done, total):
+        if stage not in bars:
+            for b in bars.values():
+                b.close()
+            bars[stage] = bar(total, stage, enabled=not args.json)
+        b = bars[stage]
+        b.total = total
+        b.n = done
+        b.refresh()
+
+    try:
+        result = compile_task(task, grid=grid, workers=args.workers, progress=progress)
+    finally:
+        for b in bars.values():
+            b.close()
+    size = write_result(out, result)
+    report = compile_report(result, out, size, time.perf_counter() - t0)
+    if args.json:
+        emit_json(report)
+    else:
+        _print_text(report)
+    return 0
+
+
+def compile_report(result, out, size, seconds) -> dict:
+    an, plan = result.analysis, result.plan
+    order = an.order()
+    by_name = an.net.by_name
+    tables = []
+    for rec, acc in zip(result.tables, result.accuracy["tables"]):
+        a = rec.arrays
+        dropped_rows = [r["transition"] for k, r in enumerate(rec.rows)
+                        if ((a["dropped"] >> k) & 1).any()]
+        tables.append({"from": marking_list(rec.marking, order), "transition": rec.transition,
+                       "to": marking_list(by_name[rec.transition].target, order),
+                       "grid": list(a["u"].shape[:3]),
+                       "lo": result.task.q_out(rec.lo), "hi": result.task.q_out(rec.hi),
+                       "feasible_fraction": float(a["feasible"].mean()),
+                       "relaxed_fraction": float((a["dropped"] != 0).mean()),
+                       "smooth_fraction": float(a["smooth"].mean()),
+                       "dropped": dropped_rows,
+                       "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n")}})
+    acc = result.accuracy["overall"]
+    return {
+        "task": result.task.name, "file": str(out), "task_sha256": result.task.sha256,
+        "markings": len(an.space.markings), "reachable": an.graph.number_of_nodes(),
+        "transitions": len(an.net.transitions),
+        "trajectory": [marking_list(m, order) for m in plan.trajectory],
+        "trajectory_transitions": list(plan.transitions),
+        "policy": {_label(m, order): _label(by_name[t].target, order)
+                   for m, t in sorted(plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))},
+        "dead_ends": [marking_list(m, order) for m in plan.dead_ends],
+        "tables": tables,
+        "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n")},
+        "seconds": round(seconds, 3),
+        "stage_seconds": {k: round(v, 3) for k, v in result.seconds.items()},
+        "bytes": int(size),
+    }
+
+
+def _label(m, order):
+    return ",".join(marking_list(m, order)) or "null"
+
+
+def _print_text(r) -> None:
+    print(f"compiled {r['task']} -> {r['file']}  ({r['bytes'] / 1e6:.2f} MB, {r['seconds']:.1f} s)")
+    print(f"contact states: {r['markings']} realizable, {r['reachable']} reachable; "
+          f"{r['transitions']} transitions")
+    traj = " -> ".join(("{" + ", ".join(m) + "}") if m else "null" for m in r["trajectory"])
+    print(f"optimal event trajectory ({', '.join(r['trajectory_transitions'])}):\n  {traj}")
+    print(f"contingency policy: {len(r['policy'])} markings; goal unreachable from "
+          f"{len(r['dead_ends'])}")
+    print(f"\n  {'from':<28} {'next':<6} {'grid':<10} {'feasible':>8} {'relaxed':>8}  dropped")
+    for t in r["tables"]:
+        frm = ",".join(t["from"]) or "null"
+        print(f"  {frm:<28} {t['transition']:<6} {'x'.join(map(str, t['grid'])):<10} "
+              f"{t['feasible_fraction']:>8.3f} {t['relaxed_fraction']:>8.3f}  "
+              f"{', '.join(t['dropped']) or '-'}")
+    a = r["accuracy_deg"]
+    if a["n"]:
+        print(f"\ninterpolation vs exact at {a['n']} realizable configurations off the grid: "
+              f"median {a['median']:.3f} deg, p95 {a['p95']:.3f} deg, max {a['max']:.2f} deg")

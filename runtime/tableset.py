@@ -1,0 +1,43 @@
+"""A loaded table file, ready for the executor: policy and interpolating tables by marking.
+
+numpy (and h5py, to read the file) only: no cvxpy, no networkx.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from compiler.interp import Table
+from compiler.tablefile import TableFile, read_table_file
+
+
+@dataclass(frozen=True)
+class Entry:
+    """What the executor needs for one marking of the policy."""
+
+    marking: frozenset
+    transition: str          # the policy's next transition
+    target: frozenset        # the marking it leads to
+    table: Table             # the velocity field for (marking, transition)
+    rows: tuple              # the inequality rows (dicts), rows[0] enabling
+
+
+class TableSet:
+    def __init__(self, tf: TableFile):
+        self.file = tf
+        self.goal = frozenset(tf.net["goal"])
+        self.initial = frozenset(tf.net["initial"])
+        self.trajectory = tuple(frozenset(m) for m in tf.plan["trajectory"])
+        self.known = frozenset(frozenset(m) for m in tf.net["reachable"])
+        targets = {p["transition"]: frozenset(p["to"]) for p in tf.plan["policy"]}
+        self.entries = {}
+        for rec in tf.tables:
+            a = rec.arrays
+            self.entries[rec.marking] = Entry(
+                rec.marking, rec.transition, targets.get(rec.transition, frozenset()),
+                Table(rec.lo, rec.hi, a["u"], a["t"], a["feasible"], a["dropped"], a["smooth"]),
+                tuple(rec.rows))
+        self.lever = float(tf.meta["lever_mm"])
+
+    @classmethod
+    def load(cls, path, task_file=None) -> "TableSet":
+        return cls(read_table_file(path, task_file=task_file))
