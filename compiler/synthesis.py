@@ -1,0 +1,482 @@
+"""Velocity synthesis: the max-min problem (20) with the magnitude condition (21).
+
+With the unit rows g_k of compiler.controls (u = W q-dot, W = diag(1, 1, l)):
+
+    maximize t  subject to  g_k . u >= t  (k = 1..m),   ||u|| <= 1.
+
+u = 0, t = 0 is always feasible, so t* >= 0. By duality (Gilbert, Wolfe)
+
+    t* = dist(0, conv{g_k}) = ||p*||,   u* = p* / ||p*||      when 0 is not in the hull,
+    t* = 0, u* = 0                                             when it is.
+
+The problem equals the paper's (20)-(21) whenever t* > 0 (the optimum then lies on the
+sphere ||u|| = 1). The command is strictly feasible -- the chosen transition enabled (17),
+every other disabled (18, 19), with a margin -- exactly when t* > tol; t <= tol is
+infeasible (never "t < 0": the SOCP cannot return a negative optimum).
+
+Two independent solvers:
+
+* maxmin_exact: the min-norm point of the hull, by enumerating supports. In R^3 a nonzero
+  p* lies on a face of dimension <= 2, so it is the min-norm point of the convex hull of
+  one, two or three rows, and t* = min over supports S of dist(0, conv S). Every quantity
+  comes from the Gram matrix K = G G^T, so the enumeration is a few elementwise array
+  operations on (N, #supports), vectorised over a whole batch. The winner is then checked
+  in coordinates: u = p/||p||, margin = min_k g_k . u; the optimality condition
+  p . (g_k - p) >= -eps for all k certifies it. Uncertified instances with margin > -eps
+  (near-degenerate, t ~ 0) fall back to the max over every support's direction of
+  min_k g_k . u, which is exact because the optimal direction is among them.
+* ClarabelMaxMin: the SOCP in cvxpy, solved by Clarabel, with G a DPP Parameter so a
+  re-solve skips canonicalisation: the reference for the differential tests and the
+  online baseline.
+
+Relaxation (the paper drops inequality (35) in §4.2 and t11 in §5.1 by hand): when the full
+set is infeasible, drop the fewest *disabling* rows (never the enabling row) that make it
+strictly feasible; among drops of equal size prefer those whose dropped transitions all
+lead to `recoverable` markings (fewest non-recoverable first), then the largest margin t.
+The dropped transitions are no longer guaranteed not to fire.
+
+What is returned when no direction is strictly feasible:
+* the enabling row is a zero vector (a_i W^-1 = 0: q-dot has no first-order effect on the
+  pair to change): nothing can enable the transition; u = q-dot = 0, t = 0,
+  feasible = False, dropped = () -- dropping rows cannot help;
+* a disabling row is a zero vector: the first-order test cannot guarantee that transition
+  either way; it is reported as dropped (not guaranteed) and left out of the max-min;
+* otherwise the enabling row alone is always strictly feasible (u = g_enabling, t = 1), so
+  relaxation always ends with feasible = True; with relaxation switched off
+  (maxmin_exact / ClarabelMaxMin directly) an infeasible instance returns t = 0, u = 0,
+  the SOCP's own optimum.
+"""
+from __future__ import annotations
+
+import functools
+import itertools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controls import ENABLING, ZERO_ROW, DiscreteControl, row_vectors, w_inverse
+
+CHUNK = 1024          # instances per vectorised block (keeps the (n, #supports) arrays in cache)
+EPS_OPT = 1e-12       # optimality condition p . (g_k - p) >= -EPS_OPT (rows have unit length)
+EPS_DEGEN = 1e-14     # squared edge length / relative triangle area below which it is degenerate
+EPS_ZERO = 1e-15      # ||p|| below this: the origin lies on the hull
+NEAR_ZERO = 1e-8      # squared distances below this are re-ranked in coordinates
+BIG = 1e300           # added to a support's squared distance to rule it out
+
+
+# --- exact solver ----------------------------------------------------------------------
+@functools.lru_cache(maxsize=None)
+def _supports(m: int):
+    """Index tables of every support of 1, 2, 3 rows out of m, in that order."""
+    i2, j2 = (np.array(v, dtype=np.intp).reshape(-1) for v in
+              zip(*itertools.combinations(range(m), 2))) if m >= 2 else (np.zeros(0, np.intp),) * 2
+    if m >= 3:
+        i3, j3, k3 = (np.array(v, dtype=np.intp) for v in zip(*itertools.combinations(range(m), 3)))
+    else:
+        i3 = j3 = k3 = np.zeros(0, np.intp)
+    rows = np.concatenate([np.stack([np.arange(m)] * 3, 1),
+                           np.stack([i2, j2, j2], 1), np.stack([i3, j3, k3], 1)]).astype(np.intp)
+    pair = np.zeros((m, m), np.intp)
+    pair[i2, j2] = np.arange(len(i2))
+    member = np.zeros((len(rows), m), bool)
+    member[np.arange(len(rows))[:, None], rows] = True
+    return {"m": m, "i2": i2, "j2": j2, "i3": i3, "j3": j3, "k3": k3, "rows": rows,
+            "p_ij": pair[i3, j3], "p_ik": pair[i3, k3], "p_jk": pair[j3, k3],
+            "member": member, "member_f": member.astype(np.float64), "n1": m, "n2": len(i2), "n3": len(i3)}
+
+
+def _table(G, valid, sup):
+    """Squared distance from 0 to conv(S) for each support S whose foot lies inside it.
+
+    Support-major layout (C, n), so that gathers run along contiguous rows. Returns
+    (d2, lam, s, t): d2 (C, n) is >= BIG where the affine foot falls outside S, S is
+    degenerate, or S touches an invalid row; lam (C2, n) and s, t (C3, n) are the affine
+    coordinates of the foot on the edges and triangles (see _directions).
+    """
+    n, m, _ = G.shape
+    Gt = np.ascontiguousarray(G.transpose(2, 1, 0))                 # (3, m, n)
+    d = np.einsum("dmn,dmn->mn", Gt, Gt)                            # K_ii (m, n)
+    parts = [d]
+    lam = s = t = None
+    i2, j2 = sup["i2"], sup["j2"]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if sup["n2"]:
+            kp = (Gt[0].take(i2, 0) * Gt[0].take(j2, 0) + Gt[1].take(i2, 0) * Gt[1].take(j2, 0)
+                  + Gt[2].take(i2, 0) * Gt[2].take(j2, 0))         # K_ij over pairs (C2, n)
+            # edges: p = g_i + lam (g_j - g_i), lam = (K_ii - K_ij) / |g_j - g_i|^2
+            kii, kjj = d.take(i2, 0), d.take(j2, 0)
+            num = kii - kp
+            dd = num + kjj - kp
+            lam = num / dd
+            bad = ~((dd > EPS_DEGEN * (kii + kjj)) & (lam > 0.0) & (lam < 1.0))
+            parts.append(kii - lam * num + bad * BIG)
+        # triangles: p = g_i + s e1 + t e2, e1 = g_j - g_i, e2 = g_k - g_i, p . e1 = p . e2 = 0
+        if sup["n3"]:
+            kii = d.take(sup["i3"], 0)
+            kij, kik, kjk = kp.take(sup["p_ij"], 0), kp.take(sup["p_ik"], 0), kp.take(sup["p_jk"], 0)
+            b1, b2 = kii - kij, kii - kik                      # -g_i . e1, -g_i . e2
+            a11 = d.take(sup["j3"], 0) - kij + b1              # e1 . e1
+            a22 = d.take(sup["k3"], 0) - kik + b2              # e2 . e2
+            a12 = kjk - kij + b2                               # e1 . e2
+            det = a11 * a22 - a12 * a12
+            s = (b1 * a22 - b2 * a12) / det
+            t = (a11 * b2 - a12 * b1) / det
+            bad = ~((det > EPS_DEGEN * a11 * a22) & (s > 0.0) & (t > 0.0) & (s + t < 1.0))
+            parts.append(kii - s * b1 - t * b2 + bad * BIG)
+    d2 = np.concatenate(parts, axis=0)
+    np.nan_to_num(d2, copy=False, nan=BIG, posinf=BIG)
+    if valid is not None and not valid.all():
+        d2 += (sup["member_f"] @ (~valid).T.astype(np.float64)) * BIG
+    return d2, lam, s, t
+
+
+def _directions(G, tab, sup, which, rows_of=None):
+    """Unit direction u (n, 3) of support which[n] for instance n, computed stably.
+
+    vertex: g_i/|g_i|; edge: the foot p = g_i + lam (g_j - g_i), re-orthogonalised against
+    g_j - g_i (so g_i.u = g_j.u to rounding even when p is tiny); triangle: the plane
+    normal (g_j - g_i) x (g_k - g_i), oriented towards g_i. rows_of[n] is the row of the
+    table arrays belonging to G[n] (default n). Where the foot is the origin, u = 0.
+    """
+    _, lam, _, _ = tab
+    n = len(which)
+    ar = np.arange(n)
+    tr = ar if rows_of is None else rows_of
+    m, n2 = sup["n1"], sup["n2"]
+    rows = sup["rows"][which]
+    gi, gj, gk = (G[ar, rows[:, r]] for r in range(3))
+    u = gi.copy()
+    e = (which >= m) & (which < m + n2)
+    if e.any():
+        le = lam[which[e] - m, tr[e]][:, None]
+        d = gj[e] - gi[e]
+        pe = gi[e] + le * d
+        dd = np.einsum("nd,nd->n", d, d)[:, None]
+        for _ in range(2):
+            pe = pe - np.einsum("nd,nd->n", pe, d)[:, None] / dd * d
+        u[e] = pe
+    f = which >= m + n2
+    if f.any():
+        nf = np.cross(gj[f] - gi[f], gk[f] - gi[f])
+        side = np.einsum("nd,nd->n", nf, gi[f])
+        u[f] = nf * np.where(side < 0, -1.0, 1.0)[:, None]
+    norm = np.sqrt(np.einsum("nd,nd->n", u, u))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = u / norm[:, None]
+    u[~(norm > EPS_ZERO) | ~np.isfinite(u).all(1)] = 0.0
+    return u
+
+
+def _margins(G, valid, u):
+    proj = np.einsum("nmd,nd->nm", G, u)
+    if valid is not None:
+        proj = np.where(valid, proj, np.inf)
+    return proj.min(axis=1)
+
+
+def _pick(G, valid, tab, sup, allowed=None):
+    """The argmin support, its direction and margin, and whether it is certified optimal."""
+    n, m, _ = G.shape
+    d2 = tab[0]
+    if allowed is not None:
+        d2 = d2 + (~allowed * BIG)[:, None]
+    best = np.argmin(d2, axis=0)
+    ar = np.arange(n)
+    dmin = d2[best, ar]
+    none = ~(dmin < BIG / 2)                                        # no valid row at all
+    u = _directions(G, tab, sup, best)
+    # |p| = g_i . u for the support's own first row (all its rows tie)
+    own = np.einsum("nd,nd->n", G[ar, sup["rows"][best, 0]], u)
+    zero = ~(own > EPS_ZERO) | none
+    u[zero] = 0.0
+    margin = _margins(G, valid, u)
+    margin[zero] = 0.0
+    # optimality condition p . (g_k - p) >= -eps for every valid k, p = |p| u
+    certified = ~zero & (own * (margin - own) >= -EPS_OPT) & (dmin > NEAR_ZERO)
+    return margin, u, certified, none, dmin
+
+
+def _fallback(G, valid, tab, sup, idx, allowed=None):
+    """Exact by brute force: the best of every support's direction (used when uncertified)."""
+    n, m, _ = G.shape
+    C = len(sup["rows"])
+    which = np.tile(np.arange(C), n)
+    inst = np.repeat(np.arange(n), C)
+    U = _directions(G[inst], tab, sup, which, np.repeat(idx, C))
+    marg = _margins(G[inst], None if valid is None else valid[inst], U).reshape(n, C)
+    usable = np.ones((n, C), bool)
+    if valid is not None:   # a support touching an invalid row is not a direction here
+        usable &= ~((~valid).astype(np.float64) @ sup["member_f"].T > 0)
+    if allowed is not None:
+        usable &= allowed
+    marg = np.where(usable, marg, -np.inf)
+    best = np.argmax(marg, axis=1)
+    ar = np.arange(n)
+    return marg[ar, best], U.reshape(n, C, 3)[ar, best]
+
+
+def _solve_block(G, valid, tab, sup, allowed=None):
+    """(t, u) of one block given its support table; t >= 0, u = 0 where t = 0."""
+    margin, u, certified, none, dmin = _pick(G, valid, tab, sup, allowed)
+    # uncertified and possibly feasible, or too close to 0 for the Gram distances to rank
+    redo = ~certified & ~none & ((margin > -1e-7) | (dmin < NEAR_ZERO))
+    if redo.any():
+        ri = np.flatnonzero(redo)
+        vr = None if valid is None else valid[ri]
+        mr, ur = _fallback(G[ri], vr, tab, sup, ri, allowed)
+        better = mr > margin[ri]
+        margin[ri[better]], u[ri[better]] = mr[better], ur[better]
+    t = np.maximum(margin, 0.0)
+    u[t <= 0.0] = 0.0
+    return t, u
+
+
+def maxmin_exact(G, valid=None):
+    """max t s.t. G[n] u >= t, ||u|| <= 1, for a batch: G (N, m, 3), valid (N, m) bool.
+
+    Rows with valid False (padding, dropped constraints) are ignored. Returns t (N,) >= 0
+    and u (N, 3): u = p*/||p*|| when t > 0; t = 0 and u = 0 when the origin lies in the
+    hull of the valid rows (no strictly feasible direction) or no row is valid.
+    """
+    G = np.asarray(G, float)
+    if G.ndim == 2:
+        G = G[None]
+    N, m, _ = G.shape
+    if valid is not None:
+        valid = np.broadcast_to(np.asarray(valid, bool), (N, m))
+        if valid.all():
+            valid = None
+    t = np.zeros(N)
+    u = np.zeros((N, 3))
+    if m == 0:
+        return t, u
+    sup = _supports(m)
+    for a in range(0, N, CHUNK):
+        b = min(N, a + CHUNK)
+        Gb = G[a:b]
+        vb = None if valid is None else np.ascontiguousarray(valid[a:b])
+        t[a:b], u[a:b] = _solve_block(Gb, vb, _table(Gb, vb, sup), sup)
+    return t, u
+
+
+# --- reference solver: cvxpy + Clarabel -------------------------------------------------
+class ClarabelMaxMin:
+    """The same SOCP through cvxpy and Clarabel; G is a DPP Parameter (one instance per m).
+
+    The first solve canonicalises; every later solve only substitutes G. Settings are
+    passed to Clarabel unchanged (e.g. tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12).
+    """
+
+    def __init__(self, m: int, **clarabel_settings):
+        import cvxpy as cp  # imported here: the table executor must not need cvxpy
+
+        self.m = m
+        self.settings = dict(clarabel_settings)
+        self._G = cp.Parameter((m, 3), name="G")
+        self._u = cp.Variable(3, name="u")
+        self._t = cp.Variable(name="t")
+        cons = [self._G @ self._u >= self._t, cp.norm(self._u, 2) <= 1]
+        self.problem = cp.Problem(cp.Maximize(self._t), cons)
+        assert self.problem.is_dcp(dpp=True)
+        self._cp = cp
+
+    def solve(self, G):
+        """(t, u, seconds) for one instance G (m, 3); t is clipped at 0 (never negative)."""
+        G = np.asarray(G, float).reshape(self.m, 3)
+        self._G.value = G
+        t0 = time.perf_counter()
+        self.problem.solve(solver=self._cp.CLARABEL, **self.settings)
+        seconds = time.perf_counter() - t0
+        status = self.problem.status
+        if status not in ("optimal", "optimal_inaccurate"):
+            raise RuntimeError(f"Clarabel returned status {status!r}")
+        u = np.asarray(self._u.value, float)
+        t = float(self._t.value)
+        return max(t, 0.0), u, seconds
+
+
+TIGHT = dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, tol_ktratio=1e-10,
+             max_iter=200)
+
+
+@functools.lru_cache(maxsize=None)
+def _clarabel(m: int, settings: tuple = ()) -> ClarabelMaxMin:
+    return ClarabelMaxMin(m, **dict(settings))
+
+
+# --- results -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class VelocityResult:
+    """The optimal command for one (marking, next transition) at one configuration."""
+
+    u: np.ndarray        # (3,) unit direction in u-space (mm/s per mm/s of speed); 0 if none
+    qdot: np.ndarray     # (3,) W^-1 u: (mm/s, mm/s, rad/s) at unit speed ||(x', y', l a')|| = 1 mm/s
+    t: float             # margin: smallest distance of u to a kept hyperplane (dimensionless)
+    feasible: bool       # t > tol after relaxation
+    dropped: tuple       # names of the disabling transitions given up (not guaranteed)
+    solver: str          # "exact" or "clarabel"
+    seconds: float       # wall time of the solve, relaxation included
+    control: DiscreteControl  # the discrete control (B and its labelled rows)
+    A: np.ndarray        # (m, 3) raw a_k(q), rows in control.rows order
+    G: np.ndarray        # (m, 3) unit rows in u-space, same order
+
+
+@dataclass(frozen=True)
+class BatchVelocity:
+    """synthesize over many configurations at once (rows in `rows` order)."""
+
+    u: np.ndarray        # (N, 3) unit directions in u-space; 0 where infeasible
+    qdot: np.ndarray     # (N, 3) W^-1 u (mm/s, mm/s, rad/s at unit speed)
+    t: np.ndarray        # (N,) margins
+    feasible: np.ndarray  # (N,) bool
+    dropped: np.ndarray  # (N, m) bool: row k given up at configuration n
+    rows: tuple          # the ControlRows, rows[0] enabling
+
+
+def _drop_sets(m: int, k: int):
+    """Every set of k disabling rows (indices 1..m-1), as a (D, k) array."""
+    return np.array(list(itertools.combinations(range(1, m), k)), dtype=np.intp).reshape(-1, k)
+
+
+def _relax_batch(G, valid, nonrec, tol):
+    """Fewest dropped disabling rows, then fewest non-recoverable, then largest t (exact)."""
+    n, m, _ = G.shape
+    sup = _supports(m)
+    tab = _table(G, valid, sup)
+    best_t = np.zeros(n)
+    best_u = np.zeros((n, 3))
+    best_drop = np.zeros((n, m), bool)
+    open_ = np.ones(n, bool)
+    for k in range(1, m):
+        if not open_.any():
+            break
+        idx = np.flatnonzero(open_)
+        Gs, vs = G[idx], valid[idx]
+        tabs = tuple(None if a is None else a[:, idx] for a in tab)
+        key_best = np.full(len(idx), np.inf)       # nonrec count, ties by -t
+        t_k = np.zeros(len(idx))
+        u_k = np.zeros((len(idx), 3))
+        d_k = np.zeros((len(idx), m), bool)
+        for D in _drop_sets(m, k):
+            allowed = ~sup["member"][:, D].any(axis=1)
+            vD = vs.copy()
+            vD[:, D] = False
+            t, u = _solve_block(Gs, vD, tabs, sup, allowed)
+            ok = t > tol
+            key = nonrec[idx][:, D].sum(axis=1) - t / 4.0    # t <= 1, so counts dominate
+            take = ok & (key < key_best)
+            key_best[take], t_k[take], u_k[take] = key[take], t[take], u[take]
+            if take.any():
+                mask = np.zeros(m, bool)
+                mask[D] = True
+                d_k[take] = mask
+        done = np.isfinite(key_best)
+        gi = idx[done]
+        best_t[gi], best_u[gi], best_drop[gi] = t_k[done], u_k[done], d_k[done]
+        open_[gi] = False
+    return best_t, best_u, best_drop
+
+
+def _prepare(control, G, recoverable):
+    """Validity, forced drops (zero disabling rows), dead instances (zero enabling row)."""
+    norms = np.linalg.norm(G, axis=-1)
+    zero = norms <= ZERO_ROW
+    dead = zero[:, 0]
+    forced = zero.copy()
+    forced[:, 0] = False
+    valid = ~zero
+    nonrec = np.array([r.kind != ENABLING and r.target not in recoverable
+                       for r in control.rows], bool)
+    return valid, forced, dead, np.broadcast_to(nonrec, G.shape[:2])
+
+
+def synthesize_from_rows(control: DiscreteControl, G, lever, recoverable=frozenset(),
+                         tol=1e-9) -> BatchVelocity:
+    """synthesize_batch from rows already built: G (N, m, 3) in control.rows order."""
+    G = np.asarray(G, float)
+    N, m, _ = G.shape
+    valid, forced, dead, nonrec = _prepare(control, G, frozenset(recoverable))
+    t, u = maxmin_exact(G, valid)
+    dropped = forced.copy()
+    bad = (t <= tol) & ~dead
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        tr, ur, dr = _relax_batch(G[idx], valid[idx], nonrec[idx], tol)
+        t[idx], u[idx] = tr, ur
+        dropped[idx] |= dr
+    t[dead], u[dead] = 0.0, 0.0
+    dropped[dead] = False
+    feasible = t > tol
+    return BatchVelocity(u=u, qdot=u * w_inverse(lever), t=t, feasible=feasible,
+                         dropped=dropped, rows=control.rows)
+
+
+def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=frozenset(),
+                     tol=1e-9) -> BatchVelocity:
+    """The exact max-min command, with relaxation, at every configuration of Q (N, 3)."""
+    _, G = row_vectors(model, control, Q, lever)
+    return synthesize_from_rows(control, G, lever, recoverable, tol)
+
+
+def _relax_clarabel(G, nonrec, valid, tol, settings):
+    """The same relaxation rule, one instance, every sub-problem re-solved by Clarabel."""
+    m = len(G)
+    for k in range(1, m):
+        best = None
+        for D in itertools.combinations(range(1, m), k):
+            keep = valid.copy()
+            keep[list(D)] = False
+            t, u, _ = _clarabel(int(keep.sum()), settings).solve(G[keep])
+            if t > tol:
+                key = (int(nonrec[list(D)].sum()), -t)
+                if best is None or key < best[0]:
+                    best = (key, t, u, D)
+        if best is not None:
+            return best[1], best[2], set(best[3])
+    return 0.0, np.zeros(3), set()
+
+
+def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
+               recoverable=frozenset(), tol=1e-9, clarabel_settings=None) -> VelocityResult:
+    """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
+
+    solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at
+    the TIGHT settings unless clarabel_settings is given). Both apply the same relaxation.
+    """
+    A, G = row_vectors(model, control, np.asarray(q, float).reshape(1, 3), lever)
+    return solve_rows(control, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
+
+
+def solve_rows(control: DiscreteControl, A, G, lever, solver="exact", recoverable=frozenset(),
+               tol=1e-9, clarabel_settings=None) -> VelocityResult:
+    """synthesize from rows already built: A, G (m, 3) in control.rows order."""
+    A, G = np.asarray(A, float), np.asarray(G, float)
+    if solver == "exact":
+        t0 = time.perf_counter()
+        b = synthesize_from_rows(control, G[None], lever, recoverable, tol)
+        seconds = time.perf_counter() - t0
+        t, u, dropped = float(b.t[0]), b.u[0], b.dropped[0]
+    elif solver == "clarabel":
+        settings = tuple(sorted((clarabel_settings or TIGHT).items()))
+        valid, forced, dead, nonrec = _prepare(control, G[None], frozenset(recoverable))
+        valid, forced, dead, nonrec = valid[0], forced[0], bool(dead[0]), nonrec[0]
+        t0 = time.perf_counter()
+        dropped = forced.copy()
+        if dead:
+            t, u = 0.0, np.zeros(3)
+        else:
+            t, u, _ = _clarabel(int(valid.sum()), settings).solve(G[valid])
+            if t <= tol:
+                t, u, D = _relax_clarabel(G, nonrec, valid, tol, settings)
+                dropped[list(D)] = True
+        seconds = time.perf_counter() - t0
+        if t <= 0.0:
+            u = np.zeros(3)
+    else:
+        raise ValueError(f"unknown solver {solver!r} (use 'exact' or 'clarabel')")
+    names = tuple(r.transition for r, d in zip(control.rows, dropped) if d)
+    u = np.asarray(u, float)
+    return VelocityResult(u=u, qdot=u * w_inverse(lever), t=float(t), feasible=bool(t > tol),
+                          dropped=names, solver=solver, seconds=seconds, control=control,
+                          A=A, G=G)

@@ -1,0 +1,260 @@
+"""The max-min solver: exact min-norm enumeration against cvxpy + Clarabel, properties,
+relaxation.
+
+Tolerances (all stated here, used below):
+  |t_exact - t_clarabel| <= 1e-8 everywhere;
+  |u_exact - u_clarabel|_inf <= 1e-5 where t >= 1e-3 (the direction is ill-conditioned as
+  t -> 0); where t < 1e-3 the exact margin is never below Clarabel's minus 1e-9;
+  the exact (t, u) is always feasible: G u >= t - 1e-12, ||u|| <= 1 + 1e-12.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from compiler.controls import DISABLING, ENABLING, ControlRow, DiscreteControl
+from compiler.petri import Transition
+from compiler.synthesis import (TIGHT, BatchVelocity, ClarabelMaxMin, maxmin_exact,
+                                solve_rows, synthesize_from_rows)
+
+DT = 1e-8
+DU = 1e-5
+T_WELL = 1e-3
+FEAS = 1e-12
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _instances(rng):
+    """(label, G (m, 3)) pairs: random and degenerate families, a few thousand in all."""
+    out = []
+    for _ in range(900):                                   # random unit rows, m = 1..8
+        m = int(rng.integers(1, 9))
+        out.append(("random", _unit(rng.normal(size=(m, 3)))))
+    for _ in range(700):                                   # mostly feasible: rows in a cone
+        m = int(rng.integers(2, 9))
+        axis = _unit(rng.normal(size=3))
+        G = _unit(axis * rng.uniform(0.2, 2.0) + rng.normal(size=(m, 3)))
+        out.append(("cone", G))
+    for _ in range(250):                                   # duplicate rows
+        m = int(rng.integers(2, 6))
+        G = _unit(rng.normal(size=3) * 0.8 + rng.normal(size=(m, 3)))
+        G = np.concatenate([G, G[rng.integers(0, m, size=int(rng.integers(1, 4)))]])
+        out.append(("duplicate", G))
+    for _ in range(250):                                   # collinear and antipodal rows
+        g = _unit(rng.normal(size=3))
+        G = [g, -g] if rng.random() < 0.3 else [g, g]
+        G += list(_unit(rng.normal(size=(int(rng.integers(0, 4)), 3)) + 1.5 * g))
+        out.append(("collinear", np.array(G)))
+    for _ in range(200):                                   # coplanar rows (great circle)
+        m = int(rng.integers(2, 8))
+        th = rng.uniform(-1.2, 1.2, size=m)
+        G = np.stack([np.cos(th), np.sin(th), np.zeros(m)], 1)
+        out.append(("coplanar", G @ _rotation(rng)))
+    for eps in np.logspace(-9, -2, 200):                   # t near 0: a nearly flat cap
+        m = int(rng.integers(3, 9))
+        th = np.sort(rng.uniform(0, 2 * np.pi, size=m))
+        G = _unit(np.stack([np.cos(th), np.sin(th), np.full(m, eps)], 1))
+        out.append(("near-zero", G @ _rotation(rng)))
+    for _ in range(200):                                   # optimum at a vertex (short row)
+        g0 = _unit(rng.normal(size=3)) * rng.uniform(0.05, 0.5)
+        rest = g0 + _unit(rng.normal(size=(int(rng.integers(1, 6)), 3))) * 0.3
+        rest = rest + g0 * np.maximum(0, 1.05 - rest @ g0 / (g0 @ g0))[:, None]
+        out.append(("vertex", np.concatenate([g0[None], rest])))
+    for _ in range(200):                                   # optimum on an edge
+        a, b = _unit(rng.normal(size=(2, 3)))
+        mid = (a + b) / 2
+        far = mid + _unit(rng.normal(size=(int(rng.integers(1, 5)), 3))) * 0.2 + mid * 1.5
+        out.append(("edge", np.concatenate([[a, b], far])))
+    return out
+
+
+def _rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.diag(r))
+
+
+def _solve_all(G):
+    """Pad to a common m with invalid rows so one batched call covers mixed sizes."""
+    m = max(len(g) for g in G)
+    P = np.zeros((len(G), m, 3))
+    V = np.zeros((len(G), m), bool)
+    for n, g in enumerate(G):
+        P[n, :len(g)] = g
+        V[n, :len(g)] = True
+    return maxmin_exact(P, V)
+
+
+def test_differential_against_clarabel():
+    rng = np.random.default_rng(20261213)
+    cases = _instances(rng)
+    t_ex, u_ex = _solve_all([g for _, g in cases])
+    solvers = {}
+    worst_dt, worst_du, n_well = 0.0, 0.0, 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")            # cvxpy's "may be inaccurate" notes
+        for n, (label, G) in enumerate(cases):
+            m = len(G)
+            solver = solvers.setdefault(m, ClarabelMaxMin(m, **TIGHT))
+            t_c, u_c, _ = solver.solve(G)
+            # the exact answer is feasible and its margin is its own
+            assert np.linalg.norm(u_ex[n]) <= 1 + FEAS
+            assert (G @ u_ex[n] >= t_ex[n] - FEAS).all(), (label, n)
+            dt = abs(t_ex[n] - t_c)
+            worst_dt = max(worst_dt, dt)
+            assert dt <= DT, (label, n, t_ex[n], t_c)
+            if t_ex[n] >= T_WELL:
+                n_well += 1
+                du = np.abs(u_ex[n] - u_c).max()
+                worst_du = max(worst_du, du)
+                assert du <= DU, (label, n, u_ex[n], u_c)
+            else:
+                assert t_ex[n] >= min(t_c, (G @ u_c).min()) - 1e-9, (label, n)
+    assert len(cases) >= 2900 and n_well >= 1000
+    print(f"{len(cases)} instances, {n_well} with t >= {T_WELL}: max |dt| {worst_dt:.2e}, "
+          f"max |du| {worst_du:.2e}")
+
+
+def test_infeasible_is_zero_not_negative():
+    G = np.array([[[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0]]])
+    t, u = maxmin_exact(G)
+    assert t[0] == 0.0 and (u[0] == 0).all()
+    G = _unit(np.random.default_rng(1).normal(size=(500, 8, 3)))      # mostly infeasible
+    t, u = maxmin_exact(G)
+    assert (t >= 0).all() and ((t > 0) | (np.abs(u).sum(1) == 0)).all()
+
+
+def test_valid_mask_equals_removing_rows():
+    rng = np.random.default_rng(7)
+    G = _unit(rng.normal(size=(400, 6, 3)) + [1.0, 0.5, 0])
+    V = rng.random((400, 6)) < 0.7
+    V[:, 0] = True
+    t, u = maxmin_exact(G, V)
+    for n in range(0, 400, 7):
+        t1, u1 = maxmin_exact(G[n][V[n]][None])
+        assert t[n] == pytest.approx(t1[0], abs=1e-12)
+        np.testing.assert_allclose(u[n], u1[0], atol=1e-9)
+
+
+# --- properties ------------------------------------------------------------------------
+rows_strategy = st.integers(1, 8).flatmap(lambda m: st.lists(
+    st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 3).filter(
+        lambda v: sum(c * c for c in v) > 1e-2), min_size=m, max_size=m))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(rows=rows_strategy, seed=st.integers(0, 2**31 - 1), scale=st.floats(0.01, 100))
+def test_rotation_and_scaling_invariance(rows, seed, scale):
+    G = _unit(np.array(rows))
+    Rm = _rotation(np.random.default_rng(seed))
+    t, u = maxmin_exact(G[None])
+    tr, ur = maxmin_exact((G @ Rm.T)[None])
+    ts, us = maxmin_exact((G * scale)[None])
+    assert tr[0] == pytest.approx(t[0], abs=1e-10)
+    assert ts[0] == pytest.approx(t[0] * scale, abs=1e-10 * scale)
+    if t[0] > 1e-3:
+        np.testing.assert_allclose(ur[0], Rm @ u[0], atol=1e-7)
+        np.testing.assert_allclose(us[0], u[0], atol=1e-7)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(rows=rows_strategy, seed=st.integers(0, 2**31 - 1))
+def test_dominated_row_and_permutation(rows, seed):
+    rng = np.random.default_rng(seed)
+    G = _unit(np.array(rows))
+    t, u = maxmin_exact(G[None])
+    perm = rng.permutation(len(G))
+    tp, up = maxmin_exact(G[perm][None])
+    assert tp[0] == pytest.approx(t[0], abs=1e-12)
+    # a convex combination of the rows lies in the hull: the hull, hence t, is unchanged
+    w = rng.dirichlet(np.ones(len(G)))
+    tc, _ = maxmin_exact(np.concatenate([G, (w @ G)[None]])[None])
+    assert tc[0] == pytest.approx(t[0], abs=1e-10)
+    if t[0] > 1e-6:
+        # g_k + c p* still satisfies p*.(g - p*) >= 0: p* stays the min-norm point
+        extra = G[rng.integers(len(G))] + rng.uniform(0.1, 3) * t[0] * u[0]
+        te, ue = maxmin_exact(np.concatenate([G, extra[None]])[None])
+        assert te[0] == pytest.approx(t[0], abs=1e-10)
+
+
+# --- relaxation ------------------------------------------------------------------------
+def _control(kinds_targets):
+    """A synthetic discrete control: rows[0] enabling, then disabling ones."""
+    rows = []
+    for k, (name, target) in enumerate(kinds_targets):
+        rows.append(ControlRow(name, f"p{k}", +1, ENABLING if k == 0 else DISABLING,
+                               frozenset([target])))
+    chosen = Transition(rows[0].transition, frozenset(), rows[0].target, "p0", +1)
+    return DiscreteControl(frozenset(), chosen, np.ones(1, np.int8), tuple(rows))
+
+
+def _solve(control, G, **kw):
+    b = synthesize_from_rows(control, np.asarray(G, float)[None], 1.0, **kw)
+    assert isinstance(b, BatchVelocity)
+    ex = solve_rows(control, np.asarray(G), np.asarray(G), 1.0, "exact", **kw)
+    cl = solve_rows(control, np.asarray(G), np.asarray(G), 1.0, "clarabel", **kw)
+    for r in (ex, cl):
+        assert r.t == pytest.approx(float(b.t[0]), abs=1e-8)
+        assert r.dropped == tuple(row.transition for row, d in zip(control.rows, b.dropped[0])
+                                  if d)
+    return ex
+
+
+def test_relaxation_drops_the_conflicting_row_only():
+    c = _control([("te", "A"), ("t1", "B"), ("t2", "C")])
+    G = [[1, 0, 0], [-1, 0, 0], [0, 1, 0]]
+    r = _solve(c, G)
+    assert r.feasible and r.dropped == ("t1",)
+    assert r.t == pytest.approx(1 / np.sqrt(2), abs=1e-12)
+
+
+def test_relaxation_prefers_recoverable_then_margin():
+    c = _control([("te", "A"), ("t1", "B"), ("t2", "C")])
+    # enabling e; t1 and t2 each conflict with e only together: dropping either works,
+    # dropping t2 leaves the larger margin
+    G = _unit(np.array([[1, 0, 0], [-0.2, 1, 0], [-0.9, -1, 0]], float))
+    r = _solve(c, G)
+    t_keep1 = maxmin_exact(G[[0, 1]][None])[0][0]
+    t_keep2 = maxmin_exact(G[[0, 2]][None])[0][0]
+    assert t_keep1 > t_keep2 > 0
+    assert r.dropped == ("t2",) and r.t == pytest.approx(t_keep1, abs=1e-12)
+    r = _solve(c, G, recoverable=frozenset([frozenset(["B"])]))
+    assert r.dropped == ("t1",) and r.t == pytest.approx(t_keep2, abs=1e-12)
+
+
+def test_relaxation_drops_two_when_one_is_not_enough():
+    c = _control([("te", "A"), ("t1", "B"), ("t2", "C"), ("t3", "D")])
+    G = [[1, 0, 0], [-1, 0, 0], [-1, 0, 0], [0, 0, 1]]
+    r = _solve(c, G)
+    assert r.feasible and set(r.dropped) == {"t1", "t2"}
+    assert r.t == pytest.approx(1 / np.sqrt(2), abs=1e-12)
+
+
+def test_zero_rows():
+    c = _control([("te", "A"), ("t1", "B"), ("t2", "C")])
+    r = _solve(c, [[0, 0, 0], [0, 1, 0], [1, 0, 0]])        # nothing can enable te
+    assert not r.feasible and r.t == 0 and (r.u == 0).all() and r.dropped == ()
+    r = _solve(c, [[1, 0, 0], [0, 0, 0], [0, 1, 0]])        # t1 has no first-order test
+    assert r.feasible and r.dropped == ("t1",)
+    assert r.t == pytest.approx(1 / np.sqrt(2), abs=1e-12)
+
+
+def test_batch_relaxation_matches_single():
+    rng = np.random.default_rng(3)
+    c = _control([("te", "A")] + [(f"t{k}", f"M{k}") for k in range(1, 6)])
+    G = _unit(rng.normal(size=(300, 6, 3)))
+    rec = frozenset([frozenset(["M2"]), frozenset(["M4"])])
+    b = synthesize_from_rows(c, G, 2.0, recoverable=rec)
+    assert b.feasible.all() and not b.dropped[:, 0].any()
+    for n in range(0, 300, 10):
+        r = solve_rows(c, G[n], G[n], 2.0, "clarabel", recoverable=rec)
+        assert r.t == pytest.approx(b.t[n], abs=1e-8)
+        assert r.dropped == tuple(f"t{k}" for k in range(1, 6) if b.dropped[n, k])
+    np.testing.assert_allclose(b.qdot, b.u * [1, 1, 0.5])
