@@ -79,7 +79,7 @@ class Sensed:
 
     t: float                  # s since reset
     q: tuple                  # workpiece pose (x mm, y mm, alpha rad)
-    qdot: tuple               # workpiece velocity (mm/s, mm/s, rad/s)
+    qdot: tuple               # workpiece velocity dq/dt of frame b (mm/s, mm/s, rad/s)
     q_robot: tuple            # robot grip pose (mm, mm, rad)
     wrench: tuple             # (Fx N, Fy N, Mz N mm) the wrist exerts on the workpiece at
     #                           frame b's origin, mean over the last step() call
@@ -122,6 +122,7 @@ class World:
         space.collision_bias = math.exp(-s.bias_rate)   # fraction of overlap left after 1 s
         space.damping = 1.0
         mu = float(task.friction)
+        self._pieces = []                  # (shape, "w" | "f", polygon, vertex indices)
         for poly in task.fixture.polygons:
             pts = np.array(poly.vertices, float)
             for idx in geometry.convex_decomposition(pts):
@@ -129,9 +130,10 @@ class World:
                 shape.friction, shape.elasticity = 1.0, 0.0
                 shape.collision_type = FIXTURE
                 space.add(shape)
+                self._pieces.append((shape, "f", poly, idx))
         # workpiece: centroid and moment about it from the polygons (uniform density)
         area, cx, cy = 0.0, 0.0, 0.0
-        pieces = []
+        pieces, owners = [], []
         for poly in task.workpiece.polygons:
             pts = np.array(poly.vertices, float)
             a = geometry.signed_area(pts)
@@ -143,16 +145,18 @@ class World:
             area += a
             for idx in geometry.convex_decomposition(pts):
                 pieces.append([tuple(p) for p in pts[idx]])
+                owners.append((poly, idx))
         cog = (cx / area, cy / area)
         moment_cog = task.inertia - task.mass * (cog[0] ** 2 + cog[1] ** 2)
         body = pymunk.Body(task.mass, moment_cog)
         body.center_of_gravity = cog
         space.add(body)
-        for pts in pieces:
+        for pts, (poly, idx) in zip(pieces, owners):
             shape = pymunk.Poly(body, pts, radius=0.0)
             shape.friction, shape.elasticity = mu, 0.0   # pair friction = product = mu
             shape.collision_type = WORKPIECE
             space.add(shape)
+            self._pieces.append((shape, "w", poly, idx))
         robot = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         space.add(robot)
         space.on_collision(WORKPIECE, FIXTURE, post_solve=self._post_solve)
@@ -160,23 +164,27 @@ class World:
         self.cog = cog
 
     def _build_labels(self):
-        """Vertex and surface tables of both bodies, in their own frames."""
-        def tables(b):
-            verts, surfs = [], []
-            for poly in b.polygons:
-                pts = np.array(poly.vertices, float)
-                normals = geometry.outward_normals(pts)
-                for i, lab in enumerate(poly.vertex_labels):
-                    verts.append((lab, float(pts[i, 0]), float(pts[i, 1])))
-                for i, lab in enumerate(poly.surface_labels):
-                    a, c = pts[i], pts[(i + 1) % len(pts)]
-                    surfs.append((lab, float(a[0]), float(a[1]), float(c[0]), float(c[1]),
+        """Per convex piece (keyed by its chipmunk shape pointer): its labelled vertices and
+        the labelled surfaces among its edges, in the body's own frame."""
+        self._piece_w, self._piece_f = {}, {}
+        for shape, kind, poly, idx in self._pieces:
+            pts = np.array(poly.vertices, float)
+            normals = geometry.outward_normals(pts)
+            n = len(pts)
+            verts = [(poly.vertex_labels[i], float(pts[i, 0]), float(pts[i, 1])) for i in idx]
+            surfs = []
+            for k, i in enumerate(idx):
+                j = idx[(k + 1) % len(idx)]
+                if j == (i + 1) % n:           # an edge of the polygon, not a diagonal
+                    a, c = pts[i], pts[j]
+                    surfs.append((poly.surface_labels[i], float(a[0]), float(a[1]),
+                                  float(c[0]), float(c[1]),
                                   float(normals[i, 0]), float(normals[i, 1])))
-            return verts, surfs
-        self._wv, self._ws = tables(self.task.workpiece)
-        self._fv, self._fs = tables(self.task.fixture)
+            (self._piece_w if kind == "w" else self._piece_f)[shape._shape] = (verts, surfs)
         self._labels = set(self.model.labels)
-        scale = max(abs(c) for _, *xy in self._wv + self._fv for c in xy)
+        self._memo: dict = {}
+        scale = max(abs(c) for b in (self.task.workpiece, self.task.fixture)
+                    for poly in b.polygons for v in poly.vertices for c in v)
         self._vtol = 1e-6 * max(scale, 1.0)      # mm: an arbiter point "is" a vertex
         self._cos = math.cos(math.radians(2.0))  # normal match within 2 degrees
 
@@ -202,6 +210,8 @@ class World:
         self.space.reindex_shapes_for_body(self.body)
         self.t = 0.0
         self._qdot_cmd = (0.0, 0.0, 0.0)
+        self._rq = q0
+        self._read_body()
         self._last_seen: dict = {}         # label -> t of last arbiter
         self._contacts = frozenset()
         self._forces: dict = {}
@@ -213,6 +223,15 @@ class World:
         self.unlabelled = 0                # arbiter points that matched no labelled pair
         self.max_overlap = 0.0             # mm, deepest arbiter penetration since reset
         self._step_forces: dict = {}
+        self._error = None
+
+    def place_robot(self, q):
+        """Teleport the robot's grip to q (mm, mm, rad): for setting up a preload after
+        reset(), never during a run (the wrist would see a step)."""
+        q = tuple(float(v) for v in q)
+        self.robot.angle = q[2]
+        self.robot.position = q[:2]
+        self._rq = q
 
     def command(self, qdot):
         """Robot velocity (mm/s, mm/s, rad/s) in frame a, held until the next command."""
@@ -243,12 +262,12 @@ class World:
                                    if self.t - ts <= hold + 1e-12)
 
     def sense(self) -> Sensed:
-        b, r = self.body, self.robot
         forces = {lab: f for lab, f in self._forces.items()}
         for lab in self._contacts:
             forces.setdefault(lab, 0.0)
-        return Sensed(t=self.t, q=self.q, qdot=(b.velocity.x, b.velocity.y, b.angular_velocity),
-                      q_robot=(r.position.x, r.position.y, r.angle), wrench=self._wrench_mean,
+        vx, vy, w = self._bv
+        gx, gy = self._g_off
+        return Sensed(t=self.t, q=self.q, qdot=(vx + w * gy, vy - w * gx, w), q_robot=self._rq, wrench=self._wrench_mean,
                       contacts=self._contacts, contact_forces=forces, peak_force=self.peak_force)
 
     @property
@@ -272,57 +291,94 @@ class World:
         return truth_marking(self.model, q, st.truth_tol if tol is None else tol, st.truth_gap)
 
     # --- internals ----------------------------------------------------------------------
+    def _read_body(self):
+        """Snapshot the part's state once per substep (pymunk property reads cost ~1 us)."""
+        b = self.body
+        p, v = b.position, b.velocity
+        a = b.angle
+        self._bp = (p.x, p.y, a)
+        self._bv = (v.x, v.y, b.angular_velocity)
+        c, s = math.cos(a), math.sin(a)
+        self._cs = (c, s)
+        gx, gy = self.cog
+        self._g_off = (c * gx - s * gy, s * gx + c * gy)     # R cog: frame b -> cog
+
     def _wrist_wrench(self):
         """Wrist force/torque on the part in pymunk units, at frame b's origin."""
-        b, r = self.body, self.robot
-        p, pr = b.position, r.position
-        v = b.velocity_at_world_point(p)
-        fx = self._k * (pr.x - p.x) + self._c * (r.velocity.x - v.x)
-        fy = self._k * (pr.y - p.y) + self._c * (r.velocity.y - v.y)
-        mz = self._kr * (r.angle - b.angle) + self._cr * (r.angular_velocity - b.angular_velocity)
+        x, y, a = self._bp
+        vx, vy, w = self._bv
+        gx, gy = self._g_off
+        # velocity of frame b's origin: v_cog + w x (origin - cog), origin - cog = -R cog
+        vox, voy = vx + w * gy, vy - w * gx
+        rx, ry, ra = self._rq
+        rvx, rvy, rw = self._qdot_cmd
+        fx = self._k * (rx - x) + self._c * (rvx - vox)
+        fy = self._k * (ry - y) + self._c * (rvy - voy)
+        mz = self._kr * (ra - a) + self._cr * (rw - w)
         return fx, fy, mz
 
     def _substep(self, dt):
         b = self.body
         fx, fy, mz = self._wrist_wrench()
-        b.apply_force_at_world_point((fx, fy), b.position)
-        b.torque += mz
+        gx, gy = self._g_off
+        b.force = (fx, fy)                        # at the cog, plus the moment of applying
+        b.torque = mz - gx * fy + gy * fx         # it at frame b's origin: (-R cog) x F
         self._arb = []
         self.space.step(dt)
+        if self._error is not None:
+            err, self._error = self._error, None
+            raise RuntimeError("contact callback failed") from err
         self.t += dt
+        rq, qd = self._rq, self._qdot_cmd         # the kinematic robot: p += v dt
+        self._rq = (rq[0] + qd[0] * dt, rq[1] + qd[1] * dt, rq[2] + qd[2] * dt)
+        self._read_body()
         self._step_forces = {}
         if self._arb:
             self._label_arbiters()
         return fx, fy, mz
 
     def _post_solve(self, arbiter, space, data):
-        # arbiters are transient: copy what is needed now
-        n = arbiter.normal
-        raw = arbiter._arbiter
-        pts = arbiter.contact_point_set.points
-        jn = [raw.contacts[i].jnAcc for i in range(raw.count)] if raw.count == len(pts) else \
-            [abs(arbiter.total_impulse.dot(n)) / max(len(pts), 1)] * len(pts)
-        imp = arbiter.total_impulse
-        for c in pts:
-            if -c.distance > self.max_overlap:
-                self.max_overlap = -c.distance
-        self._arb.append(((n.x, n.y), [((c.point_a.x, c.point_a.y), (c.point_b.x, c.point_b.y))
-                                       for c in pts], jn, math.hypot(imp.x, imp.y)))
+        # Arbiters are transient: copy what is needed now, straight from chipmunk's struct
+        # (cpArbiter: shapes a, b; normal n from a to b; contacts with r1, r2 relative to
+        # each body's centre of gravity, and the accumulated impulses jnAcc, jtAcc).
+        # Exceptions raised in a pymunk callback are swallowed: keep the first, re-raise it.
+        try:
+            raw = arbiter._arbiter
+            if raw.a in self._piece_w:
+                wp, fp, sign = self._piece_w[raw.a], self._piece_f[raw.b], 1.0
+            else:
+                wp, fp, sign = self._piece_w[raw.b], self._piece_f[raw.a], -1.0
+            cs = []
+            for i in range(raw.count):
+                c = raw.contacts[i]
+                rw, rf = (c.r1, c.r2) if sign > 0 else (c.r2, c.r1)
+                cs.append((rw.x, rw.y, rf.x, rf.y, c.jnAcc, c.jtAcc))
+            self._arb.append((sign * raw.n.x, sign * raw.n.y, wp, fp, cs))
+        except Exception as exc:  # pragma: no cover - surfaced by _substep
+            self._error = self._error or exc
 
     def _label_arbiters(self):
-        b = self.body
-        c, s = math.cos(b.angle), math.sin(b.angle)
-        px, py = b.position.x, b.position.y
+        c, s = self._cs
+        px, py = self._bp[0], self._bp[1]
         seen = {}
         peak = 0.0
-        for (nx, ny), points, jn, jtot in self._arb:
-            peak = max(peak, jtot)
-            for (pa, pb), j in zip(points, jn):
-                labs = self._label_point(pa, pb, nx, ny, c, s, px, py)
+        gx, gy = px + self._g_off[0], py + self._g_off[1]
+        for nx, ny, wp, fp, cs in self._arb:
+            sn = st = 0.0
+            for rwx, rwy, rfx, rfy, j, jt in cs:
+                pa = (gx + rwx, gy + rwy)      # on the workpiece (its cog + r)
+                pb = (rfx, rfy)                # on the fixture (static body at the origin)
+                ov = (pa[0] - pb[0]) * nx + (pa[1] - pb[1]) * ny
+                if ov > self.max_overlap:
+                    self.max_overlap = ov
+                sn += j
+                st += jt
+                labs = self._label_point(wp, fp, pa, pb, nx, ny, c, s, px, py)
                 if not labs:
                     self.unlabelled += 1
                 for lab in labs:
                     seen[lab] = seen.get(lab, 0.0) + j
+            peak = max(peak, math.hypot(sn, st))
         self._step_forces = seen
         for lab in seen:
             self._last_seen[lab] = self.t
@@ -333,18 +389,19 @@ class World:
             self._peak = max(self._peak, self._win_sum / (self._win_n * self.dt) * _N)
             self._win_sum, self._win_n = 0.0, 0
 
-    def _label_point(self, pa, pb, nx, ny, c, s, px, py):
-        """Labels for one contact point; pa on the workpiece, pb on the fixture, normal a->b."""
+    def _label_point(self, wp, fp, pa, pb, nx, ny, c, s, px, py):
+        """Labels for one contact point between workpiece piece wp and fixture piece fp;
+        pa on the workpiece, pb on the fixture, normal (nx, ny) from the workpiece."""
         tol = self._vtol
         wv = fv = None
         # workpiece vertex? (pa, in frame b)
         dx, dy = pa[0] - px, pa[1] - py
         bx, by = c * dx + s * dy, -s * dx + c * dy
-        for lab, vx, vy in self._wv:
+        for lab, vx, vy in wp[0]:
             if abs(vx - bx) <= tol and abs(vy - by) <= tol:
                 wv = lab
                 break
-        for lab, vx, vy in self._fv:
+        for lab, vx, vy in fp[0]:
             if abs(vx - pb[0]) <= tol and abs(vy - pb[1]) <= tol:
                 fv = lab
                 break
@@ -352,22 +409,31 @@ class World:
             return self._corner_labels(wv, fv)
         out = []
         if wv is not None:   # on a fixture surface whose outward normal is -n
-            lab = self._surface(self._fs, pa[0], pa[1], -nx, -ny)
+            lab = self._surface(fp[1], pa[0], pa[1], -nx, -ny)
             if lab is not None and f"{wv}-{lab}" in self._labels:
                 out.append(f"{wv}-{lab}")
         elif fv is not None:  # on a workpiece surface whose outward normal is +n (in frame b)
             mx, my = c * nx + s * ny, -s * nx + c * ny
             qx, qy = pb[0] - px, pb[1] - py
-            lab = self._surface(self._ws, c * qx + s * qy, -s * qx + c * qy, mx, my)
+            lab = self._surface(wp[1], c * qx + s * qy, -s * qx + c * qy, mx, my)
             if lab is not None and f"{fv}-{lab}" in self._labels:
                 out.append(f"{fv}-{lab}")
         return out
 
     def _surface(self, surfs, x, y, nx, ny):
+        """The labelled edge of a piece with outward normal (nx, ny) through (x, y). A convex
+        piece has one edge per normal direction, so the match is memoised on the normal."""
+        key = (id(surfs), nx, ny)
+        cands = self._memo.get(key)
+        if cands is None:
+            cands = [e for e in surfs if e[5] * nx + e[6] * ny >= self._cos]
+            if len(self._memo) > 50000:
+                self._memo.clear()
+            self._memo[key] = cands
+        if len(cands) == 1:
+            return cands[0][0]
         best, bd = None, self.settings.merge + 0.05
-        for lab, ax, ay, bx, by, sx, sy in surfs:
-            if sx * nx + sy * ny < self._cos:
-                continue
+        for lab, ax, ay, bx, by, sx, sy in cands:
             ux, uy = bx - ax, by - ay
             L2 = ux * ux + uy * uy
             t = ((x - ax) * ux + (y - ay) * uy) / L2

@@ -22,8 +22,7 @@ def an():
 def _pressed(task, q0, q_robot, seconds=0.2):
     w = World(task, seed=0)
     w.reset(q0)
-    w.robot.angle = q_robot[2]
-    w.robot.position = q_robot[:2]
+    w.place_robot(q_robot)
     w.step(seconds)
     return w, w.sense()
 

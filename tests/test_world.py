@@ -69,9 +69,7 @@ def test_sensed_labels_equal_geometric_truth(runs, name):
 
 def _settle(world, q0, q_robot, seconds=0.3):
     world.reset(q0)
-    # place the robot with an offset: the wrist preloads the contact
-    world.robot.angle = q_robot[2]
-    world.robot.position = q_robot[:2]
+    world.place_robot(q_robot)       # an offset grip: the wrist preloads the contact
     world.command((0.0, 0.0, 0.0))
     world.step(seconds)
     return world.sense()
@@ -200,6 +198,6 @@ def test_units_and_api(single):
         World(single, dt=0.0)
     # a 1 mm wrist offset in free space = stiffness * 1 mm, in N
     world.reset((0.0, 0.0, 0.0))
-    world.robot.position = (1.0, 0.0)
+    world.place_robot((1.0, 0.0, 0.0))
     world.step(world.dt)
     assert world.sense().wrench[0] == pytest.approx(world.wrist.stiffness * 1.0, rel=1e-3)
