@@ -225,6 +225,13 @@ class World:
         self._step_forces: dict = {}
         self._error = None
 
+    def sample_initial_pose(self) -> tuple:
+        """A pose drawn uniformly from the task's initial pose +- initial_uncertainty (seeded
+        by the World's seed). Note it may overlap the fixture when the nominal pose is in
+        contact; callers decide (e.g. lift it by the overlap, or reject)."""
+        q, u = self.task.initial_pose, self.task.initial_uncertainty
+        return tuple(float(q[i] + self.rng.uniform(-u[i], u[i])) for i in range(3))
+
     def place_robot(self, q):
         """Teleport the robot's grip to q (mm, mm, rad): for setting up a preload after
         reset(), never during a run (the wrist would see a step)."""
@@ -360,7 +367,7 @@ class World:
     def _label_arbiters(self):
         c, s = self._cs
         px, py = self._bp[0], self._bp[1]
-        seen = {}
+        seen, where, orphans = {}, [], []
         peak = 0.0
         gx, gy = px + self._g_off[0], py + self._g_off[1]
         for nx, ny, wp, fp, cs in self._arb:
@@ -375,10 +382,20 @@ class World:
                 st += jt
                 labs = self._label_point(wp, fp, pa, pb, nx, ny, c, s, px, py)
                 if not labs:
-                    self.unlabelled += 1
+                    orphans.append((pa, j))
                 for lab in labs:
                     seen[lab] = seen.get(lab, 0.0) + j
+                    where.append((pa, lab))
             peak = max(peak, math.hypot(sn, st))
+        # a point that matched no pair (a vertex on the seam between two convex pieces
+        # touches the seam's diagonal) merges into a labelled contact within `merge` mm
+        merge = self.settings.merge
+        for pa, j in orphans:
+            near = [lab for pw, lab in where if math.hypot(pw[0] - pa[0], pw[1] - pa[1]) <= merge]
+            if near:
+                seen[near[0]] += j
+            else:
+                self.unlabelled += 1
         self._step_forces = seen
         for lab in seen:
             self._last_seen[lab] = self.t

@@ -128,13 +128,14 @@ def _metrics(task, dt, segments, q0=None):
             "events": [m for k, m in enumerate(run.truth) if k == 0 or m != run.truth[k - 1]]}
 
 
-@pytest.mark.parametrize("case", ["single_peg 20cm/s", "dual_peg impact 2m/s"])
+@pytest.mark.parametrize("case", ["single_peg 20cm/s", "single_peg 2m/s", "dual_peg impact 2m/s"])
 def test_halving_dt_changes_outcome_metrics_little(single, dual, case):
     """dt = 2e-5 s (the default) against 1e-5 s. Tolerances: same outcome and the same
     sequence of true markings; decision time within 1 control tick (1 ms); final pose
     within 0.02 mm and 1e-3 rad; peak force within 10 %; overlap below 0.02 mm at both."""
     if case.startswith("single"):
-        task, segments, q0 = single, insertion_script(single, 200.0, settle=0.05), None
+        speed = 200.0 if case.endswith("20cm/s") else 2000.0
+        task, segments, q0 = single, insertion_script(single, speed, settle=0.05), None
     else:  # free flight, then corner a hits surface 10 at 2 m/s, then held pressed
         task = dual
         pts = [(-22.5, -69.0, 30 * math.pi / 180), (-22.5, -63.3, 30 * math.pi / 180)]
