@@ -101,14 +101,31 @@ def normalise_rows(A, signs, lever):
     return np.divide(Gu, norm, out=np.zeros_like(Gu), where=norm > ZERO_ROW)
 
 
-def row_vectors(model, control: DiscreteControl, Q, lever):
+def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="paper"):
     """Raw and normalised rows at configurations Q (N, 3) in mm, rad; lever l in mm.
 
     Returns (A, G), both (N, m, 3): A[n, k] = a_k(q_n) (dimensionless in x and y, mm/rad
     in alpha), G[n, k] the unit row in u-space; the requirement is G[n, k] . u >= t.
+
+    orientation "paper" (default) is (17)-(19) as written. It assumes, as eq. (13) says,
+    that a pair not yet in contact has h > 0. A pair whose vertex lies behind the surface's
+    line, beyond the end of the surface segment, has h < 0 without overlap: that is how a
+    corner-on-corner contact such as {b-5, 1-e} is approached (at Table 1's pose
+    h(1-e) = -4.57 mm), and there (17) points the wrong way. orientation "approach" reads
+    "the distance must decrease" as d|h|/dt < 0: rows of pairs not in the current marking
+    are multiplied by sign(h(q)). Rows of pairs in contact (h = 0) are unchanged.
     """
     Q = np.atleast_2d(np.asarray(Q, float))
     idx = [model.index[r.pair] for r in control.rows]
-    A = model.gradients(Q, which=idx)
-    G = normalise_rows(A, [r.sign for r in control.rows], lever)
+    ev = model.evaluate(Q, which=idx)
+    A = ev["a"]
+    signs = np.array([r.sign for r in control.rows], float)
+    if orientation == "approach":
+        apart = np.array([r.pair not in control.marking for r in control.rows])
+        flip = np.where(apart[None, :] & (ev["h"] < 0), -1.0, 1.0)       # (N, m)
+        G = normalise_rows(A * flip[..., None], signs, lever)
+    elif orientation == "paper":
+        G = normalise_rows(A, signs, lever)
+    else:
+        raise ValueError(f"unknown orientation {orientation!r} (use 'paper' or 'approach')")
     return A, G

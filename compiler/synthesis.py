@@ -51,6 +51,7 @@ from __future__ import annotations
 import functools
 import itertools
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -286,9 +287,11 @@ class ClarabelMaxMin:
         G = np.asarray(G, float).reshape(self.m, 3)
         self._G.value = G
         t0 = time.perf_counter()
-        self.problem.solve(solver=self._cp.CLARABEL, **self.settings)
+        with warnings.catch_warnings():   # "may be inaccurate": the status says so
+            warnings.simplefilter("ignore")
+            self.problem.solve(solver=self._cp.CLARABEL, **self.settings)
         seconds = time.perf_counter() - t0
-        status = self.problem.status
+        status = self.status = self.problem.status
         if status not in ("optimal", "optimal_inaccurate"):
             raise RuntimeError(f"Clarabel returned status {status!r}")
         u = np.asarray(self._u.value, float)
@@ -413,9 +416,12 @@ def synthesize_from_rows(control: DiscreteControl, G, lever, recoverable=frozens
 
 
 def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=frozenset(),
-                     tol=1e-9) -> BatchVelocity:
-    """The exact max-min command, with relaxation, at every configuration of Q (N, 3)."""
-    _, G = row_vectors(model, control, Q, lever)
+                     tol=1e-9, *, orientation="paper") -> BatchVelocity:
+    """The exact max-min command, with relaxation, at every configuration of Q (N, 3).
+
+    orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
+    """
+    _, G = row_vectors(model, control, Q, lever, orientation=orientation)
     return synthesize_from_rows(control, G, lever, recoverable, tol)
 
 
@@ -438,13 +444,16 @@ def _relax_clarabel(G, nonrec, valid, tol, settings):
 
 
 def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
-               recoverable=frozenset(), tol=1e-9, clarabel_settings=None) -> VelocityResult:
+               recoverable=frozenset(), tol=1e-9, clarabel_settings=None, *,
+               orientation="paper") -> VelocityResult:
     """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
 
     solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at
     the TIGHT settings unless clarabel_settings is given). Both apply the same relaxation.
+    orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
     """
-    A, G = row_vectors(model, control, np.asarray(q, float).reshape(1, 3), lever)
+    A, G = row_vectors(model, control, np.asarray(q, float).reshape(1, 3), lever,
+                       orientation=orientation)
     return solve_rows(control, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
 
 

@@ -1,0 +1,65 @@
+"""deca velocity, in-process: JSON shape, agreement of the two solvers, user errors."""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from deca.cli import main
+
+TASK = str(Path(__file__).resolve().parents[1] / "tasks" / "single_peg.yaml")
+
+
+def _json(capsys, *argv):
+    assert main(["velocity", TASK, *argv, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_velocity_json_and_solvers_agree(capsys):
+    args = ("--from", "b-5", "--to", "b-5,1-e", "--q", "2.0,2.0,10")
+    ex = _json(capsys, *args)
+    cl = _json(capsys, *args, "--solver", "clarabel")
+    for key in ("rows", "u", "qdot", "t", "feasible", "dropped", "solver", "seconds",
+                "transition", "holds_at_q", "lever"):
+        assert key in ex
+    assert ex["transition"] == "t40" and ex["holds_at_q"] and ex["feasible"]
+    assert [r["kind"] for r in ex["rows"]] == ["enabling"] + ["disabling"] * 3
+    assert ex["rows"][0]["pair"] == "1-e"
+    assert abs(ex["t"] - cl["t"]) <= 1e-8                       # differential tolerance
+    np.testing.assert_allclose(ex["u"], cl["u"], atol=1e-5)
+    # anyone can re-solve from the printed rows: g.u >= t for every row
+    G, u = np.array([r["g"] for r in ex["rows"]]), np.array(ex["u"])
+    assert (G @ u >= ex["t"] - 1e-12).all()
+    # g is the normalised s a W^-1, a in (1, 1, cm/rad), l in cm
+    a = np.array([r["a"] for r in ex["rows"]])
+    s = np.array([-r["delta"] if r["kind"] == "enabling" else r["delta"] for r in ex["rows"]])
+    gu = a * [1, 1, 1 / ex["lever"]] * s[:, None]
+    np.testing.assert_allclose(G, gu / np.linalg.norm(gu, axis=1, keepdims=True), atol=1e-12)
+    # qdot (cm/s, cm/s, deg/s) at 1 cm/s: (x', y', l alpha'[rad/s]) = u
+    qd = np.array(ex["qdot"])
+    np.testing.assert_allclose([qd[0], qd[1], ex["lever"] * np.radians(qd[2])], u, atol=1e-12)
+
+
+def test_velocity_text(capsys):
+    assert main(["velocity", TASK, "--from", "1-e", "--to", "1-e,b-6",
+                 "--q", "1.0428,3.157,1.25"]) == 0
+    out = capsys.readouterr().out
+    assert "t18" in out and "enabling" in out and "t = " in out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (("--from", "b-5,z-1", "--to", "b-5", "--q", "2,2,10"), "unknown contact pair 'z-1'"),
+    (("--from", "b-5", "--to", "1-e", "--q", "2,2,10"),
+     r"not one transition away from \{b-5\}; place-enabled: t39 -> null; t40 -> \{1-e, b-5\}"),
+    (("--from", "b-5", "--to", "b-5,1-e", "--q", "2,2"), "must be three numbers"),
+    (("--from", "b-5", "--to", "b-5,1-e", "--q", "2,x,10"), "must be three numbers"),
+    (("--from", "b-5,b-6", "--to", "b-5", "--q", "2,2,10"), "not a contact state"),
+])
+def test_velocity_errors(capsys, argv, message):
+    assert main(["velocity", TASK, *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert re.search(message, err), err
