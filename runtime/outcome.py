@@ -6,9 +6,12 @@ Checked every control tick, in this order (the first that holds decides):
                   `margin` (mm; angles by margin / lever)
   success         the true marking equals the goal marking and the pose is within
                   task.goal_tolerance of task.goal_pose
-  dead_end        the true marking is a state of the reachability graph from which the goal
-                  cannot be reached, held for `dead_dwell` s (brief passes through such a
-                  state while sliding over a corner are not a verdict)
+  dead_end        the true marking is one from which the goal cannot be reached in the net,
+                  held for `dead_dwell` s (brief passes while sliding over a corner are not a
+                  verdict): a state of the reachability graph with no path to the goal, or a
+                  realizable state outside the net (an "isolated" multi-contact coincidence,
+                  e.g. the single peg flat on the hole's bottom against a wall: every
+                  neighbour differs by more than one pair, so no transition leaves it)
   jam             no progress while force builds: over the last `jam_window` s the part moved
                   less than `jam_motion` (mm, W-norm with the lever) while the wrist force
                   grew and is above `jam_force` N (a wedge or a jam: the robot keeps pushing
@@ -57,7 +60,10 @@ class Judge:
         if analysis is not None and task.goal_marking in analysis.graph:
             g = analysis.graph
             good = nx.ancestors(g, task.goal_marking) | {task.goal_marking}
-            self.dead = frozenset(m for m in g.nodes if m not in good)
+            dead = {m for m in g.nodes if m not in good}
+            in_net = set(analysis.net.markings)
+            dead |= {frozenset(m) for m in analysis.space.markings if frozenset(m) not in in_net}
+            self.dead = frozenset(dead - {task.goal_marking})
         self._dead_since = None
         self._hist: deque = deque()
 

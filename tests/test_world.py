@@ -202,3 +202,17 @@ def test_units_and_api(single):
     world.place_robot((1.0, 0.0, 0.0))
     world.step(world.dt)
     assert world.sense().wrench[0] == pytest.approx(world.wrist.stiffness * 1.0, rel=1e-3)
+
+
+def test_an_isolated_state_is_a_dead_end(single):
+    """Flat on the hole's bottom against the right wall, {b-6, b-9, c-9, d-6}: realizable but
+    outside the net (no single-pair transition leaves it) -> dead_end after 20 ms."""
+    from compiler.analysis import analyse
+    an = analyse(single)
+    world = World(single, seed=0)
+    world.reset((10.0, 61.2807144, 0.0))
+    world.place_robot((10.3, 61.5807144, 0.0))
+    run = run_script(world, [Segment(0.2, (0.0, 0.0, 0.0))], judge=Judge(single, an))
+    assert run.outcome.cause == "dead_end", run.outcome
+    assert run.outcome.marking == {"b-6", "b-9", "c-9", "d-6"}
+    assert 0.02 <= run.outcome.t < 0.1
