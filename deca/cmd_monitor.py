@@ -4,7 +4,8 @@ Runs the task's scripted insertion (runtime/scripts.py) in the pymunk world at e
 and scores every monitor tick by tick against the geometric truth (World.truth()).
 
 JSON shape:
-  {"task": str, "seed": int, "rate_hz": float, "noise_n": float, "control_dt_s": float,
+  {"task": str, "seed": int, "rate_hz": float, "noise_n": float, "pose_noise_mm": float,
+   "inertia": bool, "control_dt_s": float,
    "speeds": [{"speed": "5cm/s", "speed_mm_s": float, "outcome": {...},
                "ticks": int, "true_events": int,
                "monitors": {"contact": {"accuracy", "delay_ms": {"median", "p95"},
@@ -35,11 +36,13 @@ def add_arguments(p):
     p.add_argument("--rate", type=float, default=300.0, metavar="HZ",
                    help="wrench monitor sample rate (default: %(default)s Hz, the paper's)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-inertia", dest="inertia", action="store_false",
+                   help="wrench monitor: quasi-static balance only, no inertia compensation")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
 def evaluate(task, an, speed, noise=0.0, pose_noise=0.0, rate=300.0, seed=0,
-             control_dt=1e-3) -> dict:
+             control_dt=1e-3, inertia=True) -> dict:
     """One scripted run at `speed` mm/s with both monitors; their scores."""
     from runtime.monitor import ContactMonitor, WrenchMonitor, recognition_metrics
     from runtime.outcome import Judge
@@ -51,7 +54,8 @@ def evaluate(task, an, speed, noise=0.0, pose_noise=0.0, rate=300.0, seed=0,
     initial = world.truth()
     monitors = [ContactMonitor(initial),
                 WrenchMonitor(an.model, an.net, task.friction, task.lever, rate=rate,
-                              noise=noise, pose_noise=pose_noise, seed=seed, initial=initial)]
+                              noise=noise, pose_noise=pose_noise, seed=seed, initial=initial,
+                              inertia=inertia, extra_markings=an.space.markings)]
     seen = {m.name: [] for m in monitors}
 
     def tick(s, truth):
@@ -86,15 +90,18 @@ def run(args) -> int:
     an = analyse(task)
     rows = []
     for text, v in speeds:
-        r = evaluate(task, an, v, args.noise, args.pose_noise, args.rate, args.seed)
+        r = evaluate(task, an, v, args.noise, args.pose_noise, args.rate, args.seed,
+                     inertia=args.inertia)
         rows.append({"speed": text, "speed_mm_s": v, **r})
     report = {"task": task.name, "seed": args.seed, "rate_hz": args.rate, "noise_n": args.noise,
-              "pose_noise_mm": args.pose_noise, "control_dt_s": 1e-3, "speeds": rows}
+              "pose_noise_mm": args.pose_noise, "inertia": args.inertia, "control_dt_s": 1e-3,
+              "speeds": rows}
     if args.json:
         emit_json(report)
         return 0
     print(f"task {task.name}: wrench monitor at {args.rate:g} Hz, noise {args.noise:g} N, "
-          f"pose noise {args.pose_noise:g} mm, seed {args.seed}")
+          f"pose noise {args.pose_noise:g} mm, inertia {'on' if args.inertia else 'off'}, "
+          f"seed {args.seed}")
     print(f"{'speed':>9} {'outcome':>15} {'events':>6}  {'monitor':8} {'accuracy':>8} "
           f"{'delay med':>9} {'p95 ms':>7} {'detected':>8}")
     for r in rows:

@@ -20,12 +20,23 @@ WrenchMonitor   recognition from the wrist wrench and the estimated pose, in the
 
   Candidates: the current marking and the targets of its place-enabled transitions (the
   Petri net's successors), plus -- with an extra `jump_penalty` -- any other marking of the
-  net, so a missed event can be recovered. A candidate must be geometrically plausible at the
+  net or of `extra_markings`, so a missed event can be recovered. A candidate must be geometrically plausible at the
   estimated pose: every pair within `pose_tol` mm of contact (h of eq. 6, surface segment
   and cone tests of compiler.contact with loose tolerances). Score:
         score(m) = r_m + penalty * |m|  (+ jump_penalty if m is not a successor)
   so a pair is only believed when it carries force above the noise; the lowest score wins.
   With `confirm` > 1 a new marking must win that many consecutive samples.
+
+  Inertia (inertia=True, the default). Above ~80 mm/s the part's own inertia, driven through
+  the wrist, dominates the wrench. The contact wrench is then estimated from the momentum
+  balance over the last control tick, with c = R cog the centre of gravity's offset and
+  o frame b's origin:
+        F = m (o'' + alpha'' J c - omega^2 c),   M_o = I_c alpha'' + c x F,
+        contact = (F, M_o) - w,
+  accelerations from the difference of the sensed velocity over the tick (the same window
+  the wrench is averaged over, so the balance is exact for the tick's mean). The velocity is
+  taken as sensed -- an ideal state estimate; pose_noise applies to the geometric test only.
+  inertia=False is the plain quasi-static balance, contact = -w.
 """
 from __future__ import annotations
 
@@ -95,7 +106,8 @@ class WrenchMonitor:
     def __init__(self, model, net, friction: float, lever: float, rate: float = 300.0,
                  noise: float = 0.0, pose_noise: float = 0.0, seed: int = 0,
                  initial=frozenset(), pose_tol: float = 0.1, penalty: float = 0.1,
-                 jump_penalty: float = 0.3, confirm: int = 1):
+                 jump_penalty: float = 0.3, confirm: int = 1, inertia: bool = True,
+                 extra_markings=()):
         if rate <= 0:
             raise ValueError(f"rate must be positive, got {rate} Hz")
         self.model, self.net = model, net
@@ -107,9 +119,16 @@ class WrenchMonitor:
         self.penalty = penalty + 3.0 * noise
         self.jump_penalty = jump_penalty + 3.0 * noise
         self.confirm = max(1, int(confirm))
+        self.inertia = bool(inertia)
+        from .world import mass_properties
+        task = model.task
+        self._m = task.mass
+        self._cog, self._Ic = mass_properties(task)
         lengths = np.concatenate([model.w_len, model.f_len])
         self._tt = self.pose_tol / lengths
-        self._markings = [frozenset(m) for m in net.markings]
+        # the net's markings, plus e.g. the realizable states outside the net (analysis
+        # .space.markings): multi-contact coincidences no single-pair transition reaches
+        self._markings = list({frozenset(m) for m in (*net.markings, *extra_markings)})
         self.reset()
 
     def reset(self, marking=None):
@@ -118,8 +137,10 @@ class WrenchMonitor:
         self._next = 0.0
         self._pending, self._count = None, 0
         self.last_scores: dict = {}
+        self._prev = None                               # (t, qdot) of the previous tick
 
     def update(self, sensed) -> frozenset:
+        prev, self._prev = self._prev, (sensed.t, sensed.qdot)
         if sensed.t + 1e-12 < self._next:
             return self.marking                        # between samples: hold
         period = 1.0 / self.rate
@@ -131,7 +152,10 @@ class WrenchMonitor:
             w = w + self.rng.normal(0.0, self.noise, 3) * np.array([1.0, 1.0, self.lever])
         if self.pose_noise > 0:
             q = q + self.rng.normal(0.0, self.pose_noise, 3) * np.array([1, 1, 1 / self.lever])
-        best = self.recognise(w, q)
+        c = -w
+        if self.inertia and prev is not None and sensed.t > prev[0]:
+            c = self._inertial(sensed, prev) - w
+        best = self.recognise(w, q, contact=c)
         if best == self.marking:
             self._pending, self._count = None, 0
         elif best == self._pending:
@@ -142,8 +166,23 @@ class WrenchMonitor:
             self.marking, self._pending, self._count = best, None, 0
         return self.marking
 
-    def recognise(self, w, q) -> frozenset:
-        """The best-scoring candidate marking for wrench w (N, N, N mm) at pose q."""
+    def _inertial(self, sensed, prev):
+        """Generalised force (N, N, N mm) that accelerated the part over the last tick."""
+        dt = sensed.t - prev[0]
+        v1, v0 = np.array(sensed.qdot), np.array(prev[1])
+        acc = (v1 - v0) / dt                           # mm/s^2, rad/s^2
+        a, om = sensed.q[2], v1[2]
+        ca, sa = np.cos(a), np.sin(a)
+        cx = ca * self._cog[0] - sa * self._cog[1]
+        cy = sa * self._cog[0] + ca * self._cog[1]
+        fx = self._m * (acc[0] - acc[2] * cy - om * om * cx)   # kg mm/s^2
+        fy = self._m * (acc[1] + acc[2] * cx - om * om * cy)
+        mo = self._Ic * acc[2] + cx * fy - cy * fx             # kg mm^2/s^2
+        return np.array([fx * 1e-3, fy * 1e-3, mo * 1e-3])     # N, N, N mm
+
+    def recognise(self, w, q, contact=None) -> frozenset:
+        """The best-scoring candidate marking for wrench w (N, N, N mm) at pose q; `contact`
+        is the contact wrench to explain (default -w, the quasi-static balance)."""
         model = self.model
         ev = model.evaluate(q[None])
         h, t, cone, a = ev["h"][0], ev["t"][0], ev["cone"][0], ev["a"][0]
@@ -151,7 +190,8 @@ class WrenchMonitor:
                 & (cone >= -1e-2))
         plausible = {model.labels[i] for i in np.flatnonzero(near)}
         gen = self._generators(q, a)
-        c = -w / np.array([1.0, 1.0, self.lever])
+        c = (-np.asarray(w, float) if contact is None else np.asarray(contact, float)) \
+            / np.array([1.0, 1.0, self.lever])
         succ = {self.marking} | {tr.target for tr in self.net.place_enabled(self.marking)}
         scores = {}
         for m in set(self._markings) | succ | {frozenset()}:

@@ -132,22 +132,13 @@ class World:
                 space.add(shape)
                 self._pieces.append((shape, "f", poly, idx))
         # workpiece: centroid and moment about it from the polygons (uniform density)
-        area, cx, cy = 0.0, 0.0, 0.0
         pieces, owners = [], []
         for poly in task.workpiece.polygons:
             pts = np.array(poly.vertices, float)
-            a = geometry.signed_area(pts)
-            x, y = pts[:, 0], pts[:, 1]
-            xn, yn = np.roll(x, -1), np.roll(y, -1)
-            cr = x * yn - xn * y
-            cx += float(np.sum((x + xn) * cr)) / 6.0
-            cy += float(np.sum((y + yn) * cr)) / 6.0
-            area += a
             for idx in geometry.convex_decomposition(pts):
                 pieces.append([tuple(p) for p in pts[idx]])
                 owners.append((poly, idx))
-        cog = (cx / area, cy / area)
-        moment_cog = task.inertia - task.mass * (cog[0] ** 2 + cog[1] ** 2)
+        cog, moment_cog = mass_properties(task)
         body = pymunk.Body(task.mass, moment_cog)
         body.center_of_gravity = cog
         space.add(body)
@@ -467,6 +458,22 @@ class World:
         st = self.settings
         act = _loose_active(self.model, self.q, st.truth_tol, idx, st.truth_gap)
         return [lab for lab, a in zip(cands, act) if a]
+
+
+def mass_properties(task: Task):
+    """(centre of gravity in frame b (mm), moment of inertia about it (kg mm^2)): uniform
+    density over the workpiece polygons, task.inertia moved by the parallel-axis theorem."""
+    area, cx, cy = 0.0, 0.0, 0.0
+    for poly in task.workpiece.polygons:
+        pts = np.array(poly.vertices, float)
+        x, y = pts[:, 0], pts[:, 1]
+        xn, yn = np.roll(x, -1), np.roll(y, -1)
+        cr = x * yn - xn * y
+        cx += float(np.sum((x + xn) * cr)) / 6.0
+        cy += float(np.sum((y + yn) * cr)) / 6.0
+        area += geometry.signed_area(pts)
+    cog = (cx / area, cy / area)
+    return cog, task.inertia - task.mass * (cog[0] ** 2 + cog[1] ** 2)
 
 
 def _loose_active(model: ContactModel, q, tol_h, idx=None, gap=None):

@@ -114,3 +114,44 @@ def test_deca_monitor_json(capsys):
 def test_deca_monitor_user_errors(capsys, argv, match):
     assert main(["monitor", "tasks/single_peg.yaml", *argv]) == 2
     assert match in capsys.readouterr().err
+
+
+def test_inertia_compensation_explains_free_flight_wrench():
+    """Dual peg in free space, robot velocity steps (the wrist's damper jerks the part): the
+    wrench is large, the estimated contact wrench (momentum balance over each tick minus
+    the wrench) stays below 1 % of it + 0.01 N (moments / lever)."""
+    task = load_task("tasks/dual_peg.yaml")
+    an_ = analyse(task)
+    world = World(task, seed=0)
+    m = WrenchMonitor(an_.model, an_.net, task.friction, task.lever)
+    scale = np.array([1.0, 1.0, 1.0 / task.lever])
+    prev, worst, biggest = None, 0.0, 0.0
+    for k in range(40):
+        world.command((300.0, -200.0, 2.0) if (k // 10) % 2 == 0 else (-300.0, 100.0, -3.0))
+        world.step(1e-3)
+        s = world.sense()
+        assert not s.contacts
+        if prev is not None:
+            c = m._inertial(s, prev) - np.array(s.wrench)
+            worst = max(worst, np.linalg.norm(c * scale))
+            biggest = max(biggest, np.linalg.norm(np.array(s.wrench) * scale))
+        prev = (s.t, s.qdot)
+    assert biggest > 5.0                       # the wrench is not small
+    assert worst <= 0.01 * biggest + 0.01, (worst, biggest)
+
+
+def test_isolated_states_are_candidates_when_given(an):
+    """Realizable states outside the net become candidates only when passed as extras; the
+    recognised marking under a load is a subset of the truth carrying force (a wrench cannot
+    see a touching pair that carries none: the peg flat on the bottom against the wall is
+    statically indeterminate)."""
+    task = an.task
+    world, s = _pressed(task, (10.0, 61.2807144, 0.0), (10.3, 61.5807144, 0.0))
+    want = frozenset({"b-6", "b-9", "c-9", "d-6"})
+    assert world.truth() == want
+    assert want not in _monitor(an)._markings
+    m = _monitor(an, extra_markings=an.space.markings)
+    assert want in m._markings
+    got = m.update(s)
+    assert got and got <= want
+    assert all(s.contact_forces.get(p, 0.0) > 0.05 for p in got)
