@@ -116,7 +116,7 @@ class WrenchMonitor:
         self.seed = seed
         self.initial = frozenset(initial)
         self.pose_tol = pose_tol + 3.0 * pose_noise
-        self.penalty = penalty + 3.0 * noise
+        self.penalty = penalty + 2.0 * noise
         self.jump_penalty = jump_penalty + 3.0 * noise
         self.confirm = max(1, int(confirm))
         self.inertia = bool(inertia)
