@@ -60,8 +60,14 @@ from .controls import ENABLING, ZERO_ROW, DiscreteControl, row_vectors, w_invers
 
 CHUNK = 1024          # instances per vectorised block (keeps the (n, #supports) arrays in cache)
 EPS_OPT = 1e-12       # optimality condition p . (g_k - p) >= -EPS_OPT (rows have unit length)
-EPS_DEGEN = 1e-14     # squared edge length / relative triangle area below which it is degenerate
+EPS_DEGEN = 1e-14     # relative squared edge length below which an edge is degenerate
+EPS_THIN = 1e-8       # sin^2 of a triangle's angle below which its Gram solve is not trusted
+                      # (its plane normal still enters the fallback, computed stably)
 EPS_ZERO = 1e-15      # ||p|| below this: the origin lies on the hull
+ZERO_T = 1e-10        # tests: below this t is 0 to rounding
+SLACK = 1e-9         # near-tie re-ranking: feet this far outside their simplex still count
+TIE = 1e-9           # near-tie re-ranking: squared distances within this of the smallest
+TIES = 8             # near-tie re-ranking: at most this many candidates per instance
 NEAR_ZERO = 1e-8      # squared distances below this are re-ranked in coordinates
 BIG = 1e300           # added to a support's squared distance to rule it out
 
@@ -87,7 +93,7 @@ def _supports(m: int):
             "member": member, "member_f": member.astype(np.float64), "n1": m, "n2": len(i2), "n3": len(i3)}
 
 
-def _table(G, valid, sup):
+def _table(G, valid, sup, slack=0.0):
     """Squared distance from 0 to conv(S) for each support S whose foot lies inside it.
 
     Support-major layout (C, n), so that gathers run along contiguous rows. Returns
@@ -110,29 +116,37 @@ def _table(G, valid, sup):
             num = kii - kp
             dd = num + kjj - kp
             lam = num / dd
-            bad = ~((dd > EPS_DEGEN * (kii + kjj)) & (lam > 0.0) & (lam < 1.0))
-            parts.append(kii - lam * num + bad * BIG)
+            bad = ~((dd > EPS_DEGEN * (kii + kjj)) & (lam > -slack) & (lam < 1.0 + slack))
+            parts.append(np.maximum(kii - lam * num, 0.0) + bad * BIG)
         # triangles: p = g_i + s e1 + t e2, e1 = g_j - g_i, e2 = g_k - g_i, p . e1 = p . e2 = 0
         if sup["n3"]:
             kii = d.take(sup["i3"], 0)
             kij, kik, kjk = kp.take(sup["p_ij"], 0), kp.take(sup["p_ik"], 0), kp.take(sup["p_jk"], 0)
             b1, b2 = kii - kij, kii - kik                      # -g_i . e1, -g_i . e2
-            a11 = d.take(sup["j3"], 0) - kij + b1              # e1 . e1
-            a22 = d.take(sup["k3"], 0) - kik + b2              # e2 . e2
+            kjj, kkk = d.take(sup["j3"], 0), d.take(sup["k3"], 0)
+            a11 = kjj - kij + b1                               # e1 . e1
+            a22 = kkk - kik + b2                               # e2 . e2
             a12 = kjk - kij + b2                               # e1 . e2
             det = a11 * a22 - a12 * a12
             s = (b1 * a22 - b2 * a12) / det
             t = (a11 * b2 - a12 * b1) / det
-            bad = ~((det > EPS_DEGEN * a11 * a22) & (s > 0.0) & (t > 0.0) & (s + t < 1.0))
-            parts.append(kii - s * b1 - t * b2 + bad * BIG)
+            bad = ~((a11 > EPS_DEGEN * (kii + kjj)) & (a22 > EPS_DEGEN * (kii + kkk))
+                    & (det > EPS_THIN * a11 * a22) & (s > -slack) & (t > -slack)
+                    & (s + t < 1.0 + slack))
+            parts.append(np.maximum(kii - s * b1 - t * b2, 0.0) + bad * BIG)
     d2 = np.concatenate(parts, axis=0)
-    np.nan_to_num(d2, copy=False, nan=BIG, posinf=BIG)
+    np.nan_to_num(d2, copy=False, nan=BIG, posinf=BIG, neginf=BIG)
     if valid is not None and not valid.all():
         d2 += (sup["member_f"] @ (~valid).T.astype(np.float64)) * BIG
     return d2, lam, s, t
 
 
 def _directions(G, tab, sup, which, rows_of=None):
+    with np.errstate(all="ignore"):   # degenerate supports give nan/inf, zeroed at the end
+        return _directions_impl(G, tab, sup, which, rows_of)
+
+
+def _directions_impl(G, tab, sup, which, rows_of=None):
     """Unit direction u (n, 3) of support which[n] for instance n, computed stably.
 
     vertex: g_i/|g_i|; edge: the foot p = g_i + lam (g_j - g_i), re-orthogonalised against
@@ -163,7 +177,7 @@ def _directions(G, tab, sup, which, rows_of=None):
         side = np.einsum("nd,nd->n", nf, gi[f])
         u[f] = nf * np.where(side < 0, -1.0, 1.0)[:, None]
     norm = np.sqrt(np.einsum("nd,nd->n", u, u))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         u = u / norm[:, None]
     u[~(norm > EPS_ZERO) | ~np.isfinite(u).all(1)] = 0.0
     return u
@@ -195,7 +209,7 @@ def _pick(G, valid, tab, sup, allowed=None):
     margin[zero] = 0.0
     # optimality condition p . (g_k - p) >= -eps for every valid k, p = |p| u
     certified = ~zero & (own * (margin - own) >= -EPS_OPT) & (dmin > NEAR_ZERO)
-    return margin, u, certified, none, dmin
+    return margin, u, certified, none, dmin, own
 
 
 def _fallback(G, valid, tab, sup, idx, allowed=None):
@@ -217,17 +231,57 @@ def _fallback(G, valid, tab, sup, idx, allowed=None):
     return marg[ar, best], U.reshape(n, C, 3)[ar, best]
 
 
+def _repair(G, valid, sup, allowed):
+    """Re-rank near-ties in coordinates: the supports within TIE of the smallest distance
+    (feet allowed SLACK outside their simplex), each direction's own margin, the best one.
+
+    Rounding in the Gram distances (~1e-16) can rank a support whose foot lies on the
+    optimal face's boundary above the face itself; the optimal support is always among
+    these near-ties. Returns margin, u, own (= |p| of the chosen support).
+    """
+    n = len(G)
+    tab = _table(G, valid, sup, slack=SLACK)
+    d2 = tab[0] if allowed is None else tab[0] + (~allowed * BIG)[:, None]
+    C = d2.shape[0]
+    K = min(C, TIES)
+    cand = np.argpartition(d2, K - 1, axis=0)[:K] if K < C else np.broadcast_to(
+        np.arange(C)[:, None], (C, n))
+    dc = np.take_along_axis(d2, cand, axis=0)                      # (K, n)
+    ok = dc <= dc.min(axis=0) + TIE
+    ok &= dc < BIG / 2
+    which = cand.T.reshape(-1)
+    inst = np.repeat(np.arange(n), K)
+    U = _directions(G[inst], tab, sup, which, inst)
+    vi = None if valid is None else valid[inst]
+    marg = _margins(G[inst], vi, U).reshape(n, K)
+    own = np.einsum("nd,nd->n", G[inst, sup["rows"][which, 0]], U).reshape(n, K)
+    marg = np.where(ok.T & (np.abs(U).sum(1).reshape(n, K) > 0), marg, -np.inf)
+    best = np.argmax(marg, axis=1)
+    ar = np.arange(n)
+    m_best = marg[ar, best]
+    m_best[~np.isfinite(m_best)] = 0.0
+    return m_best, U.reshape(n, K, 3)[ar, best], own[ar, best], tab
+
+
 def _solve_block(G, valid, tab, sup, allowed=None):
     """(t, u) of one block given its support table; t >= 0, u = 0 where t = 0."""
-    margin, u, certified, none, dmin = _pick(G, valid, tab, sup, allowed)
-    # uncertified and possibly feasible, or too close to 0 for the Gram distances to rank
-    redo = ~certified & ~none & ((margin > -1e-7) | (dmin < NEAR_ZERO))
+    margin, u, certified, none, dmin, own = _pick(G, valid, tab, sup, allowed)
+    redo = ~certified & ~none
     if redo.any():
         ri = np.flatnonzero(redo)
         vr = None if valid is None else valid[ri]
-        mr, ur = _fallback(G[ri], vr, tab, sup, ri, allowed)
+        mr, ur, own_r, tab_r = _repair(G[ri], vr, sup, allowed)
         better = mr > margin[ri]
         margin[ri[better]], u[ri[better]] = mr[better], ur[better]
+        # still not certified but strictly positive: brute force over every support
+        cert_r = own_r * (mr - own_r) >= -EPS_OPT
+        last = (mr > 0) & ~cert_r
+        if last.any():
+            li = np.flatnonzero(last)
+            vl = None if vr is None else vr[li]
+            mf, uf = _fallback(G[ri[li]], vl, tab_r, sup, li, allowed)
+            better = mf > margin[ri[li]]
+            margin[ri[li][better]], u[ri[li][better]] = mf[better], uf[better]
     t = np.maximum(margin, 0.0)
     u[t <= 0.0] = 0.0
     return t, u
@@ -253,12 +307,19 @@ def maxmin_exact(G, valid=None):
     if m == 0:
         return t, u
     sup = _supports(m)
+    # thresholds are absolute: solve at unit scale (largest valid row of length 1)
+    norms = np.linalg.norm(G, axis=2)
+    if valid is not None:
+        norms = np.where(valid, norms, 0.0)
+    scale = norms.max(axis=1)
+    scale[~(scale > 0)] = 1.0
+    unit = np.allclose(scale, 1.0, rtol=1e-12, atol=0)
     for a in range(0, N, CHUNK):
         b = min(N, a + CHUNK)
-        Gb = G[a:b]
+        Gb = G[a:b] if unit else G[a:b] / scale[a:b, None, None]
         vb = None if valid is None else np.ascontiguousarray(valid[a:b])
         t[a:b], u[a:b] = _solve_block(Gb, vb, _table(Gb, vb, sup), sup)
-    return t, u
+    return (t if unit else t * scale), u
 
 
 # --- reference solver: cvxpy + Clarabel -------------------------------------------------

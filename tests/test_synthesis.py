@@ -5,7 +5,9 @@ Tolerances (all stated here, used below):
   |t_exact - t_clarabel| <= 1e-8 everywhere;
   |u_exact - u_clarabel|_inf <= 1e-5 where t >= 1e-3 (the direction is ill-conditioned as
   t -> 0); where t < 1e-3 the exact margin is never below Clarabel's minus 1e-9;
-  the exact (t, u) is always feasible: G u >= t - 1e-12, ||u|| <= 1 + 1e-12.
+  the exact (t, u) is always feasible: G u >= t - 1e-12, ||u|| <= 1 + 1e-12;
+  invariances (rotation, scaling, permutation, dominated rows) hold to ZERO_T = 1e-10
+  (below that t is 0 to rounding: the solver may return any value in [0, 1e-10]).
 """
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ from hypothesis import strategies as st
 
 from compiler.controls import DISABLING, ENABLING, ControlRow, DiscreteControl
 from compiler.petri import Transition
-from compiler.synthesis import (TIGHT, BatchVelocity, ClarabelMaxMin, maxmin_exact,
+from compiler.synthesis import (TIGHT, ZERO_T, BatchVelocity, ClarabelMaxMin, maxmin_exact,
                                 solve_rows, synthesize_from_rows)
 
 DT = 1e-8
@@ -157,8 +159,8 @@ def test_rotation_and_scaling_invariance(rows, seed, scale):
     t, u = maxmin_exact(G[None])
     tr, ur = maxmin_exact((G @ Rm.T)[None])
     ts, us = maxmin_exact((G * scale)[None])
-    assert tr[0] == pytest.approx(t[0], abs=1e-10)
-    assert ts[0] == pytest.approx(t[0] * scale, abs=1e-10 * scale)
+    assert tr[0] == pytest.approx(t[0], abs=ZERO_T)
+    assert ts[0] == pytest.approx(t[0] * scale, abs=ZERO_T * max(1.0, scale))
     if t[0] > 1e-3:
         np.testing.assert_allclose(ur[0], Rm @ u[0], atol=1e-7)
         np.testing.assert_allclose(us[0], u[0], atol=1e-7)
@@ -172,16 +174,16 @@ def test_dominated_row_and_permutation(rows, seed):
     t, u = maxmin_exact(G[None])
     perm = rng.permutation(len(G))
     tp, up = maxmin_exact(G[perm][None])
-    assert tp[0] == pytest.approx(t[0], abs=1e-12)
+    assert tp[0] == pytest.approx(t[0], abs=ZERO_T)
     # a convex combination of the rows lies in the hull: the hull, hence t, is unchanged
     w = rng.dirichlet(np.ones(len(G)))
     tc, _ = maxmin_exact(np.concatenate([G, (w @ G)[None]])[None])
-    assert tc[0] == pytest.approx(t[0], abs=1e-10)
+    assert tc[0] == pytest.approx(t[0], abs=ZERO_T)
     if t[0] > 1e-6:
         # g_k + c p* still satisfies p*.(g - p*) >= 0: p* stays the min-norm point
         extra = G[rng.integers(len(G))] + rng.uniform(0.1, 3) * t[0] * u[0]
         te, ue = maxmin_exact(np.concatenate([G, extra[None]])[None])
-        assert te[0] == pytest.approx(t[0], abs=1e-10)
+        assert te[0] == pytest.approx(t[0], abs=ZERO_T)
 
 
 # --- relaxation ------------------------------------------------------------------------
