@@ -119,14 +119,29 @@ def _run_units(units, workers, progress) -> list:
 
 # --- accuracy: interpolated vs exact at realizable configurations off the grid -----------
 
+# Below this margin the optimal direction is ill-conditioned (DESIGN.md): the exact command
+# can swing by tens of degrees between neighbouring configurations, and no table (nor the
+# online solver, a millisecond later) reproduces it. Such samples are counted, not averaged.
+WELL_CONDITIONED_T = 0.01
+
+
 def _accuracy(an: Analysis, plan: Plan, records) -> dict:
-    per_table, every = [], []
+    per_table, every, every_all = [], [], []
     for rec in records:
-        err = interpolation_errors(an, rec, plan.support[rec.marking])
-        every.append(err)
+        err, t_exact, inside = interpolation_errors(an, rec, plan.support[rec.marking])
+        good = (t_exact >= WELL_CONDITIONED_T) & inside
+        every.append(err[good])
+        every_all.append(err[inside])
         per_table.append({"from": marking_list(rec.marking, an.order()),
-                          "transition": rec.transition, **summary(err)})
-    return {"overall": summary(np.concatenate(every) if every else []), "tables": per_table}
+                          "transition": rec.transition, **summary(err[good]),
+                          "ill_conditioned": int((inside & ~good).sum()),
+                          "outside_grid": int((~inside).sum())})
+    cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0))
+    overall = summary(cat(every))
+    overall["ill_conditioned"] = int(sum(p["ill_conditioned"] for p in per_table))
+    overall["outside_grid"] = int(sum(p["outside_grid"] for p in per_table))
+    return {"overall": overall, "all_samples": summary(cat(every_all)), "tables": per_table,
+            "well_conditioned_t": WELL_CONDITIONED_T}
 
 
 def table_of(rec: TableRecord):
@@ -135,16 +150,19 @@ def table_of(rec: TableRecord):
     return Table(rec.lo, rec.hi, a["u"], a["t"], a["feasible"], a["dropped"], a["smooth"])
 
 
-def interpolation_errors(an: Analysis, rec: TableRecord, Q) -> np.ndarray:
+def interpolation_errors(an: Analysis, rec: TableRecord, Q):
     """Angle (deg) between the interpolated and the exact command at realizable configurations
-    of the marking (the state search's samples, off the table's grid)."""
+    of the marking (the state search's samples, off the table's grid); also the exact margin
+    there and whether the sample lies inside the table's grid."""
     control = discrete_control(an.net, rec.marking, an.net.by_name[rec.transition])
     reach = frozenset(m for m in an.graph.nodes)
     exact = synthesize_batch(an.model, control, Q, an.task.lever, recoverable=reach, tol=SOLVER_TOL)
     table = table_of(rec)
-    approx = np.array([table.lookup(q).u for q in Q])
+    looks = [table.lookup(q) for q in Q]
+    approx = np.array([lk.u for lk in looks])
+    inside = np.array([not lk.clamped for lk in looks])
     cos = np.clip(np.einsum("ni,ni->n", exact.u, approx), -1.0, 1.0)
-    return np.degrees(np.arccos(cos))
+    return np.degrees(np.arccos(cos)), exact.t, inside
 
 
 def summary(errors) -> dict:

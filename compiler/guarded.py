@@ -36,8 +36,9 @@ def initial_box(task, n: int, seed: int = 0) -> np.ndarray:
 def first_contacts(model, starts, directions, lever, max_travel=None, tol=1e-6):
     """For each (start, direction): the configuration of first contact and its marking.
 
-    Returns (q_contact (K, 3), markings list of frozensets), skipping motions that leave
-    the compile region or travel max_travel (mm) without touching anything.
+    Returns (q_contact (K, 3), markings list of frozensets, ray (K,) flat index
+    start * len(directions) + direction), skipping motions that leave the compile region
+    or travel max_travel (mm) without touching anything.
     """
     task = model.task
     region = np.array(task.region)
@@ -75,4 +76,4 @@ def first_contacts(model, starts, directions, lever, max_travel=None, tol=1e-6):
     qc = q0[idx] + lo[:, None] * qd[idx]
     act = model.active(qc, tol_h=10 * tol)
     markings = [frozenset(model.labels[i] for i in np.flatnonzero(row)) for row in act]
-    return qc, markings
+    return qc, markings, idx

@@ -19,7 +19,9 @@ boundary of the source state); a loss at the samples of its source state.
 From no contact the geometry makes every single contact adjacent, but the part cannot reach
 them all first from where it starts: arcs out of the null marking are kept only to the
 first contacts of guarded straight moves from the initial uncertainty box (guarded.py),
-costed at those contact configurations. The optimal event trajectory is the cheapest path from the initial marking to the
+costed at those contact configurations, plus 20 (1 - p) where p is the largest fraction of
+the initial box that one straight motion brings to that contact first: a first contact
+that only a lucky start reaches is as bad as an infeasible command. The optimal event trajectory is the cheapest path from the initial marking to the
 goal (Dijkstra); the contingency policy is the first transition of the cheapest path from
 every reachable marking to the goal, so that after any unwanted transition the executor
 knows its recovery (the paper's 4-5-3, then 6-7-3 in §5.2).
@@ -67,23 +69,29 @@ class Plan:
 def null_support(an: Analysis) -> dict:
     """First contacts of guarded moves from the initial box: target marking -> configurations."""
     starts = initial_box(an.task, GUARDED_STARTS)
-    qc, marks = first_contacts(an.model, starts, sphere_directions(GUARDED_DIRECTIONS),
-                               an.task.lever)
+    qc, marks, ray = first_contacts(an.model, starts, sphere_directions(GUARDED_DIRECTIONS),
+                                    an.task.lever)
     out: dict = {}
-    for q, m in zip(qc, marks):
+    counts: dict = {}     # (marking, direction) -> starts that reach it first
+    for q, m, r in zip(qc, marks, ray):
         if m and m in an.graph:
             out.setdefault(m, []).append(q)
-    return {m: np.array(v) for m, v in out.items()}, starts
+            key = (m, int(r) % GUARDED_DIRECTIONS)
+            counts[key] = counts.get(key, 0) + 1
+    robust: dict = {}     # marking -> largest fraction of the box one direction brings there
+    for (m, _), c in counts.items():
+        robust[m] = max(robust.get(m, 0.0), c / len(starts))
+    return {m: np.array(v) for m, v in out.items()}, starts, robust
 
 
 def support(an: Analysis):
     """Configurations per marking for costs and tables (null: the guarded-move region)."""
     sup = {m: an.space.samples[m] for m in an.graph.nodes if m in an.space.samples}
-    hits, starts = null_support(an)
+    hits, starts, robust = null_support(an)
     null = frozenset()
     if null in an.graph:
         sup[null] = np.vstack([starts] + list(hits.values())) if hits else starts
-    return sup, hits
+    return sup, {"configurations": hits, "robustness": robust}
 
 
 def edge_costs(an: Analysis, recoverable=None, sup=None, hits=None) -> dict:
@@ -99,7 +107,7 @@ def edge_costs(an: Analysis, recoverable=None, sup=None, hits=None) -> dict:
             if t.target not in an.graph:
                 continue
             if not m:                     # from no contact: guarded-move first contacts only
-                Q = hits.get(t.target)
+                Q = hits["configurations"].get(t.target)
             elif t.delta > 0:             # a gain happens on the target's configurations
                 Q = sup.get(t.target)
             else:                         # a loss on the source's
@@ -113,6 +121,8 @@ def edge_costs(an: Analysis, recoverable=None, sup=None, hits=None) -> dict:
             r, f = float(relaxed.mean()), float((~res.feasible).mean())
             names = sorted({control.rows[k].transition for k in np.flatnonzero(res.dropped.any(0))})
             cost = 1.0 + W_MARGIN * (1.0 - margin) + W_RELAXED * r + W_INFEASIBLE * f
+            if not m:
+                cost += W_INFEASIBLE * (1.0 - hits["robustness"].get(t.target, 0.0))
             out[t.name] = EdgeCost(t.name, m, t.target, cost, margin, r, f, tuple(names))
     return out
 

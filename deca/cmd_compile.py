@@ -87,7 +87,8 @@ def compile_report(result, out, size, seconds) -> dict:
                        "relaxed_fraction": float((a["dropped"] != 0).mean()),
                        "smooth_fraction": float(a["smooth"].mean()),
                        "dropped": dropped_rows,
-                       "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n")}})
+                       "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n",
+                                                            "ill_conditioned", "outside_grid")}})
     acc = result.accuracy["overall"]
     return {
         "task": result.task.name, "file": str(out), "task_sha256": result.task.sha256,
@@ -99,7 +100,10 @@ def compile_report(result, out, size, seconds) -> dict:
                    for m, t in sorted(plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))},
         "dead_ends": [marking_list(m, order) for m in plan.dead_ends],
         "tables": tables,
-        "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n")},
+        "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n", "ill_conditioned",
+                                             "outside_grid")},
+        "accuracy_all_samples_deg": result.accuracy["all_samples"],
+        "well_conditioned_margin": result.accuracy["well_conditioned_t"],
         "seconds": round(seconds, 3),
         "stage_seconds": {k: round(v, 3) for k, v in result.seconds.items()},
         "bytes": int(size),
@@ -126,5 +130,7 @@ def _print_text(r) -> None:
               f"{', '.join(t['dropped']) or '-'}")
     a = r["accuracy_deg"]
     if a["n"]:
-        print(f"\ninterpolation vs exact at {a['n']} realizable configurations off the grid: "
-              f"median {a['median']:.3f} deg, p95 {a['p95']:.3f} deg, max {a['max']:.2f} deg")
+        print(f"\ninterpolation vs exact at {a['n']} realizable configurations off the grid "
+              f"(margin >= {r['well_conditioned_margin']}): median {a['median']:.3f} deg, "
+              f"p95 {a['p95']:.3f} deg, max {a['max']:.2f} deg; {a['ill_conditioned']} "
+              f"ill-conditioned and {a['outside_grid']} outside the grid not counted")
