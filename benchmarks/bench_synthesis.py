@@ -158,6 +158,14 @@ def main(argv=None):
     res["ratio_same_points_feasible_m_le_8"] = (clar["feasible_m_le_8"]["exact_same_points_per_s"]
                                                / clar["feasible_m_le_8"]["per_s"])
     res["ratio_all"] = rate_all / clar["all"]["per_s"]
+    res["ratio_feasible_m_le_8_vs_median_solve"] = rate_f * clar["feasible_m_le_8"]["median_solve_s"]
+
+    # the dual-peg net has no m in 6..8: a synthetic feasible m = 8 batch for reference
+    g8 = rng.normal(size=(65536, 8, 3)) + [2.0, 0.0, 0.0]
+    g8 /= np.linalg.norm(g8, axis=2, keepdims=True)
+    g8 = g8[maxmin_exact(g8)[0] > TOL]
+    res["exact"]["synthetic_feasible_m8_per_s"] = _median_rate(lambda: maxmin_exact(g8),
+                                                               len(g8), args.repeats)[0]
 
     # single-instance latency
     m0 = min(small, key=lambda m: abs(m - 4))
@@ -198,6 +206,7 @@ def _print(r):
           f"{r['feasible_rate_all']:.1%} of all")
     print(f"exact batch, feasible m <= 8:  {e['feasible_m_le_8_per_s']:>12,.0f} solves/s")
     print("   per m: " + ", ".join(f"m={m}: {v:,.0f}/s" for m, v in e["feasible_per_m_per_s"].items()))
+    print(f"exact batch, synthetic feasible m = 8: {e['synthetic_feasible_m8_per_s']:,.0f} solves/s")
     print(f"exact batch, all instances:    {e['all_per_s']:>12,.0f} solves/s")
     if e["infeasible_instances"]:
         print(f"exact, infeasible only ({e['infeasible_instances']}): "
@@ -208,7 +217,8 @@ def _print(r):
               f"(median solve {c[name]['median_solve_s'] * 1e3:.3f} ms, {c[name]['samples']} "
               f"instances); exact on the same points {c[name]['exact_same_points_per_s']:,.0f}/s")
     print(f"ratio exact/clarabel, feasible m <= 8: {r['ratio_feasible_m_le_8']:,.0f}x "
-          f"(same points: {r['ratio_same_points_feasible_m_le_8']:,.0f}x); all: {r['ratio_all']:,.0f}x")
+          f"(same points: {r['ratio_same_points_feasible_m_le_8']:,.0f}x; against Clarabel's median "
+          f"solve time: {r['ratio_feasible_m_le_8_vs_median_solve']:,.0f}x); all: {r['ratio_all']:,.0f}x")
     L = r["latency_s"]
     print(f"single instance (m={L['m']}): exact {L['exact_maxmin'] * 1e6:.1f} us, clarabel "
           f"{L['clarabel_dpp_resolve'] * 1e6:.1f} us, synthesize (rows + solve) "

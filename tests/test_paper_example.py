@@ -135,3 +135,27 @@ def test_row_vectors_units(single_peg):
     Gu = A[0] * [1, 1, 1 / task.lever] * s[:, None]
     np.testing.assert_allclose(G[0], Gu / np.linalg.norm(Gu, axis=1, keepdims=True))
     assert math.isclose(task.lever, math.hypot(10.0, 30.0))      # mm: vertex b = (1, 3) cm
+
+
+def test_orientation_of_rows_for_pairs_behind_a_surface_line(single_peg):
+    # In {1-e} with the peg's corner b inside the hole, b is 'behind' surface 5's line
+    # (h(b-5) < 0, no overlap). (18) as written then forbids b going deeper, and the
+    # max-min command of t18 lifts the peg (u_y < 0, y points down); reading the gain
+    # condition as d|h|/dt < 0 ("approach") lets it go down into the hole.
+    task, an = single_peg
+    src, dst = PATH[2], PATH[3]
+    c = discrete_control(an.net, src, an.net.between(src, dst))
+    Q = an.space.samples[src]
+    h = an.model.h(Q, [an.model.index["b-5"]])[:, 0]
+    deep = Q[h < -10.0]                        # mm: b 1 cm or more inside the hole
+    assert len(deep) >= 3
+    for q in deep[:5]:
+        paper = synthesize(an.model, c, q, task.lever)
+        appr = synthesize(an.model, c, q, task.lever, orientation="approach")
+        assert paper.feasible and appr.feasible
+        assert paper.u[1] < 0 < appr.u[1]
+        # rows of pairs in contact are unchanged; others flip with sign(h)
+        hk = an.model.h(q[None], [an.model.index[r.pair] for r in c.rows])[0]
+        for k, r in enumerate(c.rows):
+            same = r.pair in src or hk[k] >= 0
+            np.testing.assert_allclose(appr.G[k], paper.G[k] if same else -paper.G[k])
