@@ -67,6 +67,7 @@ EPS_ZERO = 1e-15      # ||p|| below this: the origin lies on the hull
 ZERO_T = 1e-10        # tests: below this t is 0 to rounding
 SLACK = 1e-9         # near-tie re-ranking: feet this far outside their simplex still count
 TIE = 1e-9           # near-tie re-ranking: squared distances within this of the smallest
+CERT = 1e-11         # relaxation: a row set this close to 0 certifies infeasibility
 TIES = 8             # near-tie re-ranking: at most this many candidates per instance
 NEAR_ZERO = 1e-8      # squared distances below this are re-ranked in coordinates
 BIG = 1e300           # added to a support's squared distance to rule it out
@@ -231,7 +232,7 @@ def _fallback(G, valid, tab, sup, idx, allowed=None):
     return marg[ar, best], U.reshape(n, C, 3)[ar, best]
 
 
-def _repair(G, valid, sup, allowed):
+def _repair(G, valid, sup, allowed, tab=None):
     """Re-rank near-ties in coordinates: the supports within TIE of the smallest distance
     (feet allowed SLACK outside their simplex), each direction's own margin, the best one.
 
@@ -240,7 +241,8 @@ def _repair(G, valid, sup, allowed):
     these near-ties. Returns margin, u, own (= |p| of the chosen support).
     """
     n = len(G)
-    tab = _table(G, valid, sup, slack=SLACK)
+    if tab is None:
+        tab = _table(G, valid, sup, slack=SLACK)
     d2 = tab[0] if allowed is None else tab[0] + (~allowed * BIG)[:, None]
     C = d2.shape[0]
     K = min(C, TIES)
@@ -263,14 +265,20 @@ def _repair(G, valid, sup, allowed):
     return m_best, U.reshape(n, K, 3)[ar, best], own[ar, best], tab
 
 
-def _solve_block(G, valid, tab, sup, allowed=None):
-    """(t, u) of one block given its support table; t >= 0, u = 0 where t = 0."""
+def _solve_block(G, valid, tab, sup, allowed=None, tab_slack=None):
+    """(t, u) of one block given its support table; t >= 0, u = 0 where t = 0.
+
+    tab_slack: the same block's table built with slack=SLACK, when the caller re-solves
+    the block many times (relaxation); built on demand otherwise.
+    """
     margin, u, certified, none, dmin, own = _pick(G, valid, tab, sup, allowed)
     redo = ~certified & ~none
     if redo.any():
         ri = np.flatnonzero(redo)
         vr = None if valid is None else valid[ri]
-        mr, ur, own_r, tab_r = _repair(G[ri], vr, sup, allowed)
+        ts = None if tab_slack is None else tuple(None if a is None else a[:, ri]
+                                                   for a in tab_slack)
+        mr, ur, own_r, tab_r = _repair(G[ri], vr, sup, allowed, ts)
         better = mr > margin[ri]
         margin[ri[better]], u[ri[better]] = mr[better], ur[better]
         # still not certified but strictly positive: brute force over every support
@@ -403,11 +411,79 @@ def _drop_sets(m: int, k: int):
     return np.array(list(itertools.combinations(range(1, m), k)), dtype=np.intp).reshape(-1, k)
 
 
+@functools.lru_cache(maxsize=None)
+def _conflict_index(m: int):
+    """Pairs, triples and quadruples of m rows, with their row bitmasks."""
+    sets = [c for k in (2, 3, 4) for c in itertools.combinations(range(m), k)]
+    masks = np.array([sum(1 << r for r in c) for c in sets], dtype=np.int64)
+    trip = {c: i for i, c in enumerate(itertools.combinations(range(m), 3))}
+    return sets, masks, trip
+
+
+def _conflicts(G, valid):
+    """Row sets that certify infeasibility: 0 lies in (or within CERT of) their hull.
+
+    A drop set that keeps every row of some conflict leaves t* <= CERT + rounding < tol, so
+    the relaxation need not solve it. Conflicts: segments and triangles at distance
+    <= CERT from the origin with the foot inside (to 1e-12), computed in coordinates, and
+    tetrahedra whose four barycentric signs agree (0 strictly inside, or within rounding
+    of a face -- then t* is at rounding level too). Returns (masks (F,) int64, conf (n, F)).
+    """
+    n, m, _ = G.shape
+    sets, masks, trip = _conflict_index(m)
+    if m < 2:
+        return masks, np.zeros((n, 0), bool)
+    pairs = list(itertools.combinations(range(m), 2))
+    i2, j2 = (np.array(v) for v in zip(*pairs))
+    X = np.cross(G[:, i2], G[:, j2])                                 # (n, C2, 3)
+    d = G[:, j2] - G[:, i2]
+    dd = np.einsum("npd,npd->np", d, d)
+    with np.errstate(all="ignore"):
+        lam = -np.einsum("npd,npd->np", G[:, i2], d) / dd
+        dist_e = np.sqrt(np.einsum("npd,npd->np", X, X) / dd)
+    conf_e = (dd > 0) & (lam >= -1e-12) & (lam <= 1 + 1e-12) & (dist_e <= CERT)
+    parts = [conf_e]
+    if m >= 3:
+        triples = list(itertools.combinations(range(m), 3))
+        i3, j3, k3 = (np.array(v) for v in zip(*triples))
+        pidx = {p: q for q, p in enumerate(pairs)}
+        x_jk = X[:, [pidx[(j, k)] for _, j, k in triples]]
+        x_ik = X[:, [pidx[(i, k)] for i, _, k in triples]]
+        x_ij = X[:, [pidx[(i, j)] for i, j, _ in triples]]
+        nrm = x_ij + x_jk - x_ik                                     # (g_j-g_i) x (g_k-g_i)
+        nn = np.einsum("ntd,ntd->nt", nrm, nrm)
+        det = np.einsum("ntd,ntd->nt", G[:, i3], x_jk)                # [g_i, g_j, g_k]
+        with np.errstate(all="ignore"):
+            li = np.einsum("ntd,ntd->nt", nrm, x_jk) / nn
+            lj = -np.einsum("ntd,ntd->nt", nrm, x_ik) / nn
+            lk = np.einsum("ntd,ntd->nt", nrm, x_ij) / nn
+            dist_t = np.abs(det) / np.sqrt(nn)
+        conf_t = ((nn > 1e-24) & (li >= -1e-12) & (lj >= -1e-12) & (lk >= -1e-12)
+                  & (dist_t <= CERT))
+        parts.append(conf_t)
+        if m >= 4:
+            quads = list(itertools.combinations(range(m), 4))
+            sg = []
+            for drop, sign in ((0, 1), (1, -1), (2, 1), (3, -1)):
+                cols = [trip[tuple(q[r] for r in range(4) if r != drop)] for q in quads]
+                sg.append(sign * det[:, cols])
+            sg = np.stack(sg)                                        # (4, n, C4)
+            conf_q = (sg > 0).all(0) | (sg < 0).all(0)
+            parts.append(conf_q)
+    conf = np.concatenate(parts, axis=1)
+    if valid is not None and not valid.all():
+        bad_rows = (~valid).astype(np.int64) @ (1 << np.arange(m, dtype=np.int64))
+        conf &= (masks[None, :] & bad_rows[:, None]) == 0
+    return masks, conf
+
+
 def _relax_batch(G, valid, nonrec, tol):
     """Fewest dropped disabling rows, then fewest non-recoverable, then largest t (exact)."""
     n, m, _ = G.shape
     sup = _supports(m)
     tab = _table(G, valid, sup)
+    tab_slack = _table(G, valid, sup, slack=SLACK)
+    masks, conf = _conflicts(G, valid)
     best_t = np.zeros(n)
     best_u = np.zeros((n, 3))
     best_drop = np.zeros((n, m), bool)
@@ -418,15 +494,29 @@ def _relax_batch(G, valid, nonrec, tol):
         idx = np.flatnonzero(open_)
         Gs, vs = G[idx], valid[idx]
         tabs = tuple(None if a is None else a[:, idx] for a in tab)
+        tabs_slack = tuple(None if a is None else a[:, idx] for a in tab_slack)
         key_best = np.full(len(idx), np.inf)       # nonrec count, ties by -t
         t_k = np.zeros(len(idx))
         u_k = np.zeros((len(idx), 3))
         d_k = np.zeros((len(idx), m), bool)
+        conf_s = conf[idx]
         for D in _drop_sets(m, k):
+            # certified infeasible: some conflict keeps all its rows
+            bD = int(sum(1 << int(r) for r in D))
+            live = (masks & bD) == 0
+            todo = ~(conf_s[:, live].any(axis=1))
+            if not todo.any():
+                continue
+            ti = np.flatnonzero(todo)
             allowed = ~sup["member"][:, D].any(axis=1)
-            vD = vs.copy()
+            vD = vs[ti].copy()
             vD[:, D] = False
-            t, u = _solve_block(Gs, vD, tabs, sup, allowed)
+            t = np.zeros(len(idx))
+            u = np.zeros((len(idx), 3))
+            t[ti], u[ti] = _solve_block(Gs[ti], vD, tuple(None if a is None else a[:, ti]
+                                                          for a in tabs), sup, allowed,
+                                        tuple(None if a is None else a[:, ti]
+                                              for a in tabs_slack))
             ok = t > tol
             key = nonrec[idx][:, D].sum(axis=1) - t / 4.0    # t <= 1, so counts dominate
             take = ok & (key < key_best)

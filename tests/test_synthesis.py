@@ -260,3 +260,25 @@ def test_batch_relaxation_matches_single():
         assert r.t == pytest.approx(b.t[n], abs=1e-8)
         assert r.dropped == tuple(f"t{k}" for k in range(1, 6) if b.dropped[n, k])
     np.testing.assert_allclose(b.qdot, b.u * [1, 1, 0.5])
+
+
+def test_conflict_filter_does_not_change_the_relaxation(monkeypatch):
+    # the relaxation skips drop sets certified infeasible by a conflict (a row set whose
+    # hull holds the origin); with the filter off every drop set is solved: same answers.
+    import compiler.synthesis as S
+
+    rng = np.random.default_rng(11)
+    c = _control([("te", "A")] + [(f"t{k}", f"M{k}") for k in range(1, 8)])
+    G = _unit(rng.normal(size=(400, 8, 3)))
+    G[:50, 2] = -G[:50, 0]                       # exact antipodal conflicts
+    G[50:100, 3] = _unit(G[50:100, 1] + G[50:100, 2]) * -1.0     # coplanar with origin
+    on = synthesize_from_rows(c, G, 1.0)
+    masks, conf = S._conflicts(G, None)
+    has = conf.any(axis=1)
+    assert has.mean() > 0.5
+    assert (maxmin_exact(G)[0][has] <= 1e-9).all()           # sound: a conflict is infeasible
+    monkeypatch.setattr(S, "_conflicts", lambda G, valid: (masks[:0], np.zeros((len(G), 0), bool)))
+    off = synthesize_from_rows(c, G, 1.0)
+    np.testing.assert_array_equal(on.dropped, off.dropped)
+    np.testing.assert_allclose(on.t, off.t, atol=1e-12)
+    assert on.feasible.all()
