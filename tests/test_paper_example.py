@@ -109,10 +109,10 @@ def test_single_peg_events(single_peg):
             Q = np.concatenate([np.array(task.initial_pose)[None], Q])
         for q in Q[:: max(1, len(Q) // 6)]:
             assert an.model.marking_at(q) == src
-            ex = synthesize(an.model, c, q, task.lever, "exact")
+            ex = synthesize(an.model, c, q, task.lever, "exact", orientation="paper")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                cl = synthesize(an.model, c, q, task.lever, "clarabel")
+                cl = synthesize(an.model, c, q, task.lever, "clarabel", orientation="paper")
             assert ex.feasible and ex.dropped == () and ex.t > 1e-3, (k, q)
             assert abs(ex.t - cl.t) <= 1e-8
             np.testing.assert_allclose(ex.u, cl.u, atol=1e-5)
@@ -128,7 +128,7 @@ def test_row_vectors_units(single_peg):
     tr = an.net.between(PATH[0], PATH[1])
     c = discrete_control(an.net, PATH[0], tr)
     q = np.array(task.initial_pose)
-    A, G = row_vectors(an.model, c, q[None], task.lever)
+    A, G = row_vectors(an.model, c, q[None], task.lever, orientation="paper")
     assert A.shape == G.shape == (1, len(c.rows), 3)
     np.testing.assert_allclose(np.linalg.norm(G, axis=2), 1.0, atol=1e-12)
     s = np.array([r.sign for r in c.rows], float)
@@ -150,7 +150,7 @@ def test_orientation_of_rows_for_pairs_behind_a_surface_line(single_peg):
     deep = Q[h < -10.0]                        # mm: b 1 cm or more inside the hole
     assert len(deep) >= 3
     for q in deep[:5]:
-        paper = synthesize(an.model, c, q, task.lever)
+        paper = synthesize(an.model, c, q, task.lever, orientation="paper")
         appr = synthesize(an.model, c, q, task.lever, orientation="approach")
         assert paper.feasible and appr.feasible
         assert paper.u[1] < 0 < appr.u[1]
