@@ -120,6 +120,54 @@ class ContactModel:
             out = {k: val[:, inv] for k, val in out.items()}
         return out
 
+    def segment_gradients(self, q, which=None):
+        """Distance of each pair's vertex to its surface *segment* and its gradient.
+
+        Equal to (h, a_i) while the vertex projects inside the segment (0 <= t <= 1). Beyond
+        an end, the distance that must shrink for the contact to be gained is the distance
+        to that end, |r|, with gradient r_hat . d r / dq: the paper's h, the distance to the
+        surface's line, is then negative without any overlap (a corner approaching a
+        corner) and eq. (17) on it would push the wrong way. Returns (dist (N, P),
+        grad (N, P, 3)).
+        """
+        q = np.atleast_2d(np.asarray(q, float))
+        ev = self.evaluate(q, which)
+        h, a, t = ev["h"], ev["a"].copy(), ev["t"]
+        idx = np.arange(len(self.labels)) if which is None else np.asarray(which)
+        out = (t < 0) | (t > 1)
+        if not out.any():
+            return h, a
+        dist = h.copy()
+        p, alpha = q[:, :2], q[:, 2]
+        R = geometry.rotation(alpha)
+        JR = _J @ R
+        n_i, k_j = np.nonzero(out)
+        pair = idx[k_j]
+        tc = np.clip(t[n_i, k_j], 0.0, 1.0)
+        w = pair < self.n_w
+        if w.any():
+            i = pair[w]
+            end = self.w_d[i] + tc[w, None] * self.w_len[i, None] * self.w_u[i]
+            Rv = np.einsum("nij,nj->ni", R[n_i[w]], self.w_v[i])
+            r = p[n_i[w]] + Rv - end
+            d = np.linalg.norm(r, axis=1)
+            rh = r / np.maximum(d, 1e-300)[:, None]
+            JRv = np.einsum("nij,nj->ni", JR[n_i[w]], self.w_v[i])
+            dist[n_i[w], k_j[w]] = d
+            a[n_i[w], k_j[w]] = np.concatenate([rh, np.einsum("ni,ni->n", rh, JRv)[:, None]], 1)
+        f = ~w
+        if f.any():
+            j = pair[f] - self.n_w
+            end_b = self.f_d[j] + tc[f, None] * self.f_len[j, None] * self.f_u[j]
+            Re = np.einsum("nij,nj->ni", R[n_i[f]], end_b)
+            r = self.f_w[j] - p[n_i[f]] - Re
+            d = np.linalg.norm(r, axis=1)
+            rh = r / np.maximum(d, 1e-300)[:, None]
+            JRe = np.einsum("nij,nj->ni", JR[n_i[f]], end_b)
+            dist[n_i[f], k_j[f]] = d
+            a[n_i[f], k_j[f]] = np.concatenate([-rh, -np.einsum("ni,ni->n", rh, JRe)[:, None]], 1)
+        return dist, a
+
     def _split(self, which):
         if which is None:
             return slice(None), slice(None)

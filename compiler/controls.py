@@ -101,7 +101,7 @@ def normalise_rows(A, signs, lever):
     return np.divide(Gu, norm, out=np.zeros_like(Gu), where=norm > ZERO_ROW)
 
 
-def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="paper"):
+def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="segment"):
     """Raw and normalised rows at configurations Q (N, 3) in mm, rad; lever l in mm.
 
     Returns (A, G), both (N, m, 3): A[n, k] = a_k(q_n) (dimensionless in x and y, mm/rad
@@ -114,13 +114,23 @@ def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="paper
     h(1-e) = -4.57 mm), and there (17) points the wrong way. orientation "approach" reads
     "the distance must decrease" as d|h|/dt < 0: rows of pairs not in the current marking
     are multiplied by sign(h(q)). Rows of pairs in contact (h = 0) are unchanged.
+    orientation "segment" (the default, used by the compiler and the runtime) uses, for
+    pairs not in the current marking, the gradient of the vertex's distance to the surface
+    *segment* (ContactModel.segment_gradients): a_k itself while the vertex projects inside
+    the segment, the gradient of the distance to the nearest end beyond it.
     """
     Q = np.atleast_2d(np.asarray(Q, float))
     idx = [model.index[r.pair] for r in control.rows]
     ev = model.evaluate(Q, which=idx)
     A = ev["a"]
     signs = np.array([r.sign for r in control.rows], float)
-    if orientation == "approach":
+    if orientation == "segment":
+        apart = np.array([r.pair not in control.marking for r in control.rows])
+        if apart.any():
+            _, grad = model.segment_gradients(Q, which=idx)
+            A = np.where(apart[None, :, None], grad, A)
+        G = normalise_rows(A, signs, lever)
+    elif orientation == "approach":
         apart = np.array([r.pair not in control.marking for r in control.rows])
         flip = np.where(apart[None, :] & (ev["h"] < 0), -1.0, 1.0)       # (N, m)
         G = normalise_rows(A * flip[..., None], signs, lever)

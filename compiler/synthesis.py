@@ -567,7 +567,7 @@ def synthesize_from_rows(control: DiscreteControl, G, lever, recoverable=frozens
 
 
 def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=frozenset(),
-                     tol=1e-9, *, orientation="paper") -> BatchVelocity:
+                     tol=1e-9, *, orientation="segment") -> BatchVelocity:
     """The exact max-min command, with relaxation, at every configuration of Q (N, 3).
 
     orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
@@ -596,7 +596,7 @@ def _relax_clarabel(G, nonrec, valid, tol, settings):
 
 def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
                recoverable=frozenset(), tol=1e-9, clarabel_settings=None, *,
-               orientation="paper") -> VelocityResult:
+               orientation="segment") -> VelocityResult:
     """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
 
     solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at

@@ -44,7 +44,7 @@ def add_arguments(p):
     p.add_argument("--q", required=True, metavar="X,Y,ALPHA",
                    help="configuration in the task file's units, e.g. 2.0,2.0,10")
     p.add_argument("--solver", choices=("exact", "clarabel"), default="exact")
-    p.add_argument("--orientation", choices=("paper", "approach"), default="paper",
+    p.add_argument("--orientation", choices=("segment", "paper", "approach"), default="segment",
                    help="rows as in (17)-(19) (paper), or with rows of pairs not in "
                         "contact oriented by sign(h) (approach); see compiler/controls.py")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
