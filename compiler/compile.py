@@ -62,14 +62,28 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None) -> Comp
 
 # --- tables as work units ----------------------------------------------------------------
 
+def controlled_transitions(an: Analysis, plan: Plan, marking) -> list:
+    """The place-enabled transitions a decision in `marking` must enable or disable.
+
+    From no contact, only the first contacts that guarded moves from the initial box can
+    reach (the planner's null arcs); the net lists every single contact there, and
+    disabling a dozen out-of-reach contacts would leave no margin for the wanted one.
+    """
+    out = an.net.place_enabled(marking)
+    if not marking:
+        allowed = set(plan.null_targets)
+        out = [t for t in out if t.target in allowed]
+    return out
+
+
 def _table_units(an: Analysis, plan: Plan, shape) -> list:
     """One unit per marking of the policy: plain data only."""
-    reach = frozenset(plan.policy) | {an.task.goal_marking}
+    reach = recoverable_set(an, plan)
     units = []
     for m, tname in sorted(plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0]))):
         g = grid_for(plan.support[m], an.task.region, shape, an.task.initial_uncertainty)
         outgoing = [(t.name, sorted(t.source), sorted(t.target), t.pair, t.delta)
-                    for t in an.net.place_enabled(m)]
+                    for t in controlled_transitions(an, plan, m)]
         units.append({"task_text": an.task.text, "task_path": an.task.path,
                       "marking": sorted(m), "transition": tname, "outgoing": outgoing,
                       "lo": g.lo, "hi": g.hi, "shape": g.shape,
@@ -128,7 +142,7 @@ WELL_CONDITIONED_T = 0.01
 def _accuracy(an: Analysis, plan: Plan, records) -> dict:
     per_table, every, every_all = [], [], []
     for rec in records:
-        err, t_exact, inside = interpolation_errors(an, rec, plan.support[rec.marking])
+        err, t_exact, inside = interpolation_errors(an, rec, plan.support[rec.marking], plan)
         good = (t_exact >= WELL_CONDITIONED_T) & inside
         every.append(err[good])
         every_all.append(err[inside])
@@ -150,13 +164,26 @@ def table_of(rec: TableRecord):
     return Table(rec.lo, rec.hi, a["u"], a["t"], a["feasible"], a["dropped"], a["smooth"])
 
 
-def interpolation_errors(an: Analysis, rec: TableRecord, Q):
+def control_for(an: Analysis, plan: Plan, marking, tname: str):
+    """The discrete control a table (or the online controller) uses: the compiled net's
+    transitions out of `marking`, the policy's choice enabled."""
+    ts = controlled_transitions(an, plan, marking)
+    net = PetriNet(an.net.places[1:], ts)
+    return discrete_control(net, marking, net.by_name[tname])
+
+
+def recoverable_set(an: Analysis, plan: Plan) -> frozenset:
+    """Markings the policy can recover from: relaxation prefers dropping transitions there."""
+    return frozenset(plan.policy) | {an.task.goal_marking}
+
+
+def interpolation_errors(an: Analysis, rec: TableRecord, Q, plan: Plan):
     """Angle (deg) between the interpolated and the exact command at realizable configurations
     of the marking (the state search's samples, off the table's grid); also the exact margin
     there and whether the sample lies inside the table's grid."""
-    control = discrete_control(an.net, rec.marking, an.net.by_name[rec.transition])
-    reach = frozenset(m for m in an.graph.nodes)
-    exact = synthesize_batch(an.model, control, Q, an.task.lever, recoverable=reach, tol=SOLVER_TOL)
+    control = control_for(an, plan, rec.marking, rec.transition)
+    exact = synthesize_batch(an.model, control, Q, an.task.lever,
+                             recoverable=recoverable_set(an, plan), tol=SOLVER_TOL)
     table = table_of(rec)
     looks = [table.lookup(q) for q in Q]
     approx = np.array([lk.u for lk in looks])
@@ -176,10 +203,11 @@ def summary(errors) -> dict:
 def write_result(path, result: CompileResult) -> int:
     an, plan = result.analysis, result.plan
     order = an.order()
+    kept = {t.name for m in an.net.markings for t in controlled_transitions(an, plan, m)}
     net = {"places": list(an.net.places),
            "transitions": [{"name": t.name, "from": marking_list(t.source, order),
                             "to": marking_list(t.target, order), "pair": t.pair,
-                            "delta": t.delta} for t in an.net.transitions],
+                            "delta": t.delta} for t in an.net.transitions if t.name in kept],
            "reachable": [marking_list(m, order) for m in an.graph.nodes],
            "initial": marking_list(an.initial, order),
            "goal": marking_list(an.task.goal_marking, order)}

@@ -48,7 +48,7 @@ class Table:
     def lookup(self, q) -> Lookup:
         f = (np.asarray(q, float) - self.lo) / self.step
         top = self.shape - 1
-        clamped = bool((f < 0).any() or (f > top).any())
+        clamped = bool((f < -1e-9).any() or (f > top + 1e-9).any())  # nodes on the edge are in
         f = np.clip(f, 0, top)
         i0 = np.minimum(f.astype(np.int64), top - 1)
         w = f - i0

@@ -64,6 +64,9 @@ class Plan:
     dead_ends: tuple         # reachable markings from which the goal cannot be reached
     edges: dict              # transition name -> EdgeCost
     support: dict            # marking -> (k, 3) configurations its table must cover
+    null_targets: tuple = ()  # first contacts of guarded moves from the initial box
+    null_hits: dict = None    # first contact -> configurations where guarded moves meet it
+    starts: np.ndarray = None  # the initial box's sample configurations
 
 
 def null_support(an: Analysis) -> dict:
@@ -91,7 +94,7 @@ def support(an: Analysis):
     null = frozenset()
     if null in an.graph:
         sup[null] = np.vstack([starts] + list(hits.values())) if hits else starts
-    return sup, {"configurations": hits, "robustness": robust}
+    return sup, {"configurations": hits, "robustness": robust, "starts": starts}
 
 
 def edge_costs(an: Analysis, recoverable=None, sup=None, hits=None) -> dict:
@@ -144,7 +147,8 @@ def plan(an: Analysis) -> Plan:
     for e in edges.values():
         g.add_edge(e.source, e.target, weight=e.cost, transition=e.transition)
     if goal not in g:
-        return Plan((), (), {}, {}, tuple(sorted(g.nodes, key=_key)), edges, sup)
+        return Plan((), (), {}, {}, tuple(sorted(g.nodes, key=_key)), edges, sup,
+                    tuple(hits["configurations"]), hits["configurations"], hits["starts"])
     # cheapest path from every marking to the goal: Dijkstra on the reversed graph
     dist, paths = nx.single_source_dijkstra(g.reverse(copy=False), goal, weight="weight")
     policy = {}
@@ -154,12 +158,24 @@ def plan(an: Analysis) -> Plan:
         nxt = path[-2]          # reversed path: goal ... m; the step after m is path[-2]
         policy[m] = g.edges[m, nxt]["transition"]
     dead = tuple(sorted((m for m in g.nodes if m not in dist), key=_key))
+    if initial:
+        # No contact is not a stage of this task (it starts in contact): when contact is
+        # lost the executor keeps its last command to regain it, rather than follow a
+        # command computed for the whole region.
+        policy.pop(frozenset(), None)
     if initial in dist:
         traj = tuple(reversed(paths[initial]))
         names = tuple(g.edges[a, b]["transition"] for a, b in zip(traj, traj[1:]))
     else:
         traj, names = (), ()
-    return Plan(traj, names, policy, dict(dist), dead, edges, sup)
+    null = frozenset()
+    if null in policy:
+        # the table from no contact covers the way from the initial box to the chosen
+        # first contact, not every first contact in the region
+        target = an.net.by_name[policy[null]].target
+        sup[null] = np.vstack([hits["starts"], hits["configurations"][target]])
+    return Plan(traj, names, policy, dict(dist), dead, edges, sup, tuple(hits["configurations"]),
+                hits["configurations"], hits["starts"])
 
 
 def _key(m):

@@ -1,0 +1,116 @@
+"""Benchmark: deca compile on the dual peg at the default grid, and the executor's lookup.
+
+Reports, measured in one run (medians of repeats; the machines are shared and noisy):
+  - compile wall time (workers 1 and 2), table file size, interpolation accuracy;
+  - the same table nodes through cvxpy + Clarabel (DPP re-solve), timed on a random sample
+    of nodes and scaled to the node count: the speed-up of compiling with the exact solver;
+  - one table lookup (numpy, the executor's tick) against one online decision with the
+    exact solver and with cvxpy + Clarabel at the same configurations.
+
+    python benchmarks/bench_compile.py [--json] [--repeats N]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from compiler.compile import compile_task, control_for, table_of, write_result  # noqa: E402
+from compiler.controls import row_vectors  # noqa: E402
+from compiler.synthesis import ClarabelMaxMin, synthesize  # noqa: E402
+from compiler.task import load_task  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--task", default=str(ROOT / "tasks" / "dual_peg.yaml"))
+    args = ap.parse_args()
+    task = load_task(args.task)
+
+    times = {1: [], 2: []}
+    result = None
+    for workers in (2, 1):
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            result = compile_task(task, workers=workers)
+            times[workers].append(time.perf_counter() - t0)
+    with tempfile.TemporaryDirectory() as d:
+        size = write_result(Path(d) / "t.h5", result)
+    an, plan = result.analysis, result.plan
+    nodes = sum(int(np.prod(r.arrays["u"].shape[:3])) for r in result.tables)
+
+    # cvxpy + Clarabel on a sample of the same nodes (the unrelaxed solve only: a lower
+    # bound on what it would need, since relaxation multiplies the solves)
+    rng = np.random.default_rng(0)
+    clarabel_s, exact_lookup, online_exact, online_clarabel = [], [], [], []
+    for rec in result.tables:
+        control = control_for(an, plan, rec.marking, rec.transition)
+        axes = [np.linspace(lo, hi, n) for lo, hi, n in zip(rec.lo, rec.hi, rec.arrays["u"].shape[:3])]
+        idx = rng.integers(0, rec.arrays["u"].shape[:3], size=(8, 3))
+        Q = np.array([[axes[k][i[k]] for k in range(3)] for i in idx])
+        _, G = row_vectors(an.model, control, Q, task.lever)
+        solver = ClarabelMaxMin(G.shape[1])
+        solver.solve(G[0])                                  # canonicalise once
+        for g in G:
+            clarabel_s.append(solver.solve(g)[2])
+        table = table_of(rec)
+        for q in Q:
+            t0 = time.perf_counter()
+            table.lookup(q)
+            exact_lookup.append(time.perf_counter() - t0)
+        for q in Q[:3]:
+            t0 = time.perf_counter()
+            synthesize(an.model, control, q, task.lever, solver="exact")
+            online_exact.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            synthesize(an.model, control, q, task.lever, solver="clarabel")
+            online_clarabel.append(time.perf_counter() - t0)
+    per_node = statistics.median(clarabel_s)
+    med = {w: statistics.median(v) for w, v in times.items()}
+    report = {
+        "task": task.name, "grid": list(result.grid), "tables": len(result.tables),
+        "nodes": nodes, "compile_s": {"workers_1": med[1], "workers_2": med[2],
+                                      "runs": {str(k): v for k, v in times.items()}},
+        "stage_s": result.seconds, "bytes": size,
+        "accuracy_deg": result.accuracy["overall"],
+        "clarabel_per_node_s": per_node,
+        "clarabel_estimate_s": per_node * nodes,
+        "speedup_vs_clarabel": per_node * nodes / result.seconds["tables"],
+        "lookup_us": 1e6 * statistics.median(exact_lookup),
+        "online_exact_us": 1e6 * statistics.median(online_exact),
+        "online_clarabel_us": 1e6 * statistics.median(online_clarabel),
+        "lookup_vs_online_clarabel": statistics.median(online_clarabel) / statistics.median(exact_lookup),
+        "targets": {"compile_s<=30": med[2] <= 30, "stretch<=10": med[2] <= 10,
+                    "median_deg<=1": result.accuracy["overall"]["median"] <= 1,
+                    "p95_deg<=5": result.accuracy["overall"]["p95"] <= 5},
+    }
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    a = report["accuracy_deg"]
+    print(f"{task.name}: {report['tables']} tables, {nodes} nodes at grid {result.grid}")
+    print(f"compile: {med[2]:.2f} s with 2 workers, {med[1]:.2f} s with 1 (median of {args.repeats}); "
+          f"file {size / 1e6:.2f} MB")
+    print(f"accuracy (interpolated vs exact, off-grid realizable samples): median {a['median']:.3f} deg, "
+          f"p95 {a['p95']:.3f} deg, max {a['max']:.1f} deg (n = {a['n']})")
+    print(f"cvxpy + Clarabel: {per_node * 1e3:.2f} ms per node -> {per_node * nodes:.0f} s for the same "
+          f"nodes; exact tables stage {result.seconds['tables']:.2f} s: {report['speedup_vs_clarabel']:.0f}x")
+    print(f"one lookup {report['lookup_us']:.1f} us; one online decision: exact "
+          f"{report['online_exact_us']:.0f} us, Clarabel {report['online_clarabel_us']:.0f} us "
+          f"({report['lookup_vs_online_clarabel']:.0f}x the lookup)")
+    print("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in report["targets"].items()))
+
+
+if __name__ == "__main__":
+    main()
