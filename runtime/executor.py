@@ -1,0 +1,148 @@
+"""Controllers: the table-driven executor and the paper's online solver.
+
+Every decision: the monitor's contact state and the sensed configuration -> the policy's
+next transition (on the optimal trajectory, or the contingency recovery after an unwanted
+transition) -> a unit command u = W qdot -> scaled to the commanded speed
+||(x', y', l alpha')|| -> the robot.
+
+TableController needs numpy only (the interpolating tables of a table file). The online
+controllers solve the max-min problem at the current q every decision, with cvxpy +
+Clarabel as the paper did (with a simplex method) or with the exact solver, so a
+comparison shows what is due to the table and what to the solver.
+
+Defined behaviour off the map, each counted in `events`:
+  goal            marking is the goal: stop.
+  unknown_state   a marking outside the policy (not in the net, or a dead end): back off
+                  along the reverse of the last command for `backoff` s, then hold still.
+  no_command      the table has no feasible node near q (or the solver none): back off.
+  outside_grid    q outside the table's grid: the edge value is used (clamped), counted.
+  lost_contact    no contact where the policy has no command for it (the task started in
+                  contact, or q is outside the null table's grid): keep the last command
+                  for up to `regain` s (it was pressing into the contact that was lost),
+                  then hold still.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Decision:
+    qdot: tuple          # robot velocity command (mm/s, mm/s, rad/s)
+    transition: str | None
+    mode: str            # interp | nearest | goal | backoff | hold | solver
+
+
+@dataclass
+class _Base:
+    speed: float                      # mm/s: ||(x', y', l alpha')|| of the command
+    lever: float                      # mm: l of eq. (21)
+    goal: frozenset
+    backoff: float = 0.02             # s of reversing after an unknown state
+    regain: float = 0.05              # s of keeping the last command after losing contact
+    events: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self._last = np.zeros(3)      # last command actually sent (mm/s, mm/s, rad/s)
+        self._backoff_until = -1.0
+        self._reverse = np.zeros(3)
+        self._lost_since = None
+        self._kept = np.zeros(3)
+
+    def _regain(self, t) -> Decision:
+        self._count("lost_contact")
+        if self._lost_since is None:
+            self._lost_since, self._kept = t, self._last.copy()
+        if t - self._lost_since <= self.regain:
+            return self._send(self._kept, None, "regain")
+        return self._send(np.zeros(3), None, "hold")
+
+    def _count(self, what):
+        self.events[what] = self.events.get(what, 0) + 1
+
+    def _scale(self, u) -> np.ndarray:
+        return np.array([u[0], u[1], u[2] / self.lever]) * self.speed
+
+    def _back_off(self, t, why) -> Decision:
+        self._count(why)
+        if self._backoff_until < t - self.backoff:      # a new episode: reverse the last move
+            self._reverse = -self._last
+            self._backoff_until = t + self.backoff
+        if t <= self._backoff_until:
+            return self._send(self._reverse, None, "backoff")
+        return self._send(np.zeros(3), None, "hold")
+
+    def _send(self, qdot, transition, mode) -> Decision:
+        if mode != "regain" and mode != "hold":
+            self._lost_since = None
+        self._last = np.asarray(qdot, float)
+        return Decision(tuple(float(v) for v in qdot), transition, mode)
+
+
+class TableController(_Base):
+    """The table-driven executor (numpy only)."""
+
+    name = "table"
+
+    def __init__(self, tables, speed: float, backoff: float = 0.02):
+        super().__init__(speed, tables.lever, tables.goal, backoff)
+        self.tables = tables
+
+    def decide(self, marking, q, t: float = 0.0) -> Decision:
+        if marking == self.goal:
+            self._count("goal")
+            return self._send(np.zeros(3), None, "goal")
+        entry = self.tables.entries.get(marking)
+        if entry is None:
+            return self._regain(t) if not marking else self._back_off(t, "unknown_state")
+        look = entry.table.lookup(q)
+        if look.clamped:
+            if not marking:
+                return self._regain(t)
+            self._count("outside_grid")
+        if look.mode == "none":
+            return self._back_off(t, "no_command")
+        if look.mode == "nearest":
+            self._count("nearest_node")
+        return self._send(self._scale(look.u), entry.transition, look.mode)
+
+
+class OnlineController(_Base):
+    """The paper's way: build and solve the max-min problem at the current q, every decision."""
+
+    def __init__(self, task, model, net, policy: dict, speed: float, solver: str = "clarabel",
+                 recoverable=frozenset(), null_box=None, backoff: float = 0.02):
+        super().__init__(speed, task.lever, task.goal_marking, backoff)
+        from compiler.controls import discrete_control  # the online baseline needs the solver
+        from compiler.synthesis import synthesize
+        self._control_of = discrete_control
+        self._synthesize = synthesize
+        self.model, self.net, self.policy = model, net, policy
+        self.solver = solver
+        self.name = "online" if solver == "clarabel" else "online-exact"
+        self.recoverable = frozenset(recoverable)
+        self.null_box = null_box          # (lo, hi) of the null table's grid: same rule
+        self._controls: dict = {}
+
+    def decide(self, marking, q, t: float = 0.0) -> Decision:
+        if marking == self.goal:
+            self._count("goal")
+            return self._send(np.zeros(3), None, "goal")
+        tname = self.policy.get(marking)
+        if tname is None:
+            return self._regain(t) if not marking else self._back_off(t, "unknown_state")
+        if not marking and self.null_box is not None:
+            lo, hi = self.null_box
+            if np.any(np.asarray(q) < lo) or np.any(np.asarray(q) > hi):
+                return self._regain(t)
+        control = self._controls.get(marking)
+        if control is None:
+            control = self._controls[marking] = self._control_of(
+                self.net, marking, self.net.by_name[tname])
+        res = self._synthesize(self.model, control, np.asarray(q, float), self.lever,
+                               solver=self.solver, recoverable=self.recoverable)
+        if not np.any(res.u):
+            return self._back_off(t, "no_command")
+        return self._send(self._scale(res.u), tname, "solver")
