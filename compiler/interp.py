@@ -44,21 +44,33 @@ class Table:
         self._offsets = np.array([i * ny * na + j * na + k
                                   for i in (0, 1) for j in (0, 1) for k in (0, 1)])
         self._strides = np.array([ny * na, na, 1])
+        self._lo = [float(v) for v in self.lo]
+        self._inv = [1.0 / float(v) for v in self.step]
+        self._top = [int(n) - 1 for n in self.shape]
+        self._sx, self._sy = ny * na, na
 
     def lookup(self, q) -> Lookup:
-        f = (np.asarray(q, float) - self.lo) / self.step
-        top = self.shape - 1
-        clamped = bool((f < -1e-9).any() or (f > top + 1e-9).any())  # nodes on the edge are in
-        f = np.clip(f, 0, top)
-        i0 = np.minimum(f.astype(np.int64), top - 1)
-        w = f - i0
-        base = int(i0 @ self._strides)
-        idx = base + self._offsets
-        wx, wy, wa = w
-        weights = np.array([(1 - wx) * (1 - wy) * (1 - wa), (1 - wx) * (1 - wy) * wa,
-                            (1 - wx) * wy * (1 - wa), (1 - wx) * wy * wa,
-                            wx * (1 - wy) * (1 - wa), wx * (1 - wy) * wa,
-                            wx * wy * (1 - wa), wx * wy * wa])
+        # scalar arithmetic in Python floats: for one query it beats numpy's per-call overhead
+        clamped = False
+        cell, frac = [], []
+        for k in range(3):
+            f = (float(q[k]) - self._lo[k]) * self._inv[k]
+            top = self._top[k]
+            if f < -1e-9 or f > top + 1e-9:     # nodes on the edge are inside
+                clamped = True
+            f = 0.0 if f < 0.0 else (top if f > top else f)
+            i = int(f)
+            if i > top - 1:
+                i = top - 1
+            cell.append(i)
+            frac.append(f - i)
+        i0 = cell
+        wx, wy, wa = frac
+        base = i0[0] * self._sx + i0[1] * self._sy + i0[2]
+        idx = self._offsets + base
+        ux, uy, ua = 1.0 - wx, 1.0 - wy, 1.0 - wa
+        weights = np.array([ux * uy * ua, ux * uy * wa, ux * wy * ua, ux * wy * wa,
+                            wx * uy * ua, wx * uy * wa, wx * wy * ua, wx * wy * wa])
         if self.smooth[i0[0], i0[1], i0[2]]:
             u = weights @ self.u[idx]
             n = np.sqrt(u @ u)
