@@ -50,6 +50,7 @@ class _Base:
         self._reverse = np.zeros(3)
         self._lost_since = None
         self._kept = np.zeros(3)
+        self._backing = False
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")
@@ -67,7 +68,8 @@ class _Base:
 
     def _back_off(self, t, why) -> Decision:
         self._count(why)
-        if self._backoff_until < t - self.backoff:      # a new episode: reverse the last move
+        if not self._backing:        # a new episode: reverse the last move, once
+            self._backing = True
             self._reverse = -self._last
             self._backoff_until = t + self.backoff
         if t <= self._backoff_until:
@@ -75,8 +77,10 @@ class _Base:
         return self._send(np.zeros(3), None, "hold")
 
     def _send(self, qdot, transition, mode) -> Decision:
-        if mode != "regain" and mode != "hold":
+        if mode not in ("regain", "hold"):
             self._lost_since = None
+        if mode not in ("backoff", "hold"):
+            self._backing = False
         self._last = np.asarray(qdot, float)
         return Decision(tuple(float(v) for v in qdot), transition, mode)
 

@@ -1,0 +1,72 @@
+"""The table executor's contract: numpy only, defined behaviour off the map, real latency."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from compiler.compile import compile_task, write_result
+from compiler.task import load_task
+from runtime.executor import TableController
+from runtime.run import RunConfig, run_insertion
+from runtime.tableset import TableSet
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def table_path(tmp_path_factory):
+    task = load_task(ROOT / "tasks" / "single_peg.yaml")
+    path = tmp_path_factory.mktemp("tables") / "single_peg.h5"
+    write_result(path, compile_task(task, grid=(8, 8, 8)))
+    return path
+
+
+def test_table_path_imports_neither_cvxpy_nor_networkx(table_path):
+    code = textwrap.dedent(f"""
+        import sys
+        from runtime.tableset import TableSet
+        from runtime.executor import TableController
+        ts = TableSet.load({str(table_path)!r})
+        c = TableController(ts, speed=100.0)
+        d = c.decide(frozenset({{"b-5"}}), (20.0, 20.0, 0.1745), 0.0)
+        assert d.mode in ("interp", "nearest"), d
+        bad = [m for m in ("cvxpy", "clarabel", "networkx", "pymunk") if m in sys.modules]
+        assert not bad, bad
+    """)
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def test_command_has_the_commanded_speed(table_path):
+    ts = TableSet.load(table_path)
+    c = TableController(ts, speed=250.0)
+    d = c.decide(frozenset({"b-5"}), ts.entries[frozenset({"b-5"})].table.lo + 1e-3, 0.0)
+    qdot = np.array(d.qdot)
+    # ||(x', y', l alpha')|| = speed (mm/s), to float32 storage precision
+    assert np.hypot(np.hypot(qdot[0], qdot[1]), ts.lever * qdot[2]) == pytest.approx(250.0, rel=1e-5)
+
+
+def test_unknown_state_backs_off_then_holds(table_path):
+    ts = TableSet.load(table_path)
+    c = TableController(ts, speed=100.0, backoff=0.02)
+    q = ts.entries[frozenset({"b-5"})].table.lo + 1e-3
+    first = np.array(c.decide(frozenset({"b-5"}), q, 0.0).qdot)
+    d1 = c.decide(frozenset({"c-9", "b-6", "d-6", "b-9"}), q, 0.001)   # not in the policy
+    assert d1.mode == "backoff"
+    np.testing.assert_allclose(d1.qdot, -first)
+    d2 = c.decide(frozenset({"c-9", "b-6", "d-6", "b-9"}), q, 0.05)
+    assert d2.mode == "hold" and not any(d2.qdot)
+    assert c.events["unknown_state"] == 2
+
+
+def test_fixed_latency_sets_the_control_period(table_path):
+    # a 5 ms decision on a 1 ms tick: one decision every 5 ms of simulated time
+    r = run_insertion(table_path, RunConfig(speed=100.0, latency=0.005, t_max=0.05, seed=0))
+    assert len(r.latency_s) in (10, 11)
+    assert all(v == 0.005 for v in r.latency_s)
+    fast = run_insertion(table_path, RunConfig(speed=100.0, latency=0.0, t_max=0.05, seed=0))
+    assert len(fast.latency_s) in (50, 51)
