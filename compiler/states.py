@@ -126,11 +126,19 @@ def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
 
     _null(model, region, found, max_samples, seed, stats)
     markings = sorted(found, key=lambda m: (len(m), sorted(m)))
-    samples = {m: np.array(found[m]) for m in markings}
+    samples = {m: _spread(np.array(found[m]), max_samples) for m in markings}
     places = tuple(sorted((lab for lab in model.labels if any(lab in m for m in markings)),
                           key=natural_key))
     stats["markings"] = len(markings)
     return StateSpace(tuple(markings), samples, places, stats)
+
+
+def _spread(q: np.ndarray, k: int) -> np.ndarray:
+    """At most k of the configurations, evenly spaced in alpha order (deterministic)."""
+    if len(q) <= k:
+        return q
+    q = q[np.argsort(q[:, 2], kind="stable")]
+    return q[np.linspace(0, len(q) - 1, k).astype(int)]
 
 
 def _singles(model: ContactModel, alpha: float) -> np.ndarray:
@@ -220,11 +228,11 @@ def _classify(model: ContactModel, q, found: dict, max_samples: int, stats: dict
             marking = frozenset(model.labels[i] for i in np.flatnonzero(act[rows[0]]))
             if not marking:
                 continue
+            # keep a bounded but *spread* set: candidates arrive in increasing alpha, so
+            # keeping the first ones would cover only the smallest angles
             bucket = found.setdefault(marking, [])
-            room = max_samples - len(bucket)
-            if room > 0:
-                pick = rows[np.linspace(0, len(rows) - 1, min(room, len(rows))).astype(int)]
-                bucket.extend(chunk[pick].tolist())
+            pick = rows[np.linspace(0, len(rows) - 1, min(4 * max_samples, len(rows))).astype(int)]
+            bucket.extend(chunk[pick].tolist())
 
 
 def _null(model, region, found, max_samples, seed, stats) -> None:
