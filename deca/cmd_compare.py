@@ -1,0 +1,162 @@
+"""deca compare TABLE --speeds ... : table-driven against online control, success vs speed.
+
+Trials run in parallel (runtime/sweep.py); trial k of every (controller, speed, angle) cell
+uses seed + k, so all controllers see the same initial errors.
+
+JSON shape:
+  {"task": str, "table": str, "seed": int, "trials": int (per controller, speed and angle),
+   "workers": int, "controllers": [str], "speeds": [str], "speeds_mm_s": [float],
+   "angles": [str] | null (null: drawn from the task's uncertainty), "monitor": str,
+   "cpu_scale": float, "latency_s": float | null (null: measured), "t_max_s": float | null,
+   "results": [{"controller", "speed": "150cm/s", "speed_mm_s", "trials", "successes",
+                "success_rate", "median_time_s" (successful trials; null if none),
+                "median_peak_force_n", "latency_us": {"median", "p95"},
+                "compute_us": {"median", "p95"}, "unwanted" (mean), "recoveries" (mean),
+                "causes": {cause: count}}, ...],
+   "speed_at_90": {controller: {"speed", "speed_mm_s"} | null},  first tested speed with
+                  success below 90 %; null: never below within the tested speeds
+   "seconds": float, "plot": str | null}
+"""
+from __future__ import annotations
+
+import os
+import time
+
+from compiler.errors import DecaError
+
+from .cli import emit_json
+from .cmd_run import CONTROLLERS, MONITORS, _check_positive, angle_arg, load, speed_arg
+from .progress import bar
+
+HELP = "compare the table-driven and online controllers: success rate against speed"
+
+
+def add_arguments(p):
+    p.add_argument("table", help="table file from `deca compile` (.h5)")
+    p.add_argument("--speeds", default="37cm/s,64cm/s,150cm/s",
+                   help="comma-separated speeds with units (default: %(default)s)")
+    p.add_argument("--angles", help="comma-separated initial relative angles with units, e.g. "
+                   "20deg,30deg,45deg (default: drawn from the task's initial uncertainty)")
+    p.add_argument("--controllers", default=",".join(CONTROLLERS),
+                   help="comma-separated, from table, online, online-exact "
+                   "(default: %(default)s)")
+    p.add_argument("--trials", type=int, default=10, metavar="N",
+                   help="trials per controller, speed and angle (default: %(default)s)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help=f"processes (default: the cpu count, {os.cpu_count()})")
+    p.add_argument("--seed", type=int, default=0,
+                   help="trial k uses seed + k for every controller and speed (default: 0)")
+    p.add_argument("--monitor", choices=MONITORS, default="contact",
+                   help="contact-state monitor for every controller (default: %(default)s)")
+    p.add_argument("--cpu-scale", type=float, default=1.0, metavar="X",
+                   help="multiply each measured decision time by X, the same for every "
+                   "controller (default 1)")
+    p.add_argument("--latency", type=float, metavar="S",
+                   help="fixed latency per decision in s instead of the measured one")
+    p.add_argument("--t-max", type=float, metavar="S",
+                   help="simulated time budget per trial in s (default: 1 s + 600 mm / speed)")
+    p.add_argument("--plot", metavar="FILE", help="write success rate against speed (.png, .svg)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def _split(text):
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def run(args) -> int:
+    speeds = [(s, speed_arg(s, "--speeds")) for s in _split(args.speeds)]
+    if not speeds:
+        raise DecaError("--speeds: give at least one speed, e.g. 37cm/s,150cm/s")
+    angles = ([(a, angle_arg(a, "--angles")) for a in _split(args.angles)]
+              if args.angles is not None else None)
+    if angles is not None and not angles:
+        raise DecaError("--angles: give at least one angle, e.g. 30deg")
+    controllers = _split(args.controllers)
+    bad = [c for c in controllers if c not in CONTROLLERS]
+    if bad or not controllers:
+        raise DecaError(f"--controllers: unknown '{','.join(bad)}' "
+                        f"(choose from {', '.join(CONTROLLERS)})")
+    if args.trials < 1:
+        raise DecaError("--trials must be at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise DecaError("--workers must be at least 1")
+    _check_positive(args.cpu_scale, "--cpu-scale")
+    _check_positive(args.latency, "--latency", allow_zero=True)
+    _check_positive(args.t_max, "--t-max")
+    if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
+        raise DecaError(f"--plot {args.plot}: use a .png, .svg or .pdf file name")
+    _, task = load(args.table)                     # refuse a bad table before any work
+    workers = args.workers or os.cpu_count() or 1
+
+    from runtime.sweep import summarise, sweep
+    base = {"monitor": args.monitor, "cpu_scale": args.cpu_scale, "latency": args.latency,
+            "t_max": args.t_max}
+    speed_text = {v: s for s, v in speeds}
+    total = len(controllers) * len(speeds) * len(angles or [None]) * args.trials
+    t0 = time.perf_counter()
+    pbar = bar(total, "trials", enabled=not args.json)
+    pbar.unit = "trial"
+
+    def progress(done, n):
+        pbar.n = done
+        pbar.refresh()
+
+    try:
+        trials = sweep(args.table, controllers, [v for _, v in speeds],
+                       [a for _, a in angles] if angles else (None,), args.trials, args.seed,
+                       workers, progress, base)
+    finally:
+        pbar.close()
+    summary = summarise(trials)
+    for r in summary["results"]:
+        r["speed"] = speed_text.get(r["speed_mm_s"], f"{r['speed_mm_s']:g}mm/s")
+    results = [{"controller": r["controller"], "speed": r["speed"],
+                **{k: v for k, v in r.items() if k not in ("controller", "speed")}}
+               for r in summary["results"]]
+    at90 = {c: (None if v is None else {"speed": speed_text.get(v, f"{v:g}mm/s"),
+                                        "speed_mm_s": v})
+            for c, v in summary["speed_at_90"].items()}
+    report = {
+        "task": task.name, "table": str(args.table), "seed": args.seed, "trials": args.trials,
+        "workers": workers, "controllers": controllers, "speeds": [s for s, _ in speeds],
+        "speeds_mm_s": [v for _, v in speeds],
+        "angles": [a for a, _ in angles] if angles else None, "monitor": args.monitor,
+        "cpu_scale": args.cpu_scale, "latency_s": args.latency, "t_max_s": args.t_max,
+        "results": results, "speed_at_90": at90,
+        "seconds": round(time.perf_counter() - t0, 3), "plot": args.plot,
+    }
+    if args.plot:
+        from runtime.figures import success_vs_speed
+        success_vs_speed(report, args.plot)
+    if args.json:
+        emit_json(report)
+    else:
+        _print_text(report)
+    return 0
+
+
+def _f(x, fmt):
+    return "-" if x is None else format(x, fmt)
+
+
+def _print_text(r) -> None:
+    angles = ", ".join(r["angles"]) if r["angles"] else "drawn from the task's uncertainty"
+    lat = "measured" if r["latency_s"] is None else f"fixed {r['latency_s']:g} s"
+    print(f"{r['task']}: {r['trials']} trials per controller, speed and angle (angles: {angles}); "
+          f"seed {r['seed']}, monitor {r['monitor']}, cpu-scale {r['cpu_scale']:g}, latency "
+          f"{lat}; {r['workers']} workers, {r['seconds']:.1f} s")
+    print(f"\n  {'controller':<13} {'speed':>9} {'success':>8} {'n':>4} {'time ms':>8} "
+          f"{'peak N':>7} {'lat med us':>10} {'p95 us':>8} {'unwanted':>8} {'recov':>6}  causes")
+    for e in r["results"]:
+        causes = ", ".join(f"{k} {v}" for k, v in e["causes"].items())
+        t = None if e["median_time_s"] is None else e["median_time_s"] * 1e3
+        print(f"  {e['controller']:<13} {e['speed']:>9} {e['success_rate']:>8.0%} "
+              f"{e['trials']:>4} {_f(t, '.0f'):>8} {_f(e['median_peak_force_n'], '.1f'):>7} "
+              f"{_f(e['latency_us']['median'], '.1f'):>10} {_f(e['latency_us']['p95'], '.1f'):>8} "
+              f"{e['unwanted']:>8.2f} {e['recoveries']:>6.2f}  {causes}")
+    print()
+    for c, v in r["speed_at_90"].items():
+        print(f"  {c}: success below 90 % from "
+              f"{v['speed'] if v else '- (never, at the tested speeds)'}")
+    if r["plot"]:
+        print(f"wrote {r['plot']}")

@@ -1,0 +1,219 @@
+"""deca run TABLE --speed 150cm/s: one simulated insertion with a controller and a monitor.
+
+JSON shape (times in s, forces in N, q in the task file's units):
+  {"task": str, "table": str, "controller": str, "monitor": str, "seed": int,
+   "speed": "150cm/s", "speed_mm_s": float, "angle": str | null, "offset": [dx, dy] | null,
+   "cpu_scale": float, "latency_s": float | null,
+   "success": bool, "cause": str, "detail": str, "time_s": float, "peak_force_n": float,
+   "q0": [x, y, alpha],
+   "trace": [{"t": s, "marking": [pair, ...]}, ...],       recognised contact-state changes
+   "true_trace": [{"t": s, "marking": [...]}, ...],         true contact-state changes
+   "trajectory": [[pair, ...], ...],                        the optimal event trajectory
+   "decisions": int,
+   "latency_us": {"median", "p95"},   per decision, as applied in the simulation
+   "compute_us": {"median", "p95"},   per decision, measured wall time
+   "events": {name: count}, "unwanted": int, "recoveries": int,
+   "plot": str | null, "gif": str | null}
+A marking is a list of pair labels in place order; [] is no contact.
+"""
+from __future__ import annotations
+
+import math
+
+from compiler.errors import DecaError
+from compiler.model import marking_label, marking_list
+from compiler.units import parse_angle, parse_length, parse_speed
+
+from .cli import emit_json
+
+HELP = "simulate one insertion with the table-driven or an online controller"
+CONTROLLERS = ("table", "online", "online-exact")
+MONITORS = ("contact", "wrench")
+
+
+def add_arguments(p):
+    p.add_argument("table", help="table file from `deca compile` (.h5)")
+    p.add_argument("--controller", choices=CONTROLLERS, default="table",
+                   help="table: the compiled tables; online: cvxpy + Clarabel at every "
+                   "decision (the paper's way); online-exact: the exact solver at every "
+                   "decision (default: %(default)s)")
+    p.add_argument("--speed", required=True,
+                   help="commanded speed with a unit, e.g. 37cm/s, 1.5m/s")
+    p.add_argument("--angle", help="initial relative angle with a unit, e.g. 30deg "
+                   "(default: drawn from the task's initial uncertainty with --seed)")
+    p.add_argument("--offset", metavar="DX,DY",
+                   help="initial position error added to the task's initial pose, in the "
+                   "task file's length unit (e.g. cm for the dual peg), or with a unit on "
+                   "each value (0.5mm,-1mm) (default: drawn with --seed)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seeds the initial error and sensor noise (default: %(default)s)")
+    p.add_argument("--monitor", choices=MONITORS, default="contact",
+                   help="contact: contacts read from the simulation; wrench: recognised from "
+                   "the wrist wrench at --rate (default: %(default)s)")
+    p.add_argument("--noise", type=float, default=0.0, metavar="N",
+                   help="wrench sensor noise, N std (wrench monitor; default 0)")
+    p.add_argument("--cpu-scale", type=float, default=1.0, metavar="X",
+                   help="multiply each measured decision time by X (slower controller "
+                   "hardware; default 1)")
+    p.add_argument("--latency", type=float, metavar="S",
+                   help="fixed latency per decision in s instead of the measured one "
+                   "(reproducible runs)")
+    p.add_argument("--t-max", type=float, metavar="S",
+                   help="simulated time budget in s (default: 1 s + 600 mm / speed)")
+    p.add_argument("--plot", metavar="FILE", help="write the force profile (.png, .svg, .pdf)")
+    p.add_argument("--gif", metavar="FILE", help="write an animation of the insertion (.gif)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def speed_arg(text, option="--speed") -> float:
+    try:
+        v = parse_speed(text)
+    except ValueError as exc:
+        raise DecaError(f"{option}: {exc}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise DecaError(f"{option} {text}: must be positive")
+    return v
+
+
+def angle_arg(text, option="--angle") -> float:
+    try:
+        v = parse_angle(text)
+    except ValueError as exc:
+        raise DecaError(f"{option}: {exc}") from None
+    if not math.isfinite(v) or abs(v) >= math.pi:
+        raise DecaError(f"{option} {text}: must be between -180deg and 180deg")
+    return v
+
+
+def offset_arg(text, task) -> tuple:
+    """'DX,DY' in the task's length unit (or each with its own unit) -> (mm, mm)."""
+    parts = [s.strip() for s in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise DecaError(f"--offset {text}: give two values DX,DY (in {task.units.length})")
+    out = []
+    for s in parts:
+        try:
+            v = float(s) * task.units.mm
+        except ValueError:
+            try:
+                v = parse_length(s)
+            except ValueError:
+                raise DecaError(f"--offset {text}: '{s}' is neither a number (in "
+                                f"{task.units.length}) nor a length with a unit") from None
+        if not math.isfinite(v):
+            raise DecaError(f"--offset {text}: values must be finite")
+        out.append(v)
+    return tuple(out)
+
+
+def _check_positive(value, option, allow_zero=False):
+    if value is None:
+        return
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise DecaError(f"{option} must be {'>= 0' if allow_zero else 'positive'}, got {value}")
+
+
+def load(table):
+    """The table set and its task (TableError, a DecaError, passes through)."""
+    from compiler.task import parse_task
+    from runtime.tableset import TableSet
+    tables = TableSet.load(table)
+    task = parse_task(tables.file.task_text, tables.file.meta["task_name"] + ".yaml")
+    return tables, task
+
+
+def place_order(tables) -> list:
+    return [p for p in tables.file.net["places"] if p != "null"]
+
+
+def run(args) -> int:
+    speed = speed_arg(args.speed)
+    angle = angle_arg(args.angle) if args.angle is not None else None
+    _check_positive(args.cpu_scale, "--cpu-scale")
+    _check_positive(args.latency, "--latency", allow_zero=True)
+    _check_positive(args.t_max, "--t-max")
+    _check_positive(args.noise, "--noise", allow_zero=True)
+    if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
+        raise DecaError(f"--plot {args.plot}: use a .png, .svg or .pdf file name")
+    if args.gif and not args.gif.lower().endswith(".gif"):
+        raise DecaError(f"--gif {args.gif}: use a .gif file name")
+    tables, task = load(args.table)
+    offset = offset_arg(args.offset, task) if args.offset is not None else None
+
+    from runtime.run import RunConfig, latency_summary, run_insertion
+    cfg = RunConfig(controller=args.controller, speed=speed, angle=angle, offset=offset,
+                    seed=args.seed, monitor=args.monitor, noise=args.noise,
+                    cpu_scale=args.cpu_scale, latency=args.latency, t_max=args.t_max,
+                    record=True)
+    try:
+        result = run_insertion(tables, cfg)
+    except ValueError as exc:          # e.g. the initial pose overlaps the fixture
+        raise DecaError(str(exc)) from None
+    order = place_order(tables)
+    report = run_report(result, task, tables, cfg, args, latency_summary, order)
+    if args.plot:
+        from runtime.figures import force_profile
+        force_profile(result, task, args.plot, trajectory=tables.trajectory, order=order)
+    if args.gif:
+        from runtime.figures import animation
+        animation(result, task, args.gif, order=order)
+    if args.json:
+        emit_json(report)
+    else:
+        _print_text(report, task)
+    return 0
+
+
+def _trace(trace, order):
+    return [{"t": round(float(t), 6), "marking": marking_list(m, order)} for t, m in trace]
+
+
+def run_report(result, task, tables, cfg, args, latency_summary, order) -> dict:
+    return {
+        "task": task.name, "table": str(args.table), "controller": cfg.controller,
+        "monitor": cfg.monitor, "seed": cfg.seed,
+        "speed": args.speed.strip(), "speed_mm_s": cfg.speed,
+        "angle": args.angle, "offset": (list(task.units.q_from_internal((*cfg.offset, 0.0))[:2])
+                                        if cfg.offset is not None else None),
+        "cpu_scale": cfg.cpu_scale, "latency_s": cfg.latency,
+        "success": bool(result.success), "cause": result.cause, "detail": result.detail,
+        "time_s": float(result.time_s), "peak_force_n": float(result.peak_force_n),
+        "q0": task.q_out(result.q0),
+        "trace": _trace(result.trace, order), "true_trace": _trace(result.true_trace, order),
+        "trajectory": [marking_list(m, order) for m in tables.trajectory],
+        "decisions": len(result.latency_s),
+        "latency_us": latency_summary(result.latency_s),
+        "compute_us": latency_summary(result.compute_s),
+        "events": {k: int(v) for k, v in result.events.items()},
+        "unwanted": int(result.unwanted), "recoveries": int(result.recoveries),
+        "plot": args.plot, "gif": args.gif,
+    }
+
+
+def _us(d):
+    return "-" if d["median"] is None else f"median {d['median']:.1f} us, p95 {d['p95']:.1f} us"
+
+
+def _print_text(r, task) -> None:
+    u = task.units
+    q0 = ", ".join(f"{v:.3f}" for v in r["q0"])
+    print(f"{r['task']}: {r['controller']} controller, {r['monitor']} monitor, "
+          f"{r['speed']}, seed {r['seed']}, start q0 = ({q0}) [{u.length}, {u.length}, {u.angle}]")
+    verdict = "SUCCESS" if r["success"] else f"FAILED ({r['cause']})"
+    print(f"outcome: {verdict} at {r['time_s'] * 1e3:.1f} ms: {r['detail']}")
+    print(f"peak contact force: {r['peak_force_n']:.1f} N")
+    names = {tuple(m): k for k, m in enumerate(r["trajectory"])}
+    print("recognised contact states:")
+    for e in r["trace"]:
+        k = names.get(tuple(e["marking"]))
+        tag = f"state {k}" if k is not None else "off-plan"
+        print(f"  {e['t'] * 1e3:8.1f} ms  {marking_label(frozenset(e['marking'])):<28} {tag}")
+    true = " -> ".join(marking_label(frozenset(e["marking"])) for e in r["true_trace"])
+    print(f"true states: {true}")
+    print(f"decisions: {r['decisions']}; latency applied {_us(r['latency_us'])}; "
+          f"compute {_us(r['compute_us'])} (cpu-scale {r['cpu_scale']:g})")
+    ev = ", ".join(f"{k} {v}" for k, v in sorted(r["events"].items())) or "none"
+    print(f"events: {ev}; unwanted transitions {r['unwanted']}, recoveries {r['recoveries']}")
+    for key in ("plot", "gif"):
+        if r[key]:
+            print(f"wrote {r[key]}")

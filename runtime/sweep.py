@@ -1,0 +1,148 @@
+"""Many insertions: trials as pure work units on a process pool, and their summary.
+
+A trial is plain data in (the table path, a RunConfig as a dict) and plain data out (a small
+dict of the result: no per-tick samples), so it pickles cheaply and runs anywhere. Each
+worker process loads a table file once (`_tables`, an lru_cache keyed by path).
+
+Seeds are paired: trial k of every (controller, speed, angle) cell uses seed + k, so every
+controller and every speed sees the same initial errors (the same drawn offsets, and the
+same drawn angles when no angle is given), and a comparison between controllers is paired.
+
+summarise(trials) -> {"results": [one entry per (controller, speed)], "speed_at_90": {...}}
+  success_rate     successes / trials
+  median_time_s    median insertion time of the successful trials (None if none)
+  median_peak_force_n  median peak contact force over all trials
+  latency_us       {median, p95} of the applied per-decision latency, pooled over all
+                   decisions of the cell's trials; compute_us the same for the measured
+                   wall time
+  unwanted, recoveries  means per trial
+  causes           {cause: count}
+  speed_at_90      per controller: the lowest tested speed (mm/s) whose success rate is
+                   below 0.9, None if it never falls below
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+import numpy as np
+
+from .run import RunConfig, latency_summary, run_insertion
+
+THRESHOLD = 0.9
+
+
+@functools.lru_cache(maxsize=4)
+def _tables(path: str):
+    from .tableset import TableSet
+    return TableSet.load(path)
+
+
+def work_units(table, controllers, speeds, angles=(None,), trials=1, seed=0, base=None) -> list:
+    """Plain-data work units: one per (controller, speed, angle, k); seed + k in every cell."""
+    base = dict(base or {})
+    base["record"] = False
+    units = []
+    for ctl in controllers:
+        for v in speeds:
+            for a in (angles or (None,)):
+                for k in range(trials):
+                    cfg = {**base, "controller": ctl, "speed": float(v),
+                           "angle": None if a is None else float(a), "seed": int(seed) + k}
+                    units.append({"table": str(table), "config": cfg, "trial": k})
+    return units
+
+
+def run_trial(unit: dict) -> dict:
+    """One insertion from plain data; a small plain dict back (an exception is a failure
+    with cause 'error', so one bad trial does not end a sweep)."""
+    cfg = dict(unit["config"])
+    if cfg.get("offset") is not None:
+        cfg["offset"] = tuple(cfg["offset"])
+    out = {"controller": cfg["controller"], "speed_mm_s": cfg["speed"], "angle": cfg["angle"],
+           "trial": unit["trial"], "seed": cfg["seed"]}
+    try:
+        r = run_insertion(_tables(unit["table"]), RunConfig(**cfg))
+    except Exception as exc:          # noqa: BLE001 - reported as the trial's cause
+        return {**out, "success": False, "cause": "error", "detail": f"{type(exc).__name__}: {exc}",
+                "time_s": None, "peak_force_n": None, "q0": None, "trace": [],
+                "latency_s": [], "compute_s": [], "events": {}, "unwanted": 0, "recoveries": 0}
+    return {**out, "success": bool(r.success), "cause": r.cause, "detail": r.detail,
+            "time_s": float(r.time_s), "peak_force_n": float(r.peak_force_n),
+            "q0": [float(v) for v in r.q0],
+            "trace": [(float(t), sorted(m)) for t, m in r.trace],
+            "latency_s": [float(v) for v in r.latency_s],
+            "compute_s": [float(v) for v in r.compute_s],
+            "events": {k: int(v) for k, v in r.events.items()},
+            "unwanted": int(r.unwanted), "recoveries": int(r.recoveries)}
+
+
+def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, workers=None,
+          progress=None, base=None) -> list:
+    """Run every trial; results in work-unit order whatever the number of workers.
+
+    base: further RunConfig fields as a dict (monitor, cpu_scale, latency, t_max, ...).
+    progress: called as progress(done, total) after each trial.
+    """
+    if base:
+        unknown = set(base) - {f.name for f in dataclasses.fields(RunConfig)}
+        if unknown:
+            raise ValueError(f"unknown RunConfig fields: {', '.join(sorted(unknown))}")
+    units = work_units(table, controllers, speeds, angles, trials, seed, base)
+    workers = workers or os.cpu_count() or 1
+    out = [None] * len(units)
+    if workers == 1:
+        for i, u in enumerate(units):
+            out[i] = run_trial(u)
+            if progress:
+                progress(i + 1, len(units))
+        return out
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_trial, u): i for i, u in enumerate(units)}
+        for done, fut in enumerate(as_completed(futures), 1):
+            out[futures[fut]] = fut.result()
+            if progress:
+                progress(done, len(units))
+    return out
+
+
+def _median(values):
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def summarise(trials, threshold=THRESHOLD) -> dict:
+    cells = {}
+    for t in trials:
+        cells.setdefault((t["controller"], float(t["speed_mm_s"])), []).append(t)
+    results = []
+    for (ctl, v), ts in sorted(cells.items(), key=lambda kv: (_order(kv[0][0]), kv[0][1])):
+        n = len(ts)
+        ok = [t for t in ts if t["success"]]
+        causes = {}
+        for t in ts:
+            causes[t["cause"]] = causes.get(t["cause"], 0) + 1
+        results.append({
+            "controller": ctl, "speed_mm_s": v, "trials": n, "successes": len(ok),
+            "success_rate": len(ok) / n,
+            "median_time_s": _median(t["time_s"] for t in ok),
+            "median_peak_force_n": _median(t["peak_force_n"] for t in ts),
+            "latency_us": latency_summary([x for t in ts for x in t.get("latency_s", ())]),
+            "compute_us": latency_summary([x for t in ts for x in t.get("compute_s", ())]),
+            "unwanted": float(np.mean([t["unwanted"] for t in ts])),
+            "recoveries": float(np.mean([t["recoveries"] for t in ts])),
+            "causes": dict(sorted(causes.items())),
+        })
+    speed_at = {}
+    for r in results:
+        speed_at.setdefault(r["controller"], None)
+        if speed_at[r["controller"]] is None and r["success_rate"] < threshold:
+            speed_at[r["controller"]] = r["speed_mm_s"]
+    return {"results": results, "speed_at_90": speed_at}
+
+
+def _order(controller):
+    known = ("table", "online", "online-exact")
+    return (known.index(controller) if controller in known else len(known), controller)
