@@ -1,0 +1,105 @@
+"""runtime.sweep: paired seeds, the same results on one or two workers, the summary."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from compiler.compile import compile_task, write_result
+from compiler.task import load_task
+from runtime.sweep import run_trial, summarise, sweep, work_units
+
+ROOT = Path(__file__).resolve().parents[1]
+BASE = {"latency": 0.0005, "t_max": 0.05}         # fixed latency: deterministic trials
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    task = load_task(ROOT / "tasks" / "dual_peg.yaml")
+    path = tmp_path_factory.mktemp("tables") / "dual_peg.h5"
+    write_result(path, compile_task(task, grid=(8, 8, 8)))
+    return str(path)
+
+
+def _deterministic(trials):
+    return [{k: v for k, v in t.items() if k != "compute_s"} for t in trials]   # wall time
+
+
+def test_one_and_two_workers_agree(table):
+    args = (table, ["table", "online-exact"], [370.0, 1500.0], [None], 2, 7)
+    one = sweep(*args, workers=1, base=BASE)
+    two = sweep(*args, workers=2, base=BASE)
+    assert len(one) == 2 * 2 * 2
+    assert _deterministic(one) == _deterministic(two)          # exact equality
+    assert all(t["cause"] != "error" for t in one), [t["detail"] for t in one]
+
+
+def test_seeds_are_paired(table):
+    trials = sweep(table, ["table", "online-exact"], [370.0], [None], 3, 11, workers=1,
+                   base=BASE)
+    by = {(t["controller"], t["trial"]): t for t in trials}
+    for k in range(3):
+        assert by["table", k]["seed"] == by["online-exact", k]["seed"] == 11 + k
+        assert by["table", k]["q0"] == by["online-exact", k]["q0"]    # same initial error
+    assert by["table", 0]["q0"] != by["table", 1]["q0"]
+    assert "samples" not in by["table", 0]
+
+
+def test_work_units_are_plain_data():
+    units = work_units("t.h5", ["table"], [100.0], [0.5, None], 2, 5, {"monitor": "wrench"})
+    assert [u["config"]["seed"] for u in units] == [5, 6, 5, 6]
+    assert all(u["config"]["record"] is False and u["config"]["monitor"] == "wrench"
+               for u in units)
+    assert [u["config"]["angle"] for u in units] == [0.5, 0.5, None, None]
+
+
+def test_a_failing_trial_is_reported_not_raised(table):
+    unit = work_units(table, ["nonsense"], [100.0], [None], 1, 0, BASE)[0]
+    out = run_trial(unit)
+    assert out["success"] is False and out["cause"] == "error" and "nonsense" in out["detail"]
+
+
+def test_unknown_run_config_field(table):
+    with pytest.raises(ValueError, match="unknown RunConfig fields: colour"):
+        sweep(table, ["table"], [100.0], trials=1, workers=1, base={"colour": 1})
+
+
+def _trial(ctl, v, ok, t=0.5, lat=(1e-5, 2e-5), unwanted=0, recoveries=0):
+    return {"controller": ctl, "speed_mm_s": v, "success": ok,
+            "cause": "success" if ok else "jam", "time_s": t, "peak_force_n": 10.0,
+            "latency_s": list(lat), "compute_s": list(lat), "unwanted": unwanted,
+            "recoveries": recoveries}
+
+
+def test_summarise_hand_made():
+    trials = []
+    for v, n_ok in ((370.0, 10), (640.0, 9), (1500.0, 5), (3000.0, 10)):
+        trials += [_trial("table", v, k < n_ok, t=0.1 * (k + 1), unwanted=k % 2)
+                   for k in range(10)]
+        trials += [_trial("online", v, v < 600, lat=(1e-3,), recoveries=1) for _ in range(4)]
+    s = summarise(trials)
+    rows = {(r["controller"], r["speed_mm_s"]): r for r in s["results"]}
+    assert [r["controller"] for r in s["results"]] == ["table"] * 4 + ["online"] * 4
+    t640 = rows["table", 640.0]
+    assert t640["success_rate"] == pytest.approx(0.9, abs=1e-12) and t640["trials"] == 10
+    assert t640["median_time_s"] == pytest.approx(0.5, abs=1e-12)   # median of 0.1..0.9
+    assert t640["unwanted"] == pytest.approx(0.5, abs=1e-12)
+    assert t640["causes"] == {"jam": 1, "success": 9}
+    assert t640["latency_us"]["median"] == pytest.approx(15.0, abs=1e-9)
+    assert rows["table", 1500.0]["success_rate"] == pytest.approx(0.5, abs=1e-12)
+    assert rows["online", 640.0]["median_time_s"] is None            # no success
+    assert rows["online", 370.0]["recoveries"] == pytest.approx(1.0, abs=1e-12)
+    assert rows["online", 370.0]["latency_us"] == {"median": pytest.approx(1000.0),
+                                                   "p95": pytest.approx(1000.0)}
+    # 0.9 is not below 90 %; the first speed below is 1500 (the later 100 % does not undo it)
+    assert s["speed_at_90"] == {"table": 1500.0, "online": 640.0}
+    assert summarise([_trial("x", 1.0, True)])["speed_at_90"] == {"x": None}
+
+
+def test_success_vs_speed_figure(tmp_path):
+    from runtime.figures import success_vs_speed
+    s = summarise([_trial(c, v, v < 1000) for c in ("table", "online")
+                   for v in (370.0, 1500.0)])
+    path = tmp_path / "s.png"
+    success_vs_speed({"results": s["results"], "task": "t", "trials": 1}, path)
+    assert path.stat().st_size > 10_000
