@@ -44,7 +44,8 @@ def add_arguments(p):
     p.add_argument("--offset", metavar="DX,DY",
                    help="initial position error added to the task's initial pose, in the "
                    "task file's length unit (e.g. cm for the dual peg), or with a unit on "
-                   "each value (0.5mm,-1mm) (default: drawn with --seed)")
+                   "each value (0.5mm,-1mm); write --offset=-1,0 when DX is negative (default: drawn with "
+                   "--seed)")
     p.add_argument("--seed", type=int, default=0,
                    help="seeds the initial error and sensor noise (default: %(default)s)")
     p.add_argument("--monitor", choices=MONITORS, default="contact",

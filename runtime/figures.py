@@ -166,10 +166,12 @@ def success_vs_speed(report, path, unit="cm/s") -> None:
     by_ctl = {}
     for r in report["results"]:
         by_ctl.setdefault(r["controller"], []).append((r["speed_mm_s"] / per, r["success_rate"]))
-    for ctl, pts in by_ctl.items():
+    styles = [("o", "-", 9), ("s", "--", 7), ("^", ":", 5), ("D", "-.", 4)]
+    for k, (ctl, pts) in enumerate(by_ctl.items()):
         pts.sort()
         x, y = zip(*pts)
-        ax.plot(x, np.asarray(y) * 100, marker="o", label=ctl)
+        marker, ls, size = styles[k % len(styles)]      # overlapping lines stay visible
+        ax.plot(x, np.asarray(y) * 100, marker=marker, ls=ls, ms=size, label=ctl)
     ax.axhline(90, color="#999999", lw=0.7, ls="--")
     if unit == "cm/s":
         ax.axvline(PAPER_LIMIT_CM_S, color="#c44", lw=0.7, ls=":")
@@ -179,7 +181,10 @@ def success_vs_speed(report, path, unit="cm/s") -> None:
     ax.set_ylim(-2, 102)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    bits = [f"{report.get('trials', '?')} trials per point", f"seed {report.get('seed', '?')}",
+    counts = sorted({r["trials"] for r in report["results"] if "trials" in r})
+    n = ("?" if not counts else str(counts[0]) if len(counts) == 1
+         else f"{counts[0]}-{counts[-1]}")
+    bits = [f"{n} trials per point", f"seed {report.get('seed', '?')}",
             f"monitor {report.get('monitor', '?')}", f"cpu-scale {report.get('cpu_scale', '?')}"]
     ax.set_title(f"{report.get('task', '')}: success against speed ({', '.join(bits)})",
                  fontsize=8)
