@@ -107,7 +107,7 @@ def table_unit(unit: dict) -> dict:
     data = compute_table(model, control, grid, task.lever,
                          recoverable=frozenset(frozenset(x) for x in unit["recoverable"]))
     rows = [{"transition": r.transition, "pair": r.pair, "delta": int(r.delta), "kind": r.kind,
-             "target": sorted(r.target)} for r in control.rows]
+             "target": sorted(r.target)} for r in data.control.rows]
     return {"marking": unit["marking"], "transition": unit["transition"], "rows": rows,
             "lo": grid.lo, "hi": grid.hi,
             "arrays": {"u": data.u, "t": data.t, "feasible": data.feasible,

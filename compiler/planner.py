@@ -122,7 +122,7 @@ def edge_costs(an: Analysis, recoverable=None, sup=None, hits=None) -> dict:
             relaxed = res.dropped.any(axis=1)
             margin = float(np.median(res.t))
             r, f = float(relaxed.mean()), float((~res.feasible).mean())
-            names = sorted({control.rows[k].transition for k in np.flatnonzero(res.dropped.any(0))})
+            names = sorted({res.rows[k].transition for k in np.flatnonzero(res.dropped.any(0))})
             cost = 1.0 + W_MARGIN * (1.0 - margin) + W_RELAXED * r + W_INFEASIBLE * f
             if not m:
                 cost += W_INFEASIBLE * (1.0 - hits["robustness"].get(t.target, 0.0))

@@ -566,14 +566,98 @@ def synthesize_from_rows(control: DiscreteControl, G, lever, recoverable=frozens
                          dropped=dropped, rows=control.rows)
 
 
+# --- keeping the current contacts: eq. (12) --------------------------------------------
+# The disabling rows of (19) for *losing* a contact that should be kept ask for a large
+# margin a_k qdot << 0: pushing into the contact. A velocity-controlled robot behind a
+# compliant wrist cannot move into a rigid constraint; the push only winds up the wrist and
+# the contact force grows as long as the state lasts (past the damage limit at low speed).
+# With contacts="keep" (the default) deca imposes eq. (12), Gamma A qdot = 0, for every
+# contact the chosen transition keeps: the max-min is solved in the tangent space of those
+# constraints (rows projected onto it and renormalised), their loss rows are replaced by the
+# equality, and a small preload `press` (a fraction of the speed) is added along the inward
+# normals so the contacts are not lost to compliance. contacts="rows" is (17)-(20) as written.
+PRESS = 0.1
+
+
+def keeping_contacts(control: DiscreteControl) -> DiscreteControl:
+    """The control without the loss rows of the contacts the chosen transition keeps."""
+    kept = kept_pairs(control)
+    rows = tuple(r for r in control.rows
+                 if not (r.kind != ENABLING and r.delta < 0 and r.pair in kept))
+    return DiscreteControl(control.marking, control.chosen, control.B, rows)
+
+
+def kept_pairs(control: DiscreteControl) -> tuple:
+    lost = control.chosen.pair if control.chosen.delta < 0 else None
+    return tuple(sorted(p for p in control.marking if p != lost))
+
+
+def _tangent(model, control, Q, lever):
+    """Projector onto the tangent space of the kept contacts in u-space (N, 3, 3) and the
+    unit inward direction (N, 3) along their normals (zeros without kept contacts)."""
+    N = len(Q)
+    kept = kept_pairs(control)
+    if not kept:
+        return None, None
+    idx = [model.index[p] for p in kept]
+    a = model.gradients(Q, which=idx) * w_inverse(lever)          # (N, k, 3): a W^-1
+    n = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-300)
+    _, sv, vt = np.linalg.svd(n, full_matrices=True)
+    rank = (sv > 1e-9).sum(-1)
+    P = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
+    for r in range(1, 4):
+        sel = rank == r
+        if sel.any():
+            V = vt[sel, :r, :]                                      # row space basis
+            P[sel] -= np.einsum("nki,nkj->nij", V, V)
+    inward = -n.sum(1)
+    inward = np.einsum("nij,nj->ni", np.eye(3) - P, inward)        # normal part only
+    norm = np.linalg.norm(inward, axis=-1, keepdims=True)
+    inward = np.where(norm > 1e-12, inward / np.maximum(norm, 1e-300), 0.0)
+    return P, inward
+
+
+def _keep(model, control, Q, lever, orientation, press):
+    kc = keeping_contacts(control)
+    _, G = row_vectors(model, kc, Q, lever, orientation=orientation)
+    P, inward = _tangent(model, control, Q, lever)
+    if P is not None:
+        G = np.einsum("nij,nmj->nmi", P, G)
+        norm = np.linalg.norm(G, axis=-1, keepdims=True)
+        G = np.where(norm > 1e-9, G / np.maximum(norm, 1e-300), 0.0)
+    return kc, G, inward
+
+
+def _add_press(u, t, inward, press):
+    if inward is None or press <= 0:
+        return u, t
+    on = np.linalg.norm(u, axis=-1) > 0
+    v = u + press * inward * on[:, None]
+    norm = np.linalg.norm(v, axis=-1)
+    scale = np.where(norm > 0, 1.0 / np.maximum(norm, 1e-300), 0.0)
+    return v * scale[:, None], t * np.where(on, scale, 1.0)
+
+
 def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=frozenset(),
-                     tol=1e-9, *, orientation="segment") -> BatchVelocity:
+                     tol=1e-9, *, orientation="segment", contacts="keep",
+                     press=PRESS) -> BatchVelocity:
     """The exact max-min command, with relaxation, at every configuration of Q (N, 3).
 
     orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
+    contacts: "keep" imposes eq. (12) on the kept contacts (see above); "rows" does not.
+    The result's `rows` are the rows actually used (its `dropped` columns follow them).
     """
-    _, G = row_vectors(model, control, Q, lever, orientation=orientation)
-    return synthesize_from_rows(control, G, lever, recoverable, tol)
+    Q = np.atleast_2d(np.asarray(Q, float))
+    if contacts == "rows":
+        _, G = row_vectors(model, control, Q, lever, orientation=orientation)
+        return synthesize_from_rows(control, G, lever, recoverable, tol)
+    if contacts != "keep":
+        raise ValueError(f"contacts must be 'keep' or 'rows', got {contacts!r}")
+    kc, G, inward = _keep(model, control, Q, lever, orientation, press)
+    b = synthesize_from_rows(kc, G, lever, recoverable, tol)
+    u, t = _add_press(b.u, b.t, inward, press)
+    return BatchVelocity(u=u, qdot=u * w_inverse(lever), t=t, feasible=b.feasible,
+                         dropped=b.dropped, rows=kc.rows)
 
 
 def _relax_clarabel(G, nonrec, valid, tol, settings):
@@ -596,16 +680,26 @@ def _relax_clarabel(G, nonrec, valid, tol, settings):
 
 def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
                recoverable=frozenset(), tol=1e-9, clarabel_settings=None, *,
-               orientation="segment") -> VelocityResult:
+               orientation="segment", contacts="keep", press=PRESS) -> VelocityResult:
     """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
 
     solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at
     the TIGHT settings unless clarabel_settings is given). Both apply the same relaxation.
     orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
     """
-    A, G = row_vectors(model, control, np.asarray(q, float).reshape(1, 3), lever,
-                       orientation=orientation)
-    return solve_rows(control, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
+    Q = np.asarray(q, float).reshape(1, 3)
+    if contacts == "rows":
+        A, G = row_vectors(model, control, Q, lever, orientation=orientation)
+        return solve_rows(control, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
+    if contacts != "keep":
+        raise ValueError(f"contacts must be 'keep' or 'rows', got {contacts!r}")
+    kc, G, inward = _keep(model, control, Q, lever, orientation, press)
+    A, _ = row_vectors(model, kc, Q, lever, orientation=orientation)
+    res = solve_rows(kc, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
+    u, t = _add_press(res.u[None], np.array([res.t]), inward, press)
+    return VelocityResult(u=u[0], qdot=u[0] * w_inverse(lever), t=float(t[0]),
+                          feasible=res.feasible, dropped=res.dropped, solver=res.solver,
+                          seconds=res.seconds, control=kc, A=res.A, G=res.G)
 
 
 def solve_rows(control: DiscreteControl, A, G, lever, solver="exact", recoverable=frozenset(),

@@ -68,7 +68,8 @@ def compute_table(model, control: DiscreteControl, grid: GridSpec, lever: float,
     u = res.u.reshape(shape + (3,)).astype(np.float32)
     feasible = res.feasible.reshape(shape)
     dropped = bits.reshape(shape).astype(np.uint32)
-    return TableData(control.marking, control.chosen.name, control, grid, u,
+    used = DiscreteControl(control.marking, control.chosen, control.B, res.rows)
+    return TableData(control.marking, control.chosen.name, used, grid, u,
                      res.t.reshape(shape).astype(np.float32), feasible, dropped,
                      smooth_cells(u, feasible, dropped))
 

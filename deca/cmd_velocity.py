@@ -30,6 +30,8 @@ from compiler.model import marking_label, marking_list
 from compiler.synthesis import synthesize
 from compiler.task import load_task
 
+from compiler.synthesis import PRESS, kept_pairs
+
 from .cli import emit_json
 
 HELP = "solve the max-min velocity command for one transition at one configuration"
@@ -44,6 +46,10 @@ def add_arguments(p):
     p.add_argument("--q", required=True, metavar="X,Y,ALPHA",
                    help="configuration in the task file's units, e.g. 2.0,2.0,10")
     p.add_argument("--solver", choices=("exact", "clarabel"), default="exact")
+    p.add_argument("--contacts", choices=("keep", "rows"), default="keep",
+                   help="keep: impose eq. (12) on the contacts the transition keeps (max-min "
+                        "in their tangent space, plus a small preload); rows: (17)-(20) as "
+                        "written, loss rows included")
     p.add_argument("--orientation", choices=("segment", "paper", "approach"), default="segment",
                    help="rows as in (17)-(19) (paper), or with rows of pairs not in "
                         "contact oriented by sign(h) (approach); see compiler/controls.py")
@@ -94,7 +100,7 @@ def run(args) -> int:
     q = np.array(task.units.q_to_internal(q_task), float)
     control = discrete_control(an.net, src, tr)
     res = synthesize(an.model, control, q, task.lever, solver=args.solver,
-                     orientation=args.orientation)
+                     orientation=args.orientation, contacts=args.contacts)
     report = _report(task, an, src, dst, q_task, q, res, args, order)
     if args.json:
         emit_json(report)
@@ -122,6 +128,11 @@ def _report(task, an, src, dst, q_task, q, res, args, order):
         "q": [float(v) for v in q_task],
         "holds_at_q": an.model.marking_at(q) == src,
         "orientation": args.orientation, "solver": res.solver,
+        "contacts": args.contacts,
+        # pairs held by eq. (12) (keep mode): their loss rows are replaced by the equality,
+        # the other rows' g are projected onto the tangent space, u adds the preload `press`
+        "kept": list(kept_pairs(res.control)) if args.contacts == "keep" else [],
+        "press": PRESS if args.contacts == "keep" else 0.0,
         "rows": rows,
         "u": [float(v) for v in res.u],
         "qdot": [float(v) for v in qdot_out],

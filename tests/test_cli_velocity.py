@@ -19,7 +19,7 @@ def _json(capsys, *argv):
 
 
 def test_velocity_json_and_solvers_agree(capsys):
-    args = ("--from", "b-5", "--to", "b-5,1-e", "--q", "2.0,2.0,10")
+    args = ("--from", "b-5", "--to", "b-5,1-e", "--q", "2.0,2.0,10", "--contacts", "rows")
     ex = _json(capsys, *args)
     cl = _json(capsys, *args, "--solver", "clarabel")
     for key in ("rows", "u", "qdot", "t", "feasible", "dropped", "solver", "seconds",
@@ -63,3 +63,21 @@ def test_velocity_errors(capsys, argv, message):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert re.search(message, err), err
+
+
+def test_velocity_keep_mode_holds_the_kept_contact(capsys):
+    """--contacts keep (default): b-5 is held by eq. (12): its loss row is gone, every other
+    row lies in the tangent space of b-5, and the command's normal part is the preload."""
+    ex = _json(capsys, "--from", "b-5", "--to", "b-5,1-e", "--q", "2.0,2.0,10")
+    assert ex["contacts"] == "keep" and ex["kept"] == ["b-5"]
+    assert "b-5" not in [r["pair"] for r in ex["rows"]]
+    rows = _json(capsys, "--from", "b-5", "--to", "b-5,1-e", "--q", "2.0,2.0,10",
+                 "--contacts", "rows")
+    a = np.array([r["a"] for r in rows["rows"] if r["pair"] == "b-5"][0])
+    n = a * [1, 1, 1 / ex["lever"]]
+    n /= np.linalg.norm(n)
+    G = np.array([r["g"] for r in ex["rows"]])
+    np.testing.assert_allclose(G @ n, 0.0, atol=1e-12)         # rows in the tangent space
+    u = np.array(ex["u"])
+    # the preload presses into b-5 (a.u < 0) by press / sqrt(1 + press^2) of the speed
+    assert u @ n == pytest.approx(-ex["press"] / np.sqrt(1 + ex["press"] ** 2), rel=1e-9)

@@ -109,10 +109,11 @@ def test_single_peg_events(single_peg):
             Q = np.concatenate([np.array(task.initial_pose)[None], Q])
         for q in Q[:: max(1, len(Q) // 6)]:
             assert an.model.marking_at(q) == src
-            ex = synthesize(an.model, c, q, task.lever, "exact", orientation="paper")
+            ex = synthesize(an.model, c, q, task.lever, "exact", orientation="paper", contacts="rows")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                cl = synthesize(an.model, c, q, task.lever, "clarabel", orientation="paper")
+                cl = synthesize(an.model, c, q, task.lever, "clarabel", orientation="paper",
+                                contacts="rows")
             assert ex.feasible and ex.dropped == () and ex.t > 1e-3, (k, q)
             assert abs(ex.t - cl.t) <= 1e-8
             np.testing.assert_allclose(ex.u, cl.u, atol=1e-5)
@@ -150,8 +151,8 @@ def test_orientation_of_rows_for_pairs_behind_a_surface_line(single_peg):
     deep = Q[h < -10.0]                        # mm: b 1 cm or more inside the hole
     assert len(deep) >= 3
     for q in deep[:5]:
-        paper = synthesize(an.model, c, q, task.lever, orientation="paper")
-        appr = synthesize(an.model, c, q, task.lever, orientation="approach")
+        paper = synthesize(an.model, c, q, task.lever, orientation="paper", contacts="rows")
+        appr = synthesize(an.model, c, q, task.lever, orientation="approach", contacts="rows")
         assert paper.feasible and appr.feasible
         assert paper.u[1] < 0 < appr.u[1]
         # rows of pairs in contact are unchanged; others flip with sign(h)
