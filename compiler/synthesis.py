@@ -638,13 +638,81 @@ def _add_press(u, t, inward, press):
     return v * scale[:, None], t * np.where(on, scale, 1.0)
 
 
+def _progress(G, dropped, t, solver="exact"):
+    """Replace the max-min directions by progress-first ones (compiler/progress.py)."""
+    from .progress import progress_direction
+    valid = (np.linalg.norm(G, axis=-1) > ZERO_ROW) & ~dropped
+    if solver == "exact":
+        return progress_direction(G, valid, t)[0]
+    return np.array([_progress_clarabel(G[n], valid[n], t[n]) for n in range(len(G))])
+
+
+def _progress_clarabel(G, valid, t_star):
+    """The same problem through cvxpy + Clarabel (for the online baseline)."""
+    import cvxpy as cp
+
+    from .progress import DELTA
+    if t_star <= 0:
+        return np.zeros(3)
+    d = min(DELTA, 0.5 * t_star)
+    rows = [k for k in range(1, len(G)) if valid[k]]
+    u = cp.Variable(3)
+    cons = [cp.norm(u, 2) <= 1] + [G[k] @ u >= d for k in rows]
+    cp.Problem(cp.Maximize(G[0] @ u), cons).solve(solver=cp.CLARABEL)
+    v = np.zeros(3) if u.value is None else np.asarray(u.value, float)
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else v
+
+
+# --- the time-to-event guard ----------------------------------------------------------
+# The disabling condition (18) excludes an unwanted gain to first order, whatever its
+# distance. Along the command, an unwanted contact whose distance closes no sooner than the
+# wanted one's (time d_k / rate_k >= (1 - GUARD_SLACK) d_0 / rate_0) cannot happen first: at
+# the moment both would close, the contact geometry (the corner rule of contact.py) decides.
+# A sliding peg's bottom face nears the hole's corner exactly as fast as the peg's corner
+# does; its row would otherwise force ever faster rotation. Such rows are set aside (not
+# reported as dropped: they are not relaxed, they are not at risk) and the problem re-solved.
+GUARD_SLACK = 0.05
+GUARD_PASSES = 2
+
+
+def _not_first(model, control, Q, lever, u):
+    """(N, m) bool: disabling gain rows whose contact cannot close before the enabling one."""
+    rows = control.rows
+    gains = [k for k, r in enumerate(rows) if k > 0 and r.delta > 0]
+    out = np.zeros((len(Q), len(rows)), bool)
+    if not gains:
+        return out
+    qdot = u * w_inverse(lever)
+    if rows[0].delta < 0:        # a loss happens at once: no gain at a distance comes first
+        tau0 = np.zeros(len(Q))
+    else:
+        d0, g0 = model.segment_gradients(Q, which=[model.index[rows[0].pair]])
+        rate0 = -np.einsum("ni,ni->n", g0[:, 0], qdot)
+        tau0 = np.where(rate0 > 0, d0[:, 0] / np.maximum(rate0, 1e-300), np.inf)
+    idx = [model.index[rows[k].pair] for k in gains]
+    dk, gk = model.segment_gradients(Q, which=idx)
+    rate = -np.einsum("nki,ni->nk", gk, qdot)
+    tau = np.where(rate > 0, np.maximum(dk, 0.0) / np.maximum(rate, 1e-300), np.inf)
+    late = (tau >= (1 - GUARD_SLACK) * tau0[:, None]) & np.isfinite(tau0)[:, None] & (dk > 0)
+    late &= (np.linalg.norm(u, axis=-1) > 0)[:, None]
+    out[:, gains] = late
+    return out
+
+
 def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=frozenset(),
                      tol=1e-9, *, orientation="segment", contacts="keep",
-                     press=PRESS) -> BatchVelocity:
+                     press=PRESS, objective="maxmin", guard=False) -> BatchVelocity:
     """The exact max-min command, with relaxation, at every configuration of Q (N, 3).
 
     orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
     contacts: "keep" imposes eq. (12) on the kept contacts (see above); "rows" does not.
+    objective: "maxmin" (default) commands the max-min direction of eq. (20); "progress"
+    commands the fastest approach to the wanted transition keeping every kept disabling
+    row at margin >= min(0.1, t*/2) (compiler/progress.py). guard=True sets aside the
+    disabling gains that cannot close before the wanted contact along the command (see
+    _not_first). Both are experiments toward closed-loop insertion (issue 6), off by
+    default until a simulation shows they help. `t` is always t*, the max-min margin.
     The result's `rows` are the rows actually used (its `dropped` columns follow them).
     """
     Q = np.atleast_2d(np.asarray(Q, float))
@@ -655,7 +723,18 @@ def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=froz
         raise ValueError(f"contacts must be 'keep' or 'rows', got {contacts!r}")
     kc, G, inward = _keep(model, control, Q, lever, orientation, press)
     b = synthesize_from_rows(kc, G, lever, recoverable, tol)
-    u, t = _add_press(b.u, b.t, inward, press)
+    if guard:
+        for _ in range(GUARD_PASSES):
+            late = _not_first(model, kc, Q, lever, b.u)
+            if not late.any():
+                break
+            Gm = np.where(late[..., None], 0.0, G)
+            b2 = synthesize_from_rows(kc, Gm, lever, recoverable, tol)
+            b = BatchVelocity(u=b2.u, qdot=b2.qdot, t=b2.t, feasible=b2.feasible,
+                              dropped=b2.dropped & ~late, rows=b2.rows)
+        G = np.where(late[..., None], 0.0, G)
+    u0 = b.u if objective == "maxmin" else _progress(G, b.dropped, b.t)
+    u, t = _add_press(u0, b.t, inward, press)
     return BatchVelocity(u=u, qdot=u * w_inverse(lever), t=t, feasible=b.feasible,
                          dropped=b.dropped, rows=kc.rows)
 
@@ -680,7 +759,8 @@ def _relax_clarabel(G, nonrec, valid, tol, settings):
 
 def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
                recoverable=frozenset(), tol=1e-9, clarabel_settings=None, *,
-               orientation="segment", contacts="keep", press=PRESS) -> VelocityResult:
+               orientation="segment", contacts="keep", press=PRESS,
+               objective="maxmin", guard=False) -> VelocityResult:
     """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
 
     solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at
@@ -696,7 +776,25 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
     kc, G, inward = _keep(model, control, Q, lever, orientation, press)
     A, _ = row_vectors(model, kc, Q, lever, orientation=orientation)
     res = solve_rows(kc, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
-    u, t = _add_press(res.u[None], np.array([res.t]), inward, press)
+    if guard:
+        for _ in range(GUARD_PASSES):
+            late = _not_first(model, kc, Q, lever, res.u[None])[0]
+            if not late.any():
+                break
+            Gm = np.where(late[:, None], 0.0, G[0])
+            res = solve_rows(kc, A[0], Gm, lever, solver, recoverable, tol, clarabel_settings)
+            res = VelocityResult(u=res.u, qdot=res.qdot, t=res.t, feasible=res.feasible,
+                                 dropped=tuple(n for n, r in zip(res.dropped, [None] * 99)
+                                               if n not in {kc.rows[k].transition
+                                                            for k in np.flatnonzero(late)}),
+                                 solver=res.solver, seconds=res.seconds, control=res.control,
+                                 A=res.A, G=res.G)
+            G = Gm[None]
+    u0 = res.u[None]
+    if objective == "progress":
+        dropped = np.array([[r.transition in res.dropped for r in kc.rows]])
+        u0 = _progress(G, dropped, np.array([res.t]), solver)
+    u, t = _add_press(u0, np.array([res.t]), inward, press)
     return VelocityResult(u=u[0], qdot=u[0] * w_inverse(lever), t=float(t[0]),
                           feasible=res.feasible, dropped=res.dropped, solver=res.solver,
                           seconds=res.seconds, control=kc, A=res.A, G=res.G)
