@@ -17,9 +17,10 @@ Defined behaviour off the map, each counted in `events`:
   no_command      the table has no feasible node near q (or the solver none): back off.
   outside_grid    q outside the table's grid: the edge value is used (clamped), counted.
   lost_contact    no contact where the policy has no command for it (the task started in
-                  contact, or q is outside the null table's grid): keep the last command
-                  for up to `regain` s (it was pressing into the contact that was lost),
-                  then hold still.
+                  contact, or q is outside the null table's grid after a contact was
+                  made): keep the last command for up to `regain` s (it was pressing into
+                  the contact that was lost), then hold still. Before any contact, a start
+                  outside the null table's grid uses its edge value (outside_grid).
 """
 from __future__ import annotations
 
@@ -51,6 +52,8 @@ class _Base:
         self._lost_since = None
         self._kept = np.zeros(3)
         self._backing = False
+        self._touched = False         # any contact seen yet (no contact before it is the
+        #                               approach, after it a loss)
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")
@@ -98,12 +101,13 @@ class TableController(_Base):
         if marking == self.goal:
             self._count("goal")
             return self._send(np.zeros(3), None, "goal")
+        self._touched = self._touched or bool(marking)
         entry = self.tables.entries.get(marking)
         if entry is None:
             return self._regain(t) if not marking else self._back_off(t, "unknown_state")
         look = entry.table.lookup(q)
         if look.clamped:
-            if not marking:
+            if not marking and self._touched:
                 return self._regain(t)
             self._count("outside_grid")
         if look.mode == "none":

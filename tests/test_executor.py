@@ -70,3 +70,19 @@ def test_fixed_latency_sets_the_control_period(table_path):
     assert all(v == 0.005 for v in r.latency_s)
     fast = run_insertion(table_path, RunConfig(speed=100.0, latency=0.0, t_max=0.05, seed=0))
     assert len(fast.latency_s) in (50, 51)
+
+
+def test_start_outside_the_null_grid_uses_its_edge_then_loss_regains(tmp_path):
+    task = load_task(ROOT / "tasks" / "dual_peg.yaml")
+    path = tmp_path / "dual.h5"
+    write_result(path, compile_task(task, grid=(6, 6, 6)))
+    ts = TableSet.load(path)
+    null = ts.entries[frozenset()].table
+    far = null.hi + np.array([5.0, 0.0, 0.0])          # 5 mm beyond the grid in x
+    c = TableController(ts, speed=100.0)
+    d = c.decide(frozenset(), far, 0.0)
+    assert d.mode in ("interp", "nearest") and any(d.qdot)   # the approach: edge value
+    assert c.events["outside_grid"] == 1
+    c.decide(frozenset({"a-10"}), ts.entries[frozenset({"a-10"})].table.lo, 0.001)
+    d = c.decide(frozenset(), far, 0.002)                    # contact lost: regain
+    assert d.mode == "regain" and c.events["lost_contact"] == 1
