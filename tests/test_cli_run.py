@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from compiler.compile import compile_task, write_result
 from compiler.task import load_task
 from deca.cli import main
 
@@ -16,11 +15,8 @@ FAST = ("--latency", "0", "--t-max", "0.06")      # fixed latency, short budget:
 
 
 @pytest.fixture(scope="module")
-def table(tmp_path_factory):
-    task = load_task(ROOT / "tasks" / "dual_peg.yaml")
-    path = tmp_path_factory.mktemp("tables") / "dual_peg.h5"
-    write_result(path, compile_task(task, grid=(8, 8, 8)))
-    return str(path)
+def table(dual_table_8):
+    return dual_table_8
 
 
 def _json(capsys, *argv):

@@ -5,8 +5,6 @@ from pathlib import Path
 
 import pytest
 
-from compiler.compile import compile_task, write_result
-from compiler.task import load_task
 from runtime.sweep import run_trial, summarise, sweep, work_units
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -14,11 +12,8 @@ BASE = {"latency": 0.0005, "t_max": 0.05}         # fixed latency: deterministic
 
 
 @pytest.fixture(scope="module")
-def table(tmp_path_factory):
-    task = load_task(ROOT / "tasks" / "dual_peg.yaml")
-    path = tmp_path_factory.mktemp("tables") / "dual_peg.h5"
-    write_result(path, compile_task(task, grid=(8, 8, 8)))
-    return str(path)
+def table(dual_table_8):
+    return dual_table_8
 
 
 def _deterministic(trials):
