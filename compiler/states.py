@@ -53,7 +53,7 @@ class StateSpace:
 def flush_angles(model: ContactModel, lo: float, hi: float) -> np.ndarray:
     """Angles in [lo, hi] at which some workpiece surface faces some fixture surface flat."""
     out = []
-    for m in model.f_m[:: max(1, len(model.f_w))] if False else _unique_rows(model.f_m):
+    for m in _unique_rows(model.f_m):
         for n in _unique_rows(model.w_n):
             # R(alpha) m = -n
             alpha = np.arctan2(-n[1], -n[0]) - np.arctan2(m[1], m[0])

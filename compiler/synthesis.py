@@ -52,7 +52,7 @@ import functools
 import itertools
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -783,12 +783,8 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
                 break
             Gm = np.where(late[:, None], 0.0, G[0])
             res = solve_rows(kc, A[0], Gm, lever, solver, recoverable, tol, clarabel_settings)
-            res = VelocityResult(u=res.u, qdot=res.qdot, t=res.t, feasible=res.feasible,
-                                 dropped=tuple(n for n, r in zip(res.dropped, [None] * 99)
-                                               if n not in {kc.rows[k].transition
-                                                            for k in np.flatnonzero(late)}),
-                                 solver=res.solver, seconds=res.seconds, control=res.control,
-                                 A=res.A, G=res.G)
+            aside = {kc.rows[k].transition for k in np.flatnonzero(late)}
+            res = replace(res, dropped=tuple(n for n in res.dropped if n not in aside))
             G = Gm[None]
     u0 = res.u[None]
     if objective == "progress":

@@ -9,11 +9,25 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
-def dual_table_8(tmp_path_factory):
-    """The dual peg compiled at an 8^3 grid (a few seconds): path as str."""
+def compiled_table(tmp_path_factory):
+    """compiled_table(name, n) -> path (str) of tasks/NAME.yaml compiled at an n^3 grid,
+    compiled once per session for each (name, n)."""
     from compiler.compile import compile_task, write_result
     from compiler.task import load_task
-    task = load_task(ROOT / "tasks" / "dual_peg.yaml")
-    path = tmp_path_factory.mktemp("tables") / "dual_peg.h5"
-    write_result(path, compile_task(task, grid=(8, 8, 8)))
-    return str(path)
+    cache: dict = {}
+
+    def build(name: str, n: int) -> str:
+        if (name, n) not in cache:
+            path = tmp_path_factory.mktemp("tables") / f"{name}_{n}.h5"
+            write_result(path, compile_task(load_task(ROOT / "tasks" / f"{name}.yaml"),
+                                            grid=(n, n, n)))
+            cache[name, n] = str(path)
+        return cache[name, n]
+
+    return build
+
+
+@pytest.fixture(scope="session")
+def dual_table_8(compiled_table):
+    """The dual peg compiled at an 8^3 grid (a few seconds)."""
+    return compiled_table("dual_peg", 8)

@@ -9,8 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from compiler.compile import compile_task, write_result
-from compiler.task import load_task
 from runtime.executor import TableController
 from runtime.run import RunConfig, run_insertion
 from runtime.tableset import TableSet
@@ -19,11 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def table_path(tmp_path_factory):
-    task = load_task(ROOT / "tasks" / "single_peg.yaml")
-    path = tmp_path_factory.mktemp("tables") / "single_peg.h5"
-    write_result(path, compile_task(task, grid=(8, 8, 8)))
-    return path
+def table_path(compiled_table):
+    return compiled_table("single_peg", 8)
 
 
 def test_table_path_imports_neither_cvxpy_nor_networkx(table_path):
@@ -72,11 +67,8 @@ def test_fixed_latency_sets_the_control_period(table_path):
     assert len(fast.latency_s) in (50, 51)
 
 
-def test_start_outside_the_null_grid_uses_its_edge_then_loss_regains(tmp_path):
-    task = load_task(ROOT / "tasks" / "dual_peg.yaml")
-    path = tmp_path / "dual.h5"
-    write_result(path, compile_task(task, grid=(6, 6, 6)))
-    ts = TableSet.load(path)
+def test_start_outside_the_null_grid_uses_its_edge_then_loss_regains(dual_table_8):
+    ts = TableSet.load(dual_table_8)
     null = ts.entries[frozenset()].table
     far = null.hi + np.array([5.0, 0.0, 0.0])          # 5 mm beyond the grid in x
     c = TableController(ts, speed=100.0)
