@@ -87,7 +87,8 @@ def _table_units(an: Analysis, plan: Plan, shape) -> list:
         units.append({"task_text": an.task.text, "task_path": an.task.path,
                       "marking": sorted(m), "transition": tname, "outgoing": outgoing,
                       "lo": g.lo, "hi": g.hi, "shape": g.shape,
-                      "recoverable": [sorted(x) for x in reach]})
+                      "recoverable": [sorted(x) for x in reach],
+                      "pairs": sorted(set().union(*an.space.markings))})
     return units
 
 
@@ -105,13 +106,14 @@ def table_unit(unit: dict) -> dict:
     control = discrete_control(net, marking, net.by_name[unit["transition"]])
     grid = GridSpec(tuple(unit["lo"]), tuple(unit["hi"]), tuple(unit["shape"]))
     data = compute_table(model, control, grid, task.lever,
-                         recoverable=frozenset(frozenset(x) for x in unit["recoverable"]))
+                         recoverable=frozenset(frozenset(x) for x in unit["recoverable"]),
+                         pairs=unit["pairs"])
     rows = [{"transition": r.transition, "pair": r.pair, "delta": int(r.delta), "kind": r.kind,
              "target": sorted(r.target)} for r in data.control.rows]
     return {"marking": unit["marking"], "transition": unit["transition"], "rows": rows,
             "lo": grid.lo, "hi": grid.hi,
             "arrays": {"u": data.u, "t": data.t, "feasible": data.feasible,
-                       "dropped": data.dropped, "smooth": data.smooth}}
+                       "dropped": data.dropped, "smooth": data.smooth, "vmax": data.vmax}}
 
 
 def _run_units(units, workers, progress) -> list:
@@ -160,8 +162,7 @@ def _accuracy(an: Analysis, plan: Plan, records) -> dict:
 
 def table_of(rec: TableRecord):
     """The runtime's interpolating Table for a record."""
-    a = rec.arrays
-    return Table(rec.lo, rec.hi, a["u"], a["t"], a["feasible"], a["dropped"], a["smooth"])
+    return Table.from_arrays(rec.lo, rec.hi, rec.arrays)
 
 
 def control_for(an: Analysis, plan: Plan, marking, tname: str):

@@ -168,6 +168,70 @@ class ContactModel:
             a[n_i[f], k_j[f]] = np.concatenate([-rh, -np.einsum("ni,ni->n", rh, JRe)[:, None]], 1)
         return dist, a
 
+    def project(self, marking, q, iters: int = 8):
+        """Configurations q (N, 3) moved onto the contact manifold of `marking` (every pair's
+        h = 0), by Gauss-Newton steps in x and y (alpha kept) for one or two pairs, and
+        minimum-norm steps in (x, y, l alpha) for three or more (the state is then a point
+        or a curve in q). Used to evaluate a state's command where the state can occur: a
+        grid node off the manifold gets the command of the nearest configuration on it."""
+        q = np.atleast_2d(np.asarray(q, float)).copy()
+        if not marking:
+            return q
+        idx = [self.index[p] for p in sorted(marking)]
+        xy_only = len(idx) <= 2
+        scale = np.array([1.0, 1.0, self.task.lever])
+        for _ in range(iters):
+            ev = self.evaluate(q, idx)
+            h, a = ev["h"], ev["a"]                              # (N, k), (N, k, 3)
+            if xy_only:
+                step = np.linalg.pinv(a[..., :2]) @ h[..., None]  # (N, 2, 1)
+                q[:, :2] -= step[..., 0]
+            else:
+                aw = a / scale                                    # in u = W q coordinates
+                step = np.linalg.pinv(aw) @ h[..., None]
+                q -= step[..., 0] / scale
+        return q
+
+    def closing(self, q, qdot, which=None):
+        """Segment distance (as segment_gradients) and its closing rate -d(dist)/dt along
+        qdot (N, 3; mm/s, mm/s, rad/s), for configurations q (N, 3): (dist, rate), (N, P).
+
+        The same quantity as -segment_gradients(q)[1] . qdot, computed directly from the
+        points' velocities (a few times faster: no (N, P, 3) gradient), for the
+        approach-speed cap that is evaluated for every pair at every table node.
+        """
+        q = np.atleast_2d(np.asarray(q, float))
+        qdot = np.atleast_2d(np.asarray(qdot, float))
+        p, pd, ad = q[:, None, :2], qdot[:, None, :2], qdot[:, 2, None, None]
+        R = geometry.rotation(q[:, 2])
+        iw, jf = self._split(which)
+        # workpiece vertex P on a fixed fixture segment: closing = -r_hat . P'
+        v, d, u, n, L = self.w_v[iw], self.w_d[iw], self.w_u[iw], self.w_n[iw], self.w_len[iw]
+        Rv = np.einsum("nij,pj->npi", R, v)
+        P = p + Rv
+        Pd = pd + ad * (Rv @ _J.T)
+        dist_w, rate_w = _segment_closing(P - d, u, n, L, -Pd)
+        # fixed fixture vertex W on a workpiece segment: closing = r_hat . C', C the body
+        # point at the foot of the perpendicular (or the segment's end)
+        w, d, u, m, L = self.f_w[jf], self.f_d[jf], self.f_u[jf], self.f_m[jf], self.f_len[jf]
+        D = p + np.einsum("nij,pj->npi", R, d)
+        U = np.einsum("nij,pj->npi", R, u)
+        M = np.einsum("nij,pj->npi", R, m)
+        rel = w[None] - D
+        s = np.clip(np.einsum("npi,npi->np", rel, U) / L, 0.0, 1.0)
+        C = D + (s * L)[..., None] * U
+        Cd = pd + ad * ((C - p) @ _J.T)
+        dist_f, rate_f = _segment_closing(rel, U, M, L, Cd)
+        dist = np.concatenate([dist_w, dist_f], 1)
+        rate = np.concatenate([rate_w, rate_f], 1)
+        if which is not None:
+            order = np.concatenate([np.flatnonzero(np.asarray(which) < self.n_w),
+                                    np.flatnonzero(np.asarray(which) >= self.n_w)])
+            inv = np.empty_like(order)
+            inv[order] = np.arange(len(order))
+            dist, rate = dist[:, inv], rate[:, inv]
+        return dist, rate
+
     def _split(self, which):
         if which is None:
             return slice(None), slice(None)
@@ -205,6 +269,22 @@ class ContactModel:
         """Gamma = diag(gamma) of eq. (12) for a marking over the given place labels."""
         return np.diag([1.0 if p in marking else 0.0 for p in places])
 
+
+
+def _segment_closing(rel, u, n, L, vel):
+    """Distance of points rel (relative to segment starts; (N, P, 2)) to segments along u
+    with normal n and length L, and the rate vel . r_hat (vel (N, P, 2)): r_hat is n while
+    the point projects inside the segment (the signed h), the unit vector from the nearest
+    end beyond it."""
+    t = (rel * u).sum(-1) / L
+    h = (rel * n).sum(-1)
+    tc = np.clip(t, 0.0, 1.0)
+    r = rel - (tc * L)[..., None] * u
+    norm = np.sqrt(np.einsum("npi,npi->np", r, r))
+    inside = (t >= 0) & (t <= 1)
+    rhat = np.where(inside[..., None], np.broadcast_to(n, r.shape),
+                    r / np.maximum(norm, 1e-300)[..., None])
+    return np.where(inside, h, norm), np.einsum("npi,npi->np", vel, rhat)
 
 def _vertices(body):
     """Convex vertices of a body with their position and the two edge directions (unit)."""

@@ -24,12 +24,14 @@ class Lookup:
     mode: str            # INTERP, NEAREST or NONE (no feasible node nearby)
     clamped: bool        # q was outside the grid and was clamped to its edge
     dropped: int         # bitmask of disabling rows dropped at the node(s) used
+    vmax: float = float("inf")  # mm/s, approach-speed cap (compiler/approach.py): the
+    #                              smallest of the cell's corners, or the node used
 
 
 class Table:
     """One (marking, transition) velocity field, prepared for fast single lookups."""
 
-    def __init__(self, lo, hi, u, t, feasible, dropped, smooth):
+    def __init__(self, lo, hi, u, t, feasible, dropped, smooth, vmax=None):
         self.lo = np.asarray(lo, float)
         self.hi = np.asarray(hi, float)
         self.shape = np.array(u.shape[:3])
@@ -39,6 +41,8 @@ class Table:
         self.feasible = np.asarray(feasible, bool).ravel()
         self.dropped = np.asarray(dropped).ravel()
         self.smooth = np.asarray(smooth, bool)
+        self.vmax = (np.full(self.t.shape, np.inf) if vmax is None
+                     else np.asarray(vmax, float).ravel())
         ny, na = int(self.shape[1]), int(self.shape[2])
         # flat offsets of a cell's 8 corners, in the order of the weights below
         self._offsets = np.array([i * ny * na + j * na + k
@@ -48,6 +52,12 @@ class Table:
         self._inv = [1.0 / float(v) for v in self.step]
         self._top = [int(n) - 1 for n in self.shape]
         self._sx, self._sy = ny * na, na
+
+    @classmethod
+    def from_arrays(cls, lo, hi, arrays) -> "Table":
+        a = arrays
+        return cls(lo, hi, a["u"], a["t"], a["feasible"], a["dropped"], a["smooth"],
+                   a.get("vmax"))
 
     def lookup(self, q) -> Lookup:
         # scalar arithmetic in Python floats: for one query it beats numpy's per-call overhead
@@ -75,10 +85,10 @@ class Table:
             u = weights @ self.u[idx]
             n = np.sqrt(u @ u)
             return Lookup(u / n, float(weights @ self.t[idx]), INTERP, clamped,
-                          int(self.dropped[idx[0]]))
+                          int(self.dropped[idx[0]]), float(self.vmax[idx].min()))
         ok = self.feasible[idx]
         if not ok.any():
             return Lookup(np.zeros(3), 0.0, NONE, clamped, 0)
         best = idx[np.argmax(np.where(ok, weights, -1.0))]
         return Lookup(self.u[best].copy(), float(self.t[best]), NEAREST, clamped,
-                      int(self.dropped[best]))
+                      int(self.dropped[best]), float(self.vmax[best]))

@@ -68,6 +68,8 @@ class Task:
     inertia: float       # kg mm^2 about frame b's origin (from the polygons, uniform density)
     friction: float      # Coulomb coefficient, workpiece on fixture
     damage_force: float  # N, contact force above which the part counts as damaged
+    touch_speed: float   # mm/s, closing speed allowed at the moment of contact
+    brake_time: float    # s, the closing speed allowed grows by distance / brake_time
     lever: float         # mm, l of eq. (21)
     lever_auto: bool     # True when l was derived from the geometry
     initial_pose: tuple  # (mm, mm, rad)

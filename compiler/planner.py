@@ -94,6 +94,11 @@ def support(an: Analysis):
     null = frozenset()
     if null in an.graph:
         sup[null] = np.vstack([starts] + list(hits.values())) if hits else starts
+        # the approach may turn the part (the posture objective does): the null table
+        # covers the region's whole alpha range over the approach's x-y box
+        ends = np.repeat(sup[null].mean(0, keepdims=True), 2, 0)
+        ends[:, 2] = an.task.region[2]
+        sup[null] = np.vstack([sup[null], ends])
     return sup, {"configurations": hits, "robustness": robust, "starts": starts}
 
 
@@ -118,7 +123,10 @@ def edge_costs(an: Analysis, recoverable=None, sup=None, hits=None) -> dict:
             if Q is None or not len(Q):
                 continue
             control = discrete_control(an.net, m, t)
-            res = synthesize_batch(an.model, control, Q, lever, recoverable=prefer)
+            # the cost is the paper's: eq. (20)'s max-min margin of the discrete control,
+            # whatever objective then picks the executed command (tables use "posture")
+            res = synthesize_batch(an.model, control, Q, lever, recoverable=prefer,
+                                   objective="maxmin", guard=False)
             relaxed = res.dropped.any(axis=1)
             margin = float(np.median(res.t))
             r, f = float(relaxed.mean()), float((~res.feasible).mean())

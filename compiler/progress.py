@@ -30,26 +30,43 @@ def progress_direction(G, valid, t_star, delta=DELTA):
     (nothing strictly feasible), u is zero.
     """
     G = np.asarray(G, float)
+    d = np.minimum(delta, 0.5 * np.asarray(t_star, float))
+    valid = np.asarray(valid, bool).copy()
+    valid[:, 0] = False                              # the objective row is not a constraint
+    u = best_direction(G[:, 0], G, valid, d)
+    u[np.asarray(t_star) <= 0] = 0.0
+    return u, d
+
+
+def best_direction(c, G, valid, d):
+    """maximise c . u  subject to  G[k] . u >= d (valid rows k),  ||u|| <= 1, exactly.
+
+    c (N, 3) objective, G (N, m, 3) unit rows, valid (N, m), d (N,) >= 0 margins for which
+    the problem is feasible. Returns the optimal u (N, 3) scaled to unit length (a
+    direction; the speed sets |qdot|); zeros where no candidate is feasible.
+    """
+    c, G = np.asarray(c, float), np.asarray(G, float)
     N, m, _ = G.shape
     valid = np.asarray(valid, bool)
-    d = np.minimum(delta, 0.5 * np.asarray(t_star, float))
-    c = G[:, 0]
+    d = np.asarray(d, float)
     best_val = np.full(N, -np.inf)
     best_u = np.zeros((N, 3))
     eps = 1e-10
+    cn = np.linalg.norm(c, axis=-1, keepdims=True)
+    chat = np.where(cn > 1e-12, c / np.maximum(cn, 1e-300), 0.0)
 
     def consider(u):
         ok = np.linalg.norm(u, axis=-1) <= 1 + 1e-9
         dots = np.einsum("nmi,ni->nm", G, u)
-        ok &= np.all((dots >= d[:, None] - eps) | ~valid | (np.arange(m) == 0), axis=1)
+        ok &= np.all((dots >= d[:, None] - eps) | ~valid, axis=1)
         val = np.einsum("ni,ni->n", c, u)
         better = ok & (val > best_val)
         best_val[better] = val[better]
         best_u[better] = u[better]
 
-    consider(c.copy())
-    dis = range(1, m)
-    for k in dis:                                   # one plane active, on the sphere
+    consider(chat.copy())
+    rows = range(m)
+    for k in rows:                                  # one plane active, on the sphere
         g = G[:, k]
         w = c - np.einsum("ni,ni->n", c, g)[:, None] * g
         wn = np.linalg.norm(w, axis=-1, keepdims=True)
@@ -58,7 +75,7 @@ def progress_direction(G, valid, t_star, delta=DELTA):
         u = d[:, None] * g + s * w
         u[~valid[:, k]] = 0.0
         consider(u)
-    for k, j in itertools.combinations(dis, 2):     # two planes active, on the sphere
+    for k, j in itertools.combinations(rows, 2):    # two planes active, on the sphere
         gk, gj = G[:, k], G[:, j]
         rho = np.einsum("ni,ni->n", gk, gj)
         coef = d / np.maximum(1 + rho, 1e-12)
@@ -72,7 +89,7 @@ def progress_direction(G, valid, t_star, delta=DELTA):
         u = p0 + (sign * s)[:, None] * dirn
         u[~(valid[:, k] & valid[:, j]) | (r2 < 0) | (dn[:, 0] <= 1e-12)] = 0.0
         consider(u)
-    for k, j, i in itertools.combinations(dis, 3):  # three planes meet inside the ball
+    for k, j, i in itertools.combinations(rows, 3):  # three planes meet inside the ball
         M = np.stack([G[:, k], G[:, j], G[:, i]], 1)
         det = np.linalg.det(M)
         okd = np.abs(det) > 1e-12
@@ -81,8 +98,5 @@ def progress_direction(G, valid, t_star, delta=DELTA):
             u[okd] = np.linalg.solve(M[okd], np.repeat(d[okd, None], 3, 1)[..., None])[..., 0]
         u[~(valid[:, k] & valid[:, j] & valid[:, i]) | ~okd] = 0.0
         consider(u)
-    u = best_u
-    n = np.linalg.norm(u, axis=-1, keepdims=True)
-    u = np.where(n > 0, u / np.maximum(n, 1e-300), 0.0)   # a direction; speed sets |qdot|
-    u[np.asarray(t_star) <= 0] = 0.0
-    return u, d
+    n = np.linalg.norm(best_u, axis=-1, keepdims=True)
+    return np.where(n > 0, best_u / np.maximum(n, 1e-300), 0.0)

@@ -59,6 +59,8 @@ class FixtureSpec(Raw):
 class ContactSpec(Raw):
     friction: NonNeg
     damage_force: Pos
+    touch_speed: Pos | None = None     # length unit / s; None: derived (compiler/approach.py)
+    brake_time: Pos = 0.02             # s
 
 
 class InitialSpec(Raw):

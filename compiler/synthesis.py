@@ -664,6 +664,54 @@ def _progress_clarabel(G, valid, t_star):
     return v / n if n > 0 else v
 
 
+# --- the posture objective ------------------------------------------------------------
+# The max-min of eq. (20) is local: it picks, among the commands that enable the wanted
+# transition and disable the others, the one farthest from every hyperplane, and says
+# nothing about the orientation the part will have when the next state is entered. On the
+# dual peg that orientation decides everything: a leg 2.28 cm wide passes the 2.36 cm hole's
+# far corner only below 15 deg of tilt, and the max-min keeps turning the casing away from
+# upright (docs/experiments.md). The posture objective is lexicographic: first t*, the
+# max-min margin; then, among the commands that keep every kept row at margin >=
+# POSTURE_RHO * t*, the one that best follows the max-min direction plus a rotation toward
+# the goal orientation (weight POSTURE_WEIGHT, faded in over POSTURE_BAND of remaining
+# tilt). The paper's own commands do this by hand: (39) adds a counter-clockwise rotation
+# to the slide, (40) is dominated by rotation.
+POSTURE_RHO = 0.5
+POSTURE_WEIGHT = 1.0
+POSTURE_BAND = np.radians(5.0)
+
+
+def _posture_target(u_star, Q, alpha_goal, P):
+    """The objective c = u* + w e_alpha toward alpha_goal, in the kept contacts' tangent space."""
+    rot = np.clip((alpha_goal - Q[:, 2]) / POSTURE_BAND, -1.0, 1.0) * POSTURE_WEIGHT
+    c = u_star + rot[:, None] * np.array([0.0, 0.0, 1.0])
+    return c if P is None else np.einsum("nij,nj->ni", P, c)
+
+
+def _posture(G, dropped, t, c, solver="exact"):
+    """Replace the max-min directions by the posture-first ones (see above)."""
+    from .progress import best_direction
+    valid = (np.linalg.norm(G, axis=-1) > ZERO_ROW) & ~dropped
+    d = POSTURE_RHO * np.maximum(np.asarray(t, float), 0.0)
+    if solver == "exact":
+        u = best_direction(c, G, valid, d)
+    else:
+        u = np.array([_posture_clarabel(c[n], G[n][valid[n]], d[n]) for n in range(len(G))])
+    u[np.asarray(t) <= 0] = 0.0
+    return u
+
+
+def _posture_clarabel(c, G, d):
+    """The same problem through cvxpy + Clarabel (for the online baseline)."""
+    import cvxpy as cp
+    u = cp.Variable(3)
+    cons = [cp.norm(u, 2) <= 1] + ([G @ u >= d] if len(G) else [])
+    cp.Problem(cp.Maximize(c @ u), cons).solve(solver=cp.CLARABEL)
+    v = np.zeros(3) if u.value is None else np.asarray(u.value, float).ravel()
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else v
+
+
 # --- the time-to-event guard ----------------------------------------------------------
 # The disabling condition (18) excludes an unwanted gain to first order, whatever its
 # distance. Along the command, an unwanted contact whose distance closes no sooner than the
@@ -702,7 +750,7 @@ def _not_first(model, control, Q, lever, u):
 
 def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=frozenset(),
                      tol=1e-9, *, orientation="segment", contacts="keep",
-                     press=PRESS, objective="maxmin", guard=False) -> BatchVelocity:
+                     press=PRESS, objective="posture", guard=True) -> BatchVelocity:
     """The exact max-min command, with relaxation, at every configuration of Q (N, 3).
 
     orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
@@ -723,17 +771,28 @@ def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=froz
         raise ValueError(f"contacts must be 'keep' or 'rows', got {contacts!r}")
     kc, G, inward = _keep(model, control, Q, lever, orientation, press)
     b = synthesize_from_rows(kc, G, lever, recoverable, tol)
-    if guard:
+    if guard:                    # rows set aside accumulate over the passes
+        aside = np.zeros(G.shape[:2], bool)
         for _ in range(GUARD_PASSES):
-            late = _not_first(model, kc, Q, lever, b.u)
+            late = _not_first(model, kc, Q, lever, b.u) & ~aside
             if not late.any():
                 break
-            Gm = np.where(late[..., None], 0.0, G)
-            b2 = synthesize_from_rows(kc, Gm, lever, recoverable, tol)
+            aside |= late
+            b2 = synthesize_from_rows(kc, np.where(aside[..., None], 0.0, G), lever,
+                                      recoverable, tol)
             b = BatchVelocity(u=b2.u, qdot=b2.qdot, t=b2.t, feasible=b2.feasible,
-                              dropped=b2.dropped & ~late, rows=b2.rows)
-        G = np.where(late[..., None], 0.0, G)
-    u0 = b.u if objective == "maxmin" else _progress(G, b.dropped, b.t)
+                              dropped=b2.dropped & ~aside, rows=b2.rows)
+        G = np.where(aside[..., None], 0.0, G)
+    if objective == "maxmin":
+        u0 = b.u
+    elif objective == "progress":
+        u0 = _progress(G, b.dropped, b.t)
+    elif objective == "posture":
+        P, _ = _tangent(model, control, Q, lever)
+        c = _posture_target(b.u, Q, model.task.goal_pose[2], P)
+        u0 = _posture(G, b.dropped, b.t, c)
+    else:
+        raise ValueError(f"objective must be 'posture', 'maxmin' or 'progress', got {objective!r}")
     u, t = _add_press(u0, b.t, inward, press)
     return BatchVelocity(u=u, qdot=u * w_inverse(lever), t=t, feasible=b.feasible,
                          dropped=b.dropped, rows=kc.rows)
@@ -760,7 +819,7 @@ def _relax_clarabel(G, nonrec, valid, tol, settings):
 def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
                recoverable=frozenset(), tol=1e-9, clarabel_settings=None, *,
                orientation="segment", contacts="keep", press=PRESS,
-               objective="maxmin", guard=False) -> VelocityResult:
+               objective="posture", guard=True) -> VelocityResult:
     """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
 
     solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at
@@ -776,20 +835,28 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
     kc, G, inward = _keep(model, control, Q, lever, orientation, press)
     A, _ = row_vectors(model, kc, Q, lever, orientation=orientation)
     res = solve_rows(kc, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
-    if guard:
+    if guard:                    # rows set aside accumulate over the passes
+        aside = np.zeros(len(kc.rows), bool)
         for _ in range(GUARD_PASSES):
-            late = _not_first(model, kc, Q, lever, res.u[None])[0]
+            late = _not_first(model, kc, Q, lever, res.u[None])[0] & ~aside
             if not late.any():
                 break
-            Gm = np.where(late[:, None], 0.0, G[0])
-            res = solve_rows(kc, A[0], Gm, lever, solver, recoverable, tol, clarabel_settings)
-            aside = {kc.rows[k].transition for k in np.flatnonzero(late)}
-            res = replace(res, dropped=tuple(n for n in res.dropped if n not in aside))
-            G = Gm[None]
+            aside |= late
+            res = solve_rows(kc, A[0], np.where(aside[:, None], 0.0, G[0]), lever, solver,
+                             recoverable, tol, clarabel_settings)
+            names = {kc.rows[k].transition for k in np.flatnonzero(aside)}
+            res = replace(res, dropped=tuple(n for n in res.dropped if n not in names))
+        G = np.where(aside[:, None], 0.0, G[0])[None]
     u0 = res.u[None]
+    dropped = np.array([[r.transition in res.dropped for r in kc.rows]])
     if objective == "progress":
-        dropped = np.array([[r.transition in res.dropped for r in kc.rows]])
         u0 = _progress(G, dropped, np.array([res.t]), solver)
+    elif objective == "posture":
+        P, _ = _tangent(model, control, Q, lever)
+        c = _posture_target(u0, Q, model.task.goal_pose[2], P)
+        u0 = _posture(G, dropped, np.array([res.t]), c, solver)
+    elif objective != "maxmin":
+        raise ValueError(f"objective must be 'posture', 'maxmin' or 'progress', got {objective!r}")
     u, t = _add_press(u0, np.array([res.t]), inward, press)
     return VelocityResult(u=u[0], qdot=u[0] * w_inverse(lever), t=float(t[0]),
                           feasible=res.feasible, dropped=res.dropped, solver=res.solver,

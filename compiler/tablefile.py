@@ -7,7 +7,7 @@ Layout (format version 1):
   /net/json        places, transitions, reachable markings
   /plan/json       optimal event trajectory, contingency policy, edge costs, dead ends
   /tables/NNN      attrs: marking, transition, rows, lo, hi, shape
-                   datasets u, t, feasible, dropped, smooth (chunked, lzf, Fletcher-32)
+                   datasets u, t, feasible, dropped, smooth, vmax (chunked, lzf, Fletcher-32)
 
 Fletcher-32 checksums catch corrupted chunks when read; content_sha256, a SHA-256 over
 every dataset's bytes and every table's attributes, catches any other change (tampering,
@@ -30,8 +30,8 @@ from . import __version__
 from .errors import TableError
 
 FORMAT = "deca-table"
-FORMAT_VERSION = 1
-ARRAYS = ("u", "t", "feasible", "dropped", "smooth")
+FORMAT_VERSION = 2
+ARRAYS = ("u", "t", "feasible", "dropped", "smooth", "vmax")
 
 
 @dataclass(frozen=True)

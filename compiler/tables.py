@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .approach import STORED_CAP, speed_cap
 from .controls import DiscreteControl
 from .synthesis import synthesize_batch
 
@@ -46,6 +47,7 @@ class TableData:
     feasible: np.ndarray   # (nx, ny, na) bool
     dropped: np.ndarray    # (nx, ny, na) uint32, bit k set when row k was dropped
     smooth: np.ndarray     # (nx-1, ny-1, na-1) bool, safe to interpolate inside
+    vmax: np.ndarray       # (nx, ny, na) float32, mm/s: approach-speed cap of the command
 
 
 def grid_for(samples: np.ndarray, region, shape, uncertainty) -> GridSpec:
@@ -60,9 +62,16 @@ def grid_for(samples: np.ndarray, region, shape, uncertainty) -> GridSpec:
 
 
 def compute_table(model, control: DiscreteControl, grid: GridSpec, lever: float,
-                  recoverable=frozenset()) -> TableData:
-    Q = grid.nodes()
+                  recoverable=frozenset(), pairs=None) -> TableData:
+    """pairs: the contact pairs the approach-speed cap checks (compiler/approach.py)."""
+    # a state occurs only on its contact manifold: each node gets the command of its
+    # projection onto it, so the field is smooth across the manifold (a node just inside
+    # a surface and one just outside would otherwise see different guard decisions)
+    Q = model.project(control.marking, grid.nodes())
     res = synthesize_batch(model, control, Q, lever, recoverable=recoverable)
+    task = model.task
+    vmax = np.minimum(speed_cap(model, control.marking, Q, res.qdot, task.touch_speed,
+                                task.brake_time, pairs), STORED_CAP)
     shape = grid.shape
     bits = (res.dropped.astype(np.uint32) << np.arange(res.dropped.shape[1], dtype=np.uint32)).sum(1)
     u = res.u.reshape(shape + (3,)).astype(np.float32)
@@ -71,7 +80,8 @@ def compute_table(model, control: DiscreteControl, grid: GridSpec, lever: float,
     used = DiscreteControl(control.marking, control.chosen, control.B, res.rows)
     return TableData(control.marking, control.chosen.name, used, grid, u,
                      res.t.reshape(shape).astype(np.float32), feasible, dropped,
-                     smooth_cells(u, feasible, dropped))
+                     smooth_cells(u, feasible, dropped),
+                     vmax.reshape(shape).astype(np.float32))
 
 
 def smooth_cells(u, feasible, dropped, jump_deg: float = JUMP_DEG) -> np.ndarray:

@@ -16,6 +16,7 @@ from pydantic import ValidationError
 
 from . import geometry
 from .errors import TaskError
+from .approach import default_touch_speed
 from .model import Body, ListedTransition, Polygon, Task
 from .schema import TaskSpec
 from .units import Units
@@ -110,6 +111,9 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         workpiece=workpiece, fixture=fixture, mass=mass, inertia=inertia,
         friction=float(spec.contact.friction),
         damage_force=float(spec.contact.damage_force) * units.newton,
+        touch_speed=(float(spec.contact.touch_speed) * mm if spec.contact.touch_speed
+                     else default_touch_speed(spec.contact.damage_force * units.newton, mass)),
+        brake_time=float(spec.contact.brake_time),
         lever=lever, lever_auto=lever_auto,
         initial_pose=initial,
         initial_uncertainty=tuple(float(v) * s for v, s in

@@ -16,6 +16,8 @@ Defined behaviour off the map, each counted in `events`:
                   along the reverse of the last command for `backoff` s, then hold still.
   no_command      the table has no feasible node near q (or the solver none): back off.
   outside_grid    q outside the table's grid: the edge value is used (clamped), counted.
+  slowed          the command followed at the approach-speed cap, below the commanded
+                  speed (compiler/approach.py): a contact is near and closing.
   lost_contact    no contact where the policy has no command for it (the task started in
                   contact, or q is outside the null table's grid after a contact was
                   made): keep the last command for up to `regain` s (it was pressing into
@@ -66,8 +68,14 @@ class _Base:
     def _count(self, what):
         self.events[what] = self.events.get(what, 0) + 1
 
-    def _scale(self, u) -> np.ndarray:
-        return np.array([u[0], u[1], u[2] / self.lever]) * self.speed
+    def _scale(self, u, vmax=np.inf) -> np.ndarray:
+        """u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap at q
+        when that is lower (compiler/approach.py; counted as `slowed`)."""
+        speed = self.speed
+        if vmax < speed:
+            speed = vmax
+            self._count("slowed")
+        return np.array([u[0], u[1], u[2] / self.lever]) * speed
 
     def _back_off(self, t, why) -> Decision:
         self._count(why)
@@ -114,17 +122,20 @@ class TableController(_Base):
             return self._back_off(t, "no_command")
         if look.mode == "nearest":
             self._count("nearest_node")
-        return self._send(self._scale(look.u), entry.transition, look.mode)
+        return self._send(self._scale(look.u, look.vmax), entry.transition, look.mode)
 
 
 class OnlineController(_Base):
     """The paper's way: build and solve the max-min problem at the current q, every decision."""
 
     def __init__(self, task, model, net, policy: dict, speed: float, solver: str = "clarabel",
-                 recoverable=frozenset(), null_box=None, backoff: float = 0.02):
+                 recoverable=frozenset(), null_box=None, backoff: float = 0.02, pairs=None):
         super().__init__(speed, task.lever, task.goal_marking, backoff)
         from compiler.controls import discrete_control  # the online baseline needs the solver
+        from compiler.approach import speed_cap
         from compiler.synthesis import synthesize
+        self._speed_cap = speed_cap
+        self._pairs = pairs
         self._control_of = discrete_control
         self._synthesize = synthesize
         self.model, self.net, self.policy = model, net, policy
@@ -153,4 +164,8 @@ class OnlineController(_Base):
                                solver=self.solver, recoverable=self.recoverable)
         if not np.any(res.u):
             return self._back_off(t, "no_command")
-        return self._send(self._scale(res.u), tname, "solver")
+        task = self.model.task
+        vmax = float(self._speed_cap(self.model, marking, np.asarray(q, float)[None],
+                                     res.qdot[None], task.touch_speed, task.brake_time,
+                                     self._pairs)[0])
+        return self._send(self._scale(res.u, vmax), tname, "solver")

@@ -68,8 +68,10 @@ class Judge:
         self._hist: deque = deque()
 
     def in_goal(self, q, marking) -> bool:
+        """Seated: the goal's contacts made at the goal pose. Extra contacts with the walls,
+        inside the clearance, do not undo an insertion."""
         task = self.task
-        if frozenset(marking) != task.goal_marking:
+        if not task.goal_marking <= frozenset(marking):
             return False
         return all(abs(q[i] - task.goal_pose[i]) <= task.goal_tolerance[i] for i in range(3))
 
@@ -86,7 +88,7 @@ class Judge:
                 return Outcome(False, "left_workspace", t, marking, q,
                                f"{'xya'[i]} = {task.q_out(q)[i]:.4g} outside the compile region")
         if self.in_goal(q, marking):
-            return Outcome(True, "success", t, marking, q, "goal marking at the goal pose")
+            return Outcome(True, "success", t, marking, q, "goal contacts at the goal pose")
         if marking in self.dead:
             self._dead_since = t if self._dead_since is None else self._dead_since
             if t - self._dead_since >= p.dead_dwell:
@@ -110,6 +112,6 @@ class Judge:
 
     def finish(self, s, marking) -> Outcome:
         if self.in_goal(s.q, marking):
-            return Outcome(True, "success", s.t, marking, s.q, "goal marking at the goal pose")
+            return Outcome(True, "success", s.t, marking, s.q, "goal contacts at the goal pose")
         return Outcome(False, "timeout", s.t, marking, s.q,
                        f"time up in {sorted(marking) or 'no contact'}")

@@ -117,7 +117,8 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None)
         reach = frozenset(an.graph.nodes)
         ctl = OnlineController(task, model, net, policy, cfg.speed,
                                solver="clarabel" if cfg.controller == "online" else "exact",
-                               recoverable=reach, null_box=box)
+                               recoverable=reach, null_box=box,
+                               pairs=sorted(set().union(*an.space.markings)))
     else:
         raise ValueError(f"unknown controller '{cfg.controller}' (table, online, online-exact)")
     start = world.truth()

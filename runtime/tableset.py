@@ -31,11 +31,9 @@ class TableSet:
         targets = {p["transition"]: frozenset(p["to"]) for p in tf.plan["policy"]}
         self.entries = {}
         for rec in tf.tables:
-            a = rec.arrays
             self.entries[rec.marking] = Entry(
                 rec.marking, rec.transition, targets.get(rec.transition, frozenset()),
-                Table(rec.lo, rec.hi, a["u"], a["t"], a["feasible"], a["dropped"], a["smooth"]),
-                tuple(rec.rows))
+                Table.from_arrays(rec.lo, rec.hi, rec.arrays), tuple(rec.rows))
         self.lever = float(tf.meta["lever_mm"])
 
     @classmethod

@@ -81,7 +81,7 @@ goal:                           # inserted: leg 1 seated on hole 1's bottom, cas
   tolerance: [0.04, 0.01, 0.5]
 
 compile:
-  region: {x: [-8.0, 0.5], y: [-8.0, -1.5], alpha: [-5.0, 45.0]}
+  region: {x: [-8.0, 0.5], y: [-8.0, -1.5], alpha: [-5.0, 50.0]}
   grid: [32, 32, 32]
 
 net:

@@ -68,6 +68,7 @@ def test_policy_reaches_the_goal_from_every_marking_it_covers(which, single, dua
 
 
 def test_interpolation_equals_the_exact_command_at_grid_nodes(single):
+    """A node stores the exact command at its projection onto the state's contact manifold."""
     task, result, _ = single
     an, plan = result.analysis, result.plan
     rng = np.random.default_rng(0)
@@ -79,7 +80,8 @@ def test_interpolation_equals_the_exact_command_at_grid_nodes(single):
         idx = rng.integers(0, shape, size=(6, 3))
         Q = np.array([[axes[k][i[k]] for k in range(3)] for i in idx])
         exact = synthesize_batch(an.model, control_for(an, plan, rec.marking, rec.transition),
-                                 Q, task.lever, recoverable=recoverable_set(an, plan))
+                                 an.model.project(rec.marking, Q), task.lever,
+                                 recoverable=recoverable_set(an, plan))
         for q, u, t, ok in zip(Q, exact.u, exact.t, exact.feasible):
             look = table.lookup(q)
             assert not look.clamped

@@ -46,8 +46,8 @@ def test_guard_sets_aside_the_bottom_face_of_a_sliding_peg():
     src, dst = frozenset({"b-5"}), frozenset({"b-5", "1-e"})
     c = discrete_control(an.net, src, an.net.between(src, dst))
     q = np.array(task.initial_pose)
-    plain = synthesize(an.model, c, q, task.lever)
-    guarded = synthesize(an.model, c, q, task.lever, guard=True)
+    plain = synthesize(an.model, c, q, task.lever, objective="maxmin", guard=False)
+    guarded = synthesize(an.model, c, q, task.lever, objective="maxmin", guard=True)
     assert guarded.feasible and guarded.dropped == ()
     assert guarded.t > plain.t                 # the conservative row no longer binds
     i = [r.pair for r in guarded.control.rows].index("1-f")

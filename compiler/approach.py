@@ -1,0 +1,65 @@
+"""The approach-speed cap: how fast a command may be followed at q without a damaging impact.
+
+A new contact is an impact. A 0.5 kg part that closes on the fixture at v and is stopped
+within the 1 ms the damage criterion averages over meets a force of m v / 1 ms: at the
+paper's 64 cm/s that is 320 N, above any plausible damage limit, whatever the controller.
+So a command may be followed at the commanded speed V only while no contact pair closes
+fast near contact. For every pair not in the current marking, with d its vertex's distance
+to the surface segment (mm) and r its closing rate per unit command speed (the
+segment-distance gradient along the unit command), the speed must satisfy
+
+    V r <= touch_speed + d / brake_time,
+
+a closing speed of at most touch_speed at the moment of contact, growing linearly with
+distance so the robot can brake in time (a control-barrier-style bound). The cap is the
+largest V that satisfies every pair: it is a property of (marking, q, command) and is
+precomputed into the tables with the command, like the command itself. The default
+touch_speed keeps the impact force at half the damage limit:
+    touch_speed = 0.5 * damage_force * 1 ms / mass.
+
+numpy only (the online controller evaluates it at every decision).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+IMPACT_WINDOW = 1e-3     # s: the damage criterion's force average (runtime.world.peak_window)
+IMPACT_SHARE = 0.5       # fraction of the damage force an impact at touch_speed may reach
+BLOCK = 4096             # configurations per block (all pairs at once: (BLOCK, pairs, 3))
+NO_CAP = np.inf
+STORED_CAP = 1.0e5       # mm/s: "no cap" as stored in a table (finite, so it interpolates)
+BEHIND = 0.05            # mm: a pair this far behind its surface's line is not approaching
+
+
+def default_touch_speed(damage_force: float, mass: float) -> float:
+    """mm/s: the closing speed whose stop within IMPACT_WINDOW costs IMPACT_SHARE of the
+    damage force (N) on a part of `mass` kg."""
+    return IMPACT_SHARE * damage_force * IMPACT_WINDOW / mass * 1e3
+
+
+def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
+              pairs=None) -> np.ndarray:
+    """(N,) mm/s: the largest speed at which the unit-speed commands qdot (N, 3; mm/s, mm/s,
+    rad/s per mm/s of speed) may be followed at Q (N, 3), for the pairs not in `marking`.
+    NO_CAP where nothing closes.
+
+    pairs: the labels to check (default all). The compiler passes the pairs of the
+    realizable markings: a pair in none of them can never become active (something else
+    touches first), and checking 21 pairs instead of 136 makes the cap 6x cheaper."""
+    Q = np.atleast_2d(np.asarray(Q, float))
+    qdot = np.atleast_2d(np.asarray(qdot, float))
+    allowed_labels = set(model.labels if pairs is None else pairs)
+    apart = [k for k, lab in enumerate(model.labels)
+             if lab not in marking and lab in allowed_labels]
+    cap = np.full(len(Q), NO_CAP)
+    if not apart:
+        return cap
+    for s in range(0, len(Q), BLOCK):
+        q, v = Q[s:s + BLOCK], qdot[s:s + BLOCK]
+        dist, rate = model.closing(q, v, which=apart)
+        allowed = (touch_speed + np.maximum(dist, 0.0) / brake_time) / np.maximum(rate, 1e-300)
+        # a vertex behind the surface's line (projecting inside the segment) is not closing
+        # on it: it is on the far side of the body, or the pair is one the cone rule rules out
+        allowed = np.where((rate > 1e-9) & (dist > -BEHIND), allowed, NO_CAP)
+        cap[s:s + BLOCK] = allowed.min(1)
+    return cap
