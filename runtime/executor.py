@@ -18,11 +18,16 @@ Defined behaviour off the map, each counted in `events`:
   outside_grid    q outside the table's grid: the edge value is used (clamped), counted.
   slowed          the command followed at the approach-speed cap, below the commanded
                   speed (compiler/approach.py): a contact is near and closing.
-  lost_contact    no contact where the policy has no command for it (the task started in
-                  contact, or q is outside the null table's grid after a contact was
-                  made): keep the last command for up to `regain` s (it was pressing into
-                  the contact that was lost), then hold still. Before any contact, a start
-                  outside the null table's grid uses its edge value (outside_grid).
+  lost_contact    no contact after a contact was made (a bounce, or the part dropped off
+                  an edge into the hole): the command of the state the plan is in, at the
+                  current q: the last contact state if its planned transition is a gain
+                  (its command presses toward its contacts, the preload), or the target of
+                  its planned loss (that loss has happened). The table's nodes hold the
+                  command of their projection onto the state's manifold, so q off it is
+                  covered. Without such a state (the task started in contact and lost
+                  it at once): keep the last command for up to `regain` s, then hold still.
+                  Before any contact, a start outside the null table's grid uses its edge
+                  value (outside_grid).
 """
 from __future__ import annotations
 
@@ -56,6 +61,7 @@ class _Base:
         self._backing = False
         self._touched = False         # any contact seen yet (no contact before it is the
         #                               approach, after it a loss)
+        self._last_contact = None     # the last marking with contact that had a command
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")
@@ -110,9 +116,18 @@ class TableController(_Base):
             self._count("goal")
             return self._send(np.zeros(3), None, "goal")
         self._touched = self._touched or bool(marking)
+        mode = None
+        if not marking and self._touched and self._last_contact is not None:
+            self._count("lost_contact")
+            marking, mode = self._last_contact, "regain"
         entry = self.tables.entries.get(marking)
         if entry is None:
             return self._regain(t) if not marking else self._back_off(t, "unknown_state")
+        if marking and mode is None:
+            self._last_contact = marking
+            target = entry.target
+            if target < marking and target in self.tables.entries:
+                self._last_contact = target          # a planned loss: stand in its target
         look = entry.table.lookup(q)
         if look.clamped:
             if not marking and self._touched:
@@ -122,7 +137,7 @@ class TableController(_Base):
             return self._back_off(t, "no_command")
         if look.mode == "nearest":
             self._count("nearest_node")
-        return self._send(self._scale(look.u, look.vmax), entry.transition, look.mode)
+        return self._send(self._scale(look.u, look.vmax), entry.transition, mode or look.mode)
 
 
 class OnlineController(_Base):
@@ -149,9 +164,16 @@ class OnlineController(_Base):
         if marking == self.goal:
             self._count("goal")
             return self._send(np.zeros(3), None, "goal")
+        self._touched = self._touched or bool(marking)
+        if not marking and self._touched and self._last_contact is not None:
+            self._count("lost_contact")
+            marking = self._last_contact
         tname = self.policy.get(marking)
         if tname is None:
             return self._regain(t) if not marking else self._back_off(t, "unknown_state")
+        if marking:
+            target = self.net.by_name[tname].target
+            self._last_contact = target if target < marking and target in self.policy else marking
         if not marking and self.null_box is not None:
             lo, hi = self.null_box
             if np.any(np.asarray(q) < lo) or np.any(np.asarray(q) > hi):
