@@ -11,7 +11,10 @@ segment-distance gradient along the unit command), the speed must satisfy
     V r <= touch_speed + d / brake_time,
 
 a closing speed of at most touch_speed at the moment of contact, growing linearly with
-distance so the robot can brake in time (a control-barrier-style bound). The cap is the
+distance so the robot can brake in time (a control-barrier-style bound). The part follows
+the robot through the compliant wrist, with a lag of about 1 / (zeta omega) = 14 ms
+(5 N/mm, 0.5 kg, zeta 0.7): the default brake_time, 40 ms, is three of those. With 20 ms,
+6 of 30 dual-peg insertions at 150 cm/s hit at 100-115 N; with 40 ms none did. The cap is the
 largest V that satisfies every pair: it is a property of (marking, q, command) and is
 precomputed into the tables with the command, like the command itself. The default
 touch_speed keeps the impact force at half the damage limit:

@@ -60,7 +60,7 @@ class ContactSpec(Raw):
     friction: NonNeg
     damage_force: Pos
     touch_speed: Pos | None = None     # length unit / s; None: derived (compiler/approach.py)
-    brake_time: Pos = 0.02             # s
+    brake_time: Pos = 0.04             # s
 
 
 class InitialSpec(Raw):

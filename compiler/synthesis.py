@@ -701,15 +701,62 @@ def _posture(G, dropped, t, c, solver="exact"):
     return u
 
 
+class ClarabelPosture:
+    """maximise c . u s.t. G u >= d, ||u|| <= 1 through cvxpy + Clarabel, c, G, d DPP
+    Parameters (one instance per row count m): canonicalised once, like ClarabelMaxMin."""
+
+    def __init__(self, m: int):
+        import cvxpy as cp  # imported here: the table executor must not need cvxpy
+
+        self._c = cp.Parameter(3, name="c")
+        self._u = cp.Variable(3, name="u")
+        cons = [cp.norm(self._u, 2) <= 1]
+        if m:
+            self._G = cp.Parameter((m, 3), name="G")
+            self._d = cp.Parameter(nonneg=True, name="d")
+            cons.append(self._G @ self._u >= self._d)
+        self.m = m
+        self.problem = cp.Problem(cp.Maximize(self._c @ self._u), cons)
+        self._cp = cp
+
+    def solve(self, c, G, d):
+        self._c.value = np.asarray(c, float)
+        if self.m:
+            self._G.value = np.asarray(G, float).reshape(self.m, 3)
+            self._d.value = float(max(d, 0.0))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.problem.solve(solver=self._cp.CLARABEL)
+        v = self._u.value
+        v = np.zeros(3) if v is None else np.asarray(v, float).ravel()
+        n = np.linalg.norm(v)
+        return v / n if n > 0 else v
+
+
+@functools.lru_cache(maxsize=None)
+def _clarabel_posture(m: int) -> ClarabelPosture:
+    return ClarabelPosture(m)
+
+
+def warm_up_clarabel(max_rows: int, settings: dict | None = None) -> None:
+    """Canonicalise every cvxpy problem an online decision may build (max-min, its
+    relaxation's smaller ones, the posture step) for up to max_rows rows, once, before a
+    run: the first solve of each is 10-100x slower than the rest, and a real controller
+    would not pay that inside its loop."""
+    key = tuple(sorted((settings or TIGHT).items()))
+    rng = np.random.default_rng(0)
+    for m in range(1, max_rows + 1):
+        G = rng.normal(size=(m, 3))
+        G /= np.linalg.norm(G, axis=1, keepdims=True)
+        _clarabel(m, key).solve(G)
+    for m in range(0, max_rows + 1):
+        _clarabel_posture(m).solve(np.array([1.0, 0.0, 0.0]), np.tile([1.0, 0.0, 0.0], (m, 1)),
+                                   0.1)
+
+
 def _posture_clarabel(c, G, d):
     """The same problem through cvxpy + Clarabel (for the online baseline)."""
-    import cvxpy as cp
-    u = cp.Variable(3)
-    cons = [cp.norm(u, 2) <= 1] + ([G @ u >= d] if len(G) else [])
-    cp.Problem(cp.Maximize(c @ u), cons).solve(solver=cp.CLARABEL)
-    v = np.zeros(3) if u.value is None else np.asarray(u.value, float).ravel()
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else v
+    return _clarabel_posture(len(G)).solve(c, G, d)
 
 
 # --- the time-to-event guard ----------------------------------------------------------

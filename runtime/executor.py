@@ -11,9 +11,12 @@ Clarabel as the paper did (with a simplex method) or with the exact solver, so a
 comparison shows what is due to the table and what to the solver.
 
 Defined behaviour off the map, each counted in `events`:
-  goal            marking is the goal: stop.
-  unknown_state   a marking outside the policy (not in the net, or a dead end): back off
-                  along the reverse of the last command for `backoff` s, then hold still.
+  goal            the goal's contacts are made (extra wall contacts allowed): stop.
+  subset_state    a marking outside the policy that contains a policy marking (extra wall
+                  contacts): the command of that sub-state (runtime.tableset.stand_in).
+  unknown_state   any other marking outside the policy (not in the net, or a dead end):
+                  back off along the reverse of the last command for `backoff` s, then
+                  hold still.
   no_command      the table has no feasible node near q (or the solver none): back off.
   outside_grid    q outside the table's grid: the edge value is used (clamped), counted.
   slowed          the command followed at the approach-speed cap, below the commanded
@@ -34,6 +37,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .tableset import stand_in
 
 
 @dataclass(frozen=True)
@@ -112,18 +117,23 @@ class TableController(_Base):
         self.tables = tables
 
     def decide(self, marking, q, t: float = 0.0) -> Decision:
-        if marking == self.goal:
+        if self.goal <= marking:
             self._count("goal")
             return self._send(np.zeros(3), None, "goal")
         self._touched = self._touched or bool(marking)
         mode = None
+        if marking and marking not in self.tables.entries:
+            sub = stand_in(marking, self.tables.cost_to_go)
+            if sub is not None:
+                self._count("subset_state")
+                marking, mode = sub, "subset"
         if not marking and self._touched and self._last_contact is not None:
             self._count("lost_contact")
             marking, mode = self._last_contact, "regain"
         entry = self.tables.entries.get(marking)
         if entry is None:
             return self._regain(t) if not marking else self._back_off(t, "unknown_state")
-        if marking and mode is None:
+        if marking and mode != "regain":
             self._last_contact = marking
             target = entry.target
             if target < marking and target in self.tables.entries:
@@ -144,7 +154,8 @@ class OnlineController(_Base):
     """The paper's way: build and solve the max-min problem at the current q, every decision."""
 
     def __init__(self, task, model, net, policy: dict, speed: float, solver: str = "clarabel",
-                 recoverable=frozenset(), null_box=None, backoff: float = 0.02, pairs=None):
+                 recoverable=frozenset(), null_box=None, backoff: float = 0.02, pairs=None,
+                 costs=None):
         super().__init__(speed, task.lever, task.goal_marking, backoff)
         from compiler.controls import discrete_control  # the online baseline needs the solver
         from compiler.approach import speed_cap
@@ -158,13 +169,23 @@ class OnlineController(_Base):
         self.name = "online" if solver == "clarabel" else "online-exact"
         self.recoverable = frozenset(recoverable)
         self.null_box = null_box          # (lo, hi) of the null table's grid: same rule
+        self.costs = dict(costs or {})    # marking -> cost-to-go, for stand_in
+        if solver == "clarabel":          # build every cvxpy problem before the run starts
+            from compiler.synthesis import warm_up_clarabel
+            rows = [len(net.place_enabled(m)) for m in policy]
+            warm_up_clarabel(max(rows, default=1))
         self._controls: dict = {}
 
     def decide(self, marking, q, t: float = 0.0) -> Decision:
-        if marking == self.goal:
+        if self.goal <= marking:
             self._count("goal")
             return self._send(np.zeros(3), None, "goal")
         self._touched = self._touched or bool(marking)
+        if marking and marking not in self.policy and self.costs:
+            sub = stand_in(marking, self.costs)
+            if sub is not None:
+                self._count("subset_state")
+                marking = sub
         if not marking and self._touched and self._last_contact is not None:
             self._count("lost_contact")
             marking = self._last_contact

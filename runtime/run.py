@@ -118,7 +118,8 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None)
         ctl = OnlineController(task, model, net, policy, cfg.speed,
                                solver="clarabel" if cfg.controller == "online" else "exact",
                                recoverable=reach, null_box=box,
-                               pairs=sorted(set().union(*an.space.markings)))
+                               pairs=sorted(set().union(*an.space.markings)),
+                               costs=tables.cost_to_go)
     else:
         raise ValueError(f"unknown controller '{cfg.controller}' (table, online, online-exact)")
     start = world.truth()

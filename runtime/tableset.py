@@ -10,6 +10,20 @@ from compiler.interp import Table
 from compiler.tablefile import TableFile, read_table_file
 
 
+def stand_in(marking, costs: dict):
+    """For a marking outside the policy, the policy marking whose contacts are a proper
+    subset of it with the least cost-to-go (ties: more contacts), or None.
+
+    The monitor sees extra contacts the single-pair net has no state for: a wall touched
+    inside the clearance while the planned contacts hold ({2-e, 7-h, a-11} on the dual
+    peg, where e-to-h equals corner-2-to-corner-7). Acting as in the planned sub-state
+    carries on along the plan; backing off and holding would end the run there."""
+    subs = [m for m in costs if m and m < marking]
+    if not subs:
+        return None
+    return min(subs, key=lambda m: (costs[m], -len(m), sorted(m)))
+
+
 @dataclass(frozen=True)
 class Entry:
     """What the executor needs for one marking of the policy."""
@@ -35,6 +49,7 @@ class TableSet:
                 rec.marking, rec.transition, targets.get(rec.transition, frozenset()),
                 Table.from_arrays(rec.lo, rec.hi, rec.arrays), tuple(rec.rows))
         self.lever = float(tf.meta["lever_mm"])
+        self.cost_to_go = {frozenset(p["from"]): float(p["cost_to_go"]) for p in tf.plan["policy"]}
 
     @classmethod
     def load(cls, path, task_file=None) -> "TableSet":

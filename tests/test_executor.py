@@ -50,12 +50,32 @@ def test_unknown_state_backs_off_then_holds(table_path):
     c = TableController(ts, speed=100.0, backoff=0.02)
     q = ts.entries[frozenset({"b-5"})].table.lo + 1e-3
     first = np.array(c.decide(frozenset({"b-5"}), q, 0.0).qdot)
-    d1 = c.decide(frozenset({"c-9", "b-6", "d-6", "b-9"}), q, 0.001)   # not in the policy
+    # every single contact of the single peg is in its policy, so any real marking has a
+    # planned sub-state (next test); a label outside the task stands for "nothing known"
+    unknown = frozenset({"zz-1"})
+    d1 = c.decide(unknown, q, 0.001)
     assert d1.mode == "backoff"
     np.testing.assert_allclose(d1.qdot, -first)
-    d2 = c.decide(frozenset({"c-9", "b-6", "d-6", "b-9"}), q, 0.05)
+    d2 = c.decide(unknown, q, 0.05)
     assert d2.mode == "hold" and not any(d2.qdot)
     assert c.events["unknown_state"] == 2
+
+
+def test_extra_contacts_act_as_the_cheapest_planned_sub_state(table_path):
+    from runtime.tableset import stand_in
+    ts = TableSet.load(table_path)
+    extra = frozenset({"c-9", "b-6", "d-6", "b-9"})      # not in the policy
+    assert extra not in ts.entries
+    sub = stand_in(extra, ts.cost_to_go)
+    assert sub is not None and sub < extra and sub in ts.entries
+    assert all(ts.cost_to_go[sub] <= ts.cost_to_go[m] for m in ts.entries if m and m < extra)
+    c = TableController(ts, speed=100.0)
+    q = ts.entries[sub].table.lo + 1e-3
+    d = c.decide(extra, q, 0.0)
+    assert d.mode == "subset" and c.events["subset_state"] == 1
+    ref = TableController(ts, speed=100.0).decide(sub, q, 0.0)
+    np.testing.assert_allclose(d.qdot, ref.qdot)
+    assert stand_in(frozenset({"zz-1"}), ts.cost_to_go) is None
 
 
 def test_fixed_latency_sets_the_control_period(table_path):
