@@ -46,6 +46,9 @@ def add_arguments(p):
                    "task file's length unit (e.g. cm for the dual peg), or with a unit on "
                    "each value (0.5mm,-1mm); write --offset=-1,0 when DX is negative (default: drawn with "
                    "--seed)")
+    p.add_argument("--position-error", metavar="DX,DY",
+                   help="calibration error added to the position the controller sees (the "
+                   "paper's Fig. 15), same units as --offset; the part and fixture do not move")
     p.add_argument("--seed", type=int, default=0,
                    help="seeds the initial error and sensor noise (default: %(default)s)")
     p.add_argument("--monitor", choices=MONITORS, default="contact",
@@ -86,11 +89,11 @@ def angle_arg(text, option="--angle") -> float:
     return v
 
 
-def offset_arg(text, task) -> tuple:
+def offset_arg(text, task, option="--offset") -> tuple:
     """'DX,DY' in the task's length unit (or each with its own unit) -> (mm, mm)."""
     parts = [s.strip() for s in text.split(",")]
     if len(parts) != 2 or not all(parts):
-        raise DecaError(f"--offset {text}: give two values DX,DY (in {task.units.length})")
+        raise DecaError(f"{option} {text}: give two values DX,DY (in {task.units.length})")
     out = []
     for s in parts:
         try:
@@ -99,10 +102,10 @@ def offset_arg(text, task) -> tuple:
             try:
                 v = parse_length(s)
             except ValueError:
-                raise DecaError(f"--offset {text}: '{s}' is neither a number (in "
+                raise DecaError(f"{option} {text}: '{s}' is neither a number (in "
                                 f"{task.units.length}) nor a length with a unit") from None
         if not math.isfinite(v):
-            raise DecaError(f"--offset {text}: values must be finite")
+            raise DecaError(f"{option} {text}: values must be finite")
         out.append(v)
     return tuple(out)
 
@@ -140,9 +143,12 @@ def run(args) -> int:
         raise DecaError(f"--gif {args.gif}: use a .gif file name")
     tables, task = load(args.table)
     offset = offset_arg(args.offset, task) if args.offset is not None else None
+    perr = (offset_arg(args.position_error, task, "--position-error")
+            if args.position_error is not None else None)
 
     from runtime.run import RunConfig, latency_summary, run_insertion
     cfg = RunConfig(controller=args.controller, speed=speed, angle=angle, offset=offset,
+                    position_error=perr,
                     seed=args.seed, monitor=args.monitor, noise=args.noise,
                     cpu_scale=args.cpu_scale, latency=args.latency, t_max=args.t_max,
                     record=True)
@@ -176,6 +182,8 @@ def run_report(result, task, tables, cfg, args, latency_summary, order) -> dict:
         "speed": args.speed.strip(), "speed_mm_s": cfg.speed,
         "angle": args.angle, "offset": (list(task.units.q_from_internal((*cfg.offset, 0.0))[:2])
                                         if cfg.offset is not None else None),
+        "position_error": (list(task.units.q_from_internal((*cfg.position_error, 0.0))[:2])
+                           if cfg.position_error is not None else None),
         "cpu_scale": cfg.cpu_scale, "latency_s": cfg.latency,
         "success": bool(result.success), "cause": result.cause, "detail": result.detail,
         "time_s": float(result.time_s), "peak_force_n": float(result.peak_force_n),

@@ -32,6 +32,9 @@ class RunConfig:
     speed: float = 370.0             # mm/s, ||(x', y', l alpha')|| of the command
     angle: float | None = None       # rad: initial alpha (the paper's relative angle)
     offset: tuple | None = None      # (dx, dy) mm added to the initial position
+    position_error: tuple | None = None  # (dx, dy) mm added to the q the controller sees:
+    #                                   robot-to-fixture calibration error (the paper's
+    #                                   position error of Fig. 15); the world is unchanged
     seed: int = 0                    # draws the initial error when angle/offset are not given
     monitor: str = "contact"         # contact | wrench
     noise: float = 0.0               # N, wrench sensor noise (wrench monitor)
@@ -134,6 +137,11 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None)
     judge = Judge(task, an)
     t_max = cfg.t_max if cfg.t_max is not None else 1.0 + 600.0 / cfg.speed
 
+    bias = np.zeros(3) if cfg.position_error is None else np.array([*cfg.position_error, 0.0])
+
+    def believed(q):
+        return np.asarray(q, float) + bias
+
     trace, true_trace = [(0.0, start)], [(0.0, start)]
     latency, compute = [], []
     samples = {"t": [], "wrench": [], "q": [], "marking": [], "truth": []}
@@ -145,7 +153,7 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None)
     while outcome is None:
         t0 = time.perf_counter()
         marking = monitor.update(s)
-        decision = ctl.decide(marking, s.q, s.t)
+        decision = ctl.decide(marking, believed(s.q), s.t)
         wall = time.perf_counter() - t0
         compute.append(wall)
         delay = cfg.latency if cfg.latency is not None else wall * cfg.cpu_scale

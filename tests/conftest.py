@@ -31,3 +31,9 @@ def compiled_table(tmp_path_factory):
 def dual_table_8(compiled_table):
     """The dual peg compiled at an 8^3 grid (a few seconds)."""
     return compiled_table("dual_peg", 8)
+
+
+@pytest.fixture(scope="session")
+def dual_table_32(compiled_table):
+    """The dual peg compiled at the task file's 32^3 grid (about 25 s on one core)."""
+    return compiled_table("dual_peg", 32)
