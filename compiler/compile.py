@@ -2,13 +2,14 @@
 
     compile_task(task)  ->  CompileResult  ->  write_result(path, result)
 
-Each table is an independent work unit (`table_unit`, plain data in and out), so the
-tables can be computed on a process pool (--workers) or, later, on a cluster.
+Each block of x-slices of a table is an independent work unit (`table_unit`, plain data in
+and out), so the tables can be computed on a process pool (--workers) or a Dask cluster
+(--cluster), with finished blocks journaled for resumption (compiler/engine.py).
 """
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,7 +22,8 @@ from .petri import PetriNet, Transition
 from .planner import Plan, plan as make_plan
 from .synthesis import synthesize_batch
 from .tablefile import TableRecord, write_table_file
-from .tables import JUMP_DEG, GridSpec, compute_table, grid_for
+from .engine import run_units
+from .tables import JUMP_DEG, GridSpec, assemble, compute_block, grid_for
 
 SOLVER_TOL = 1e-9
 
@@ -37,8 +39,13 @@ class CompileResult:
     grid: tuple = ()
 
 
-def compile_task(task: Task, grid=None, workers: int = 1, progress=None) -> CompileResult:
-    """Run every stage; `progress(stage, done, total)` is called as work completes."""
+def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster=None,
+                 journal=None) -> CompileResult:
+    """Run every stage; `progress(stage, done, total)` is called as work completes.
+
+    The tables' blocks run on `workers` local processes, or on a Dask cluster (an address
+    or a Client; compiler/engine.py). journal: an engine.Journal keeping finished blocks,
+    so an interrupted compile resumes (engine.Interrupted is raised on Ctrl-C)."""
     seconds = {}
     t0 = time.perf_counter()
     an = analyse(task, progress=(lambda d, n: progress("contact states", d, n)) if progress else None)
@@ -51,7 +58,7 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None) -> Comp
     t0 = time.perf_counter()
     shape = tuple(grid) if grid else task.grid
     units = _table_units(an, plan, shape)
-    records = _run_units(units, workers, progress)
+    records = _run_units(units, workers, progress, cluster, journal)
     seconds["tables"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -76,61 +83,67 @@ def controlled_transitions(an: Analysis, plan: Plan, marking) -> list:
     return out
 
 
+BLOCK_NODES = 8192       # grid nodes per work unit (x-slices of one table)
+
+
 def _table_units(an: Analysis, plan: Plan, shape) -> list:
-    """One unit per marking of the policy: plain data only."""
-    reach = recoverable_set(an, plan)
+    """Work units, plain data only: blocks of x-slices of each policy marking's table."""
+    reach = [sorted(x) for x in recoverable_set(an, plan)]
+    pairs = sorted(set().union(*an.space.markings))
+    per_slice = int(shape[1]) * int(shape[2])
+    step = max(1, BLOCK_NODES // per_slice)
     units = []
     for m, tname in sorted(plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0]))):
         g = grid_for(plan.support[m], an.task.region, shape, an.task.initial_uncertainty)
         outgoing = [(t.name, sorted(t.source), sorted(t.target), t.pair, t.delta)
                     for t in controlled_transitions(an, plan, m)]
-        units.append({"task_text": an.task.text, "task_path": an.task.path,
-                      "marking": sorted(m), "transition": tname, "outgoing": outgoing,
-                      "lo": g.lo, "hi": g.hi, "shape": g.shape,
-                      "recoverable": [sorted(x) for x in reach],
-                      "pairs": sorted(set().union(*an.space.markings))})
+        for i0 in range(0, g.shape[0], step):
+            units.append({"task_text": an.task.text, "task_path": an.task.path,
+                          "marking": sorted(m), "transition": tname, "outgoing": outgoing,
+                          "lo": list(g.lo), "hi": list(g.hi), "shape": list(g.shape),
+                          "x_range": [i0, min(i0 + step, g.shape[0])],
+                          "recoverable": reach, "pairs": pairs})
     return units
 
 
-def table_unit(unit: dict) -> dict:
-    """Compute one table from plain data (runs in a worker process)."""
+@functools.lru_cache(maxsize=2)
+def _model(task_text: str, task_path: str):
     from .contact import ContactModel
     from .task import parse_task
+    task = parse_task(task_text, task_path)
+    return task, ContactModel(task)
 
-    task = parse_task(unit["task_text"], unit["task_path"])
-    model = ContactModel(task)
+
+def table_unit(unit: dict) -> dict:
+    """Compute one block of one table from plain data (runs in a worker process)."""
+    task, model = _model(unit["task_text"], unit["task_path"])
     transitions = [Transition(n, frozenset(s), frozenset(d), p, int(k))
                    for n, s, d, p, k in unit["outgoing"]]
     net = PetriNet(sorted({p for t in transitions for p in t.source | t.target}), transitions)
     marking = frozenset(unit["marking"])
     control = discrete_control(net, marking, net.by_name[unit["transition"]])
     grid = GridSpec(tuple(unit["lo"]), tuple(unit["hi"]), tuple(unit["shape"]))
-    data = compute_table(model, control, grid, task.lever,
-                         recoverable=frozenset(frozenset(x) for x in unit["recoverable"]),
-                         pairs=unit["pairs"])
+    block = compute_block(model, control, grid, task.lever,
+                          recoverable=frozenset(frozenset(x) for x in unit["recoverable"]),
+                          pairs=unit["pairs"], x_range=tuple(unit["x_range"]))
     rows = [{"transition": r.transition, "pair": r.pair, "delta": int(r.delta), "kind": r.kind,
-             "target": sorted(r.target)} for r in data.control.rows]
+             "target": sorted(r.target)} for r in block.pop("rows")]
     return {"marking": unit["marking"], "transition": unit["transition"], "rows": rows,
-            "lo": grid.lo, "hi": grid.hi,
-            "arrays": {"u": data.u, "t": data.t, "feasible": data.feasible,
-                       "dropped": data.dropped, "smooth": data.smooth, "vmax": data.vmax}}
+            "lo": grid.lo, "hi": grid.hi, "x_range": unit["x_range"], "arrays": block}
 
 
-def _run_units(units, workers, progress) -> list:
+def _run_units(units, workers, progress, cluster=None, journal=None) -> list:
+    report = (lambda done, total, resumed: progress("tables", done, total)) if progress else None
+    blocks = run_units(table_unit, units, workers=workers, cluster=cluster, journal=journal,
+                       progress=report)
+    tables: dict = {}
+    for b in blocks:                 # units are in table order, blocks in x order
+        tables.setdefault((tuple(b["marking"]), b["transition"]), []).append(b)
     out = []
-    if workers > 1 and len(units) > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for k, res in enumerate(pool.map(table_unit, units)):
-                out.append(res)
-                if progress:
-                    progress("tables", k + 1, len(units))
-    else:
-        for k, unit in enumerate(units):
-            out.append(table_unit(unit))
-            if progress:
-                progress("tables", k + 1, len(units))
-    return [TableRecord(frozenset(r["marking"]), r["transition"], r["rows"], tuple(r["lo"]),
-                        tuple(r["hi"]), r["arrays"]) for r in out]
+    for (m, tname), bs in tables.items():
+        out.append(TableRecord(frozenset(m), tname, bs[0]["rows"], tuple(bs[0]["lo"]),
+                               tuple(bs[0]["hi"]), assemble([b["arrays"] for b in bs])))
+    return out
 
 
 # --- accuracy: interpolated vs exact at realizable configurations off the grid -----------

@@ -61,27 +61,52 @@ def grid_for(samples: np.ndarray, region, shape, uncertainty) -> GridSpec:
     return GridSpec(tuple(lo.tolist()), tuple(hi.tolist()), tuple(int(n) for n in shape))
 
 
-def compute_table(model, control: DiscreteControl, grid: GridSpec, lever: float,
-                  recoverable=frozenset(), pairs=None) -> TableData:
-    """pairs: the contact pairs the approach-speed cap checks (compiler/approach.py)."""
+def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
+                  recoverable=frozenset(), pairs=None, x_range=None) -> dict:
+    """The nodes of grid x-slices x_range = (i0, i1) (default all): arrays u (n, ny, na, 3),
+    t, feasible, dropped, vmax, and the rows used. A block is the compiler's work unit;
+    blocks of one table are put together by `assemble`.
+
+    pairs: the contact pairs the approach-speed cap checks (compiler/approach.py).
+    """
+    i0, i1 = x_range if x_range is not None else (0, grid.shape[0])
+    ax, ay, aa = grid.axes()
+    X, Y, A = np.meshgrid(ax[i0:i1], ay, aa, indexing="ij")
+    nodes = np.stack([X.ravel(), Y.ravel(), A.ravel()], 1)
     # a state occurs only on its contact manifold: each node gets the command of its
     # projection onto it, so the field is smooth across the manifold (a node just inside
     # a surface and one just outside would otherwise see different guard decisions)
-    Q = model.project(control.marking, grid.nodes())
+    Q = model.project(control.marking, nodes)
     res = synthesize_batch(model, control, Q, lever, recoverable=recoverable)
     task = model.task
     vmax = np.minimum(speed_cap(model, control.marking, Q, res.qdot, task.touch_speed,
                                 task.brake_time, pairs), STORED_CAP)
-    shape = grid.shape
+    shape = (i1 - i0,) + tuple(grid.shape[1:])
     bits = (res.dropped.astype(np.uint32) << np.arange(res.dropped.shape[1], dtype=np.uint32)).sum(1)
-    u = res.u.reshape(shape + (3,)).astype(np.float32)
-    feasible = res.feasible.reshape(shape)
-    dropped = bits.reshape(shape).astype(np.uint32)
-    used = DiscreteControl(control.marking, control.chosen, control.B, res.rows)
-    return TableData(control.marking, control.chosen.name, used, grid, u,
-                     res.t.reshape(shape).astype(np.float32), feasible, dropped,
-                     smooth_cells(u, feasible, dropped),
-                     vmax.reshape(shape).astype(np.float32))
+    return {"u": res.u.reshape(shape + (3,)).astype(np.float32),
+            "t": res.t.reshape(shape).astype(np.float32),
+            "feasible": res.feasible.reshape(shape),
+            "dropped": bits.reshape(shape).astype(np.uint32),
+            "vmax": vmax.reshape(shape).astype(np.float32),
+            "rows": res.rows}
+
+
+def assemble(blocks) -> dict:
+    """Blocks of one table, in x order -> its arrays, with the smooth flags."""
+    arrays = {k: np.concatenate([b[k] for b in blocks], 0)
+              for k in ("u", "t", "feasible", "dropped", "vmax")}
+    arrays["smooth"] = smooth_cells(arrays["u"], arrays["feasible"], arrays["dropped"])
+    return arrays
+
+
+def compute_table(model, control: DiscreteControl, grid: GridSpec, lever: float,
+                  recoverable=frozenset(), pairs=None) -> TableData:
+    """The whole table in one block."""
+    b = compute_block(model, control, grid, lever, recoverable, pairs)
+    a = assemble([b])
+    used = DiscreteControl(control.marking, control.chosen, control.B, b["rows"])
+    return TableData(control.marking, control.chosen.name, used, grid, a["u"], a["t"],
+                     a["feasible"], a["dropped"], a["smooth"], a["vmax"])
 
 
 def smooth_cells(u, feasible, dropped, jump_deg: float = JUMP_DEG) -> np.ndarray:

@@ -1,11 +1,14 @@
 """deca compare TABLE --speeds ... : table-driven against online control, success vs speed.
 
-Trials run in parallel (runtime/sweep.py); trial k of every (controller, speed, angle) cell
-uses seed + k, so all controllers see the same initial errors.
+Trials run in parallel (runtime/sweep.py) on local processes or a Dask cluster
+(--cluster); trial k of every (controller, speed, angle) cell uses seed + k, so all
+controllers see the same initial errors. Finished trials are kept in .deca/compare-KEY/
+until the report is written: an interrupted comparison continues when run again.
 
 JSON shape:
   {"task": str, "table": str, "seed": int, "trials": int (per controller, speed and angle),
-   "workers": int, "controllers": [str], "speeds": [str], "speeds_mm_s": [float],
+   "workers": int, "cluster": str | null, "controllers": [str], "speeds": [str],
+   "speeds_mm_s": [float],
    "angles": [str] | null (null: drawn from the task's uncertainty), "monitor": str,
    "cpu_scale": float, "latency_s": float | null (null: measured), "t_max_s": float | null,
    "results": [{"controller", "speed": "150cm/s", "speed_mm_s", "trials", "successes",
@@ -21,9 +24,12 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
+from compiler.engine import Interrupted
 from compiler.errors import DecaError
 
+from . import jobs
 from .cli import emit_json
 from .cmd_run import CONTROLLERS, MONITORS, _check_positive, angle_arg, load, speed_arg
 from .progress import bar
@@ -55,6 +61,7 @@ def add_arguments(p):
                    help="fixed latency per decision in s instead of the measured one")
     p.add_argument("--t-max", type=float, metavar="S",
                    help="simulated time budget per trial in s (default: 1 s + 600 mm / speed)")
+    jobs.add_arguments(p, "trials")
     p.add_argument("--plot", metavar="FILE", help="write success rate against speed (.png, .svg)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
 
@@ -85,7 +92,7 @@ def run(args) -> int:
     _check_positive(args.t_max, "--t-max")
     if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
         raise DecaError(f"--plot {args.plot}: use a .png, .svg or .pdf file name")
-    _, task = load(args.table)                     # refuse a bad table before any work
+    tables, task = load(args.table)                # refuse a bad table before any work
     workers = args.workers or os.cpu_count() or 1
 
     from runtime.sweep import summarise, sweep
@@ -101,10 +108,29 @@ def run(args) -> int:
         pbar.n = done
         pbar.refresh()
 
+    sha = tables.file.meta["content_sha256"]
+    partial = Path(".deca") / f"compare-{sha[:16]}"
+    journal = jobs.journal(partial, args.fresh)
+    noted = []
+
+    def progress_and_note(done, n):
+        if not noted:
+            noted.append(True)
+            jobs.resumed_note(done, n, partial, "trials", args.json)
+        progress(done, n)
+
     try:
         trials = sweep(args.table, controllers, [v for _, v in speeds],
                        [a for _, a in angles] if angles else (None,), args.trials, args.seed,
-                       workers, progress, base)
+                       workers, progress_and_note, base, cluster=args.cluster,
+                       journal=journal, table_sha=sha)
+    except Interrupted as exc:
+        pbar.close()
+        return jobs.interrupted(exc, "trials")
+    except (OSError, TimeoutError) as exc:
+        if args.cluster:
+            raise jobs.cluster_error(exc, args.cluster) from None
+        raise
     finally:
         pbar.close()
     summary = summarise(trials)
@@ -118,7 +144,7 @@ def run(args) -> int:
             for c, v in summary["speed_at_90"].items()}
     report = {
         "task": task.name, "table": str(args.table), "seed": args.seed, "trials": args.trials,
-        "workers": workers, "controllers": controllers, "speeds": [s for s, _ in speeds],
+        "workers": workers, "cluster": args.cluster, "controllers": controllers, "speeds": [s for s, _ in speeds],
         "speeds_mm_s": [v for _, v in speeds],
         "angles": [a for a, _ in angles] if angles else None, "monitor": args.monitor,
         "cpu_scale": args.cpu_scale, "latency_s": args.latency, "t_max_s": args.t_max,
@@ -128,6 +154,11 @@ def run(args) -> int:
     if args.plot:
         from runtime.figures import success_vs_speed
         success_vs_speed(report, args.plot)
+    journal.remove()                 # every trial is in the report now
+    try:
+        partial.parent.rmdir()       # .deca/, when nothing else is kept there
+    except OSError:
+        pass
     if args.json:
         emit_json(report)
     else:

@@ -5,10 +5,12 @@ import time
 from pathlib import Path
 
 from compiler.compile import compile_task, write_result
+from compiler.engine import Interrupted
 from compiler.errors import DecaError
 from compiler.model import marking_list
 from compiler.task import load_task
 
+from . import jobs
 from .cli import emit_json
 from .progress import bar
 
@@ -20,6 +22,7 @@ def add_arguments(p):
     p.add_argument("-o", "--output", metavar="FILE", help="table file to write (default tables/NAME.h5)")
     p.add_argument("--grid", metavar="N", help="grid nodes per axis, N or NX,NY,NA (default: the task file's compile.grid)")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="processes for the tables (default 1)")
+    jobs.add_arguments(p, "table blocks")
     p.add_argument("--json", action="store_true", help="print the compile report as JSON")
 
 
@@ -56,12 +59,32 @@ def run(args) -> int:
         b.n = done
         b.refresh()
 
+    partial = out.with_name(out.name + ".partial")
+    journal = jobs.journal(partial, args.fresh)
+    noted = []
+
+    def progress_and_note(stage, done, total):
+        if stage == "tables" and not noted:
+            noted.append(True)
+            jobs.resumed_note(done, total, partial, "table blocks", args.json)
+        progress(stage, done, total)
+
     try:
-        result = compile_task(task, grid=grid, workers=args.workers, progress=progress)
+        result = compile_task(task, grid=grid, workers=args.workers, progress=progress_and_note,
+                              cluster=args.cluster, journal=journal)
+    except Interrupted as exc:
+        for b in bars.values():
+            b.close()
+        return jobs.interrupted(exc, "table blocks")
+    except (OSError, TimeoutError) as exc:
+        if args.cluster:
+            raise jobs.cluster_error(exc, args.cluster) from None
+        raise
     finally:
         for b in bars.values():
             b.close()
     size = write_result(out, result)
+    journal.remove()
     report = compile_report(result, out, size, time.perf_counter() - t0)
     if args.json:
         emit_json(report)

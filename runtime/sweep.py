@@ -1,4 +1,4 @@
-"""Many insertions: trials as pure work units on a process pool, and their summary.
+"""Many insertions: trials as pure work units (local pool or Dask cluster), and their summary.
 
 A trial is plain data in (the table path, a RunConfig as a dict) and plain data out (a small
 dict of the result: no per-tick samples), so it pickles cheaply and runs anywhere. Each
@@ -25,9 +25,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
-
 import numpy as np
+
+from compiler.engine import run_units
 
 from .run import RunConfig, latency_summary, run_insertion
 
@@ -80,32 +80,29 @@ def run_trial(unit: dict) -> dict:
 
 
 def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, workers=None,
-          progress=None, base=None) -> list:
-    """Run every trial; results in work-unit order whatever the number of workers.
+          progress=None, base=None, cluster=None, journal=None, table_sha=None) -> list:
+    """Run every trial; results in work-unit order whatever ran where.
 
     base: further RunConfig fields as a dict (monitor, cpu_scale, latency, t_max, ...).
-    progress: called as progress(done, total) after each trial.
+    progress: called as progress(done, total) after each trial, and once at the start with
+    the trials found in the journal. cluster: a Dask scheduler address or Client (the
+    table file must be readable at the same path on every worker: a shared filesystem).
+    journal: a compiler.engine.Journal; finished trials are kept there, and a run with the
+    same journal only runs the missing ones. table_sha: the table file's content hash, part
+    of every trial's journal key, so a recompiled table never reuses old trials.
     """
     if base:
         unknown = set(base) - {f.name for f in dataclasses.fields(RunConfig)}
         if unknown:
             raise ValueError(f"unknown RunConfig fields: {', '.join(sorted(unknown))}")
     units = work_units(table, controllers, speeds, angles, trials, seed, base)
+    if table_sha is not None:
+        for u in units:
+            u["table_sha256"] = table_sha
     workers = workers or os.cpu_count() or 1
-    out = [None] * len(units)
-    if workers == 1:
-        for i, u in enumerate(units):
-            out[i] = run_trial(u)
-            if progress:
-                progress(i + 1, len(units))
-        return out
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_trial, u): i for i, u in enumerate(units)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            out[futures[fut]] = fut.result()
-            if progress:
-                progress(done, len(units))
-    return out
+    report = (lambda done, total, resumed: progress(done, total)) if progress else None
+    return run_units(run_trial, units, workers=workers, cluster=cluster, journal=journal,
+                     progress=report)
 
 
 def _median(values):

@@ -1,0 +1,200 @@
+"""Where work units run, and how nothing is lost: executors, a journal, retries.
+
+A work unit is plain data (a dict) and a module-level function that maps it to plain data
+(compile one block of one table, simulate one trial). `run_units` runs them on
+
+  * this process (workers = 1),
+  * a local process pool (`--workers N`, concurrent.futures.ProcessPoolExecutor), or
+  * a Dask distributed cluster (`--cluster ADDRESS`, the scheduler's address such as
+    tcp://10.0.0.5:8786, or a `distributed.Client` / `LocalCluster` object): the client's
+    concurrent.futures executor, so the same code path serves both.
+
+Only plain data crosses to a worker; each worker builds its own solver, contact model and
+pymunk space from it (the unit functions cache per process).
+
+Nothing is lost:
+  * a Journal (a directory, one file per finished unit, written atomically) keeps every
+    result as it arrives; run again with the same journal and only the missing units run.
+    Ctrl-C stops the run with the finished units kept (`Interrupted`).
+  * a unit whose worker dies (a killed process breaks a local pool; Dask reschedules on
+    its own) is retried, up to `retries` times, on a fresh pool.
+Results come back in unit order whatever ran where.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pickle
+import tempfile
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+RETRIES = 2
+
+
+class Interrupted(Exception):
+    """The run was stopped (Ctrl-C); `done` of `total` units are in the journal."""
+
+    def __init__(self, done: int, total: int, journal):
+        super().__init__(f"interrupted with {done} of {total} work units done")
+        self.done, self.total, self.journal = done, total, journal
+
+
+class UnitFailed(Exception):
+    """A unit's worker died more than `retries` times."""
+
+
+def unit_key(unit: dict) -> str:
+    """A stable name for a unit: SHA-256 of its canonical JSON (plain data only)."""
+    text = json.dumps(unit, sort_keys=True, separators=(",", ":"), default=_plain)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:32]
+
+
+def _plain(value):
+    if isinstance(value, (set, frozenset, tuple)):
+        return sorted(value) if isinstance(value, (set, frozenset)) else list(value)
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"work units must be plain data, got {type(value).__name__}")
+
+
+class Journal:
+    """Finished units of one job, one pickle file per unit key, written atomically."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+
+    def _file(self, key: str) -> Path:
+        return self.path / f"{key}.pkl"
+
+    def get(self, key: str):
+        """The stored result, or None (a file that does not unpickle counts as missing)."""
+        f = self._file(key)
+        if not f.exists():
+            return None
+        try:
+            with open(f, "rb") as fh:
+                return pickle.load(fh)
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ValueError):
+            return None
+
+    def put(self, key: str, result) -> None:
+        fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".tmp-", suffix=".pkl")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(result, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, self._file(key))
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self.path.glob("*.pkl"))
+
+    def remove(self) -> None:
+        for f in self.path.glob("*"):
+            f.unlink()
+        self.path.rmdir()
+
+
+def dask_client(cluster):
+    """A distributed.Client for an address string, or the given Client / cluster object."""
+    try:
+        from distributed import Client
+    except ImportError:              # pragma: no cover - depends on the install
+        raise RuntimeError("--cluster needs Dask: pip install 'deca[cluster]'") from None
+    if isinstance(cluster, Client):
+        return cluster, False
+    if isinstance(cluster, str):
+        return Client(cluster, timeout="20s"), True
+    return Client(cluster), True     # a LocalCluster or any cluster object
+
+
+def run_units(fn, units, workers: int = 1, cluster=None, journal: Journal | None = None,
+              progress=None, retries: int = RETRIES) -> list:
+    """fn(unit) for every unit, results in unit order; see the module docstring.
+
+    progress(done, total, resumed) is called once at the start (done = units found in the
+    journal) and after every finished unit.
+    """
+    keys = [unit_key(u) for u in units]
+    out = [None] * len(units)
+    todo = []
+    for i, k in enumerate(keys):
+        got = journal.get(k) if journal is not None else None
+        if got is not None:
+            out[i] = got
+        else:
+            todo.append(i)
+    total, resumed = len(units), len(units) - len(todo)
+    done = resumed
+    if progress:
+        progress(done, total, resumed)
+
+    def finish(i, result):
+        nonlocal done
+        out[i] = result
+        if journal is not None:
+            journal.put(keys[i], result)
+        done += 1
+        if progress:
+            progress(done, total, resumed)
+
+    try:
+        if cluster is not None:
+            _on_dask(fn, units, todo, cluster, retries, finish)
+        elif workers <= 1:
+            for i in todo:
+                finish(i, fn(units[i]))
+        else:
+            _on_pool(fn, units, todo, workers, retries, finish)
+    except KeyboardInterrupt:
+        raise Interrupted(done, total, journal) from None
+    return out
+
+
+def _on_pool(fn, units, todo, workers, retries, finish):
+    attempts = {i: 0 for i in todo}
+    pending = list(todo)
+    while pending:
+        broken = False
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(fn, units[i]): i for i in pending}
+            waiting = set(futures)
+            while waiting:
+                finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    i = futures[fut]
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    finish(i, result)
+                    pending.remove(i)
+                if broken:
+                    break
+        if broken:                   # a worker died: every unit still pending is retried
+            for i in pending:
+                attempts[i] += 1
+            dead = [i for i in pending if attempts[i] > retries]
+            if dead:
+                raise UnitFailed(f"work unit {dead[0]} lost its worker {retries + 1} times")
+
+
+def _on_dask(fn, units, todo, cluster, retries, finish):
+    from distributed import as_completed
+
+    client, owned = dask_client(cluster)
+    try:
+        futures = client.map(fn, [units[i] for i in todo], pure=False, retries=retries)
+        index = {f.key: i for f, i in zip(futures, todo)}
+        for fut in as_completed(futures):
+            finish(index[fut.key], fut.result())
+    finally:
+        if owned:
+            client.close()
