@@ -183,9 +183,13 @@ class ContactModel:
         for _ in range(iters):
             ev = self.evaluate(q, idx)
             h, a = ev["h"], ev["a"]                              # (N, k), (N, k, 3)
-            if xy_only:
-                step = np.linalg.pinv(a[..., :2]) @ h[..., None]  # (N, 2, 1)
-                q[:, :2] -= step[..., 0]
+            if np.abs(h).max() < self.tol_h:
+                break
+            if xy_only and len(idx) == 1:                         # closed form: a h / |a|^2
+                g = a[:, 0, :2]
+                q[:, :2] -= g * (h[:, :1] / np.maximum((g * g).sum(1, keepdims=True), 1e-300))
+            elif xy_only:
+                q[:, :2] -= _solve_2x2(a[..., :2], h)
             else:
                 aw = a / scale                                    # in u = W q coordinates
                 step = np.linalg.pinv(aw) @ h[..., None]
@@ -270,6 +274,22 @@ class ContactModel:
         return np.diag([1.0 if p in marking else 0.0 for p in places])
 
 
+
+
+def _solve_2x2(A, b):
+    """Least-squares steps for (N, 2, 2) systems A x = b: Cramer's rule where A is well
+    conditioned, the pseudo-inverse where it is not (parallel contact normals)."""
+    det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    scale = np.maximum(np.abs(A).reshape(len(A), -1).max(1) ** 2, 1e-300)
+    good = np.abs(det) > 1e-9 * scale
+    x = np.empty((len(A), 2))
+    d = np.where(good, det, 1.0)
+    x[:, 0] = (A[:, 1, 1] * b[:, 0] - A[:, 0, 1] * b[:, 1]) / d
+    x[:, 1] = (A[:, 0, 0] * b[:, 1] - A[:, 1, 0] * b[:, 0]) / d
+    if not good.all():
+        bad = ~good
+        x[bad] = (np.linalg.pinv(A[bad]) @ b[bad, :, None])[..., 0]
+    return x
 
 def _segment_closing(rel, u, n, L, vel):
     """Distance of points rel (relative to segment starts; (N, P, 2)) to segments along u
