@@ -13,16 +13,21 @@ JSON shape (times in s, forces in N, q in the task file's units):
    "latency_us": {"median", "p95"},   per decision, as applied in the simulation
    "compute_us": {"median", "p95"},   per decision, measured wall time
    "events": {name: count}, "unwanted": int, "recoveries": int,
+   "faults": {"dropout": P, "delay_s": s, "misread": P, "q_noise_mm": mm,
+              "counts": {"dropout": int, "delay": int, "misread": int, "q_noise": int}},
+                      sensor faults (runtime/faults.py) and how often each happened;
+                      counts are ticks (one per decision), all 0 without faults
    "plot": str | null, "gif": str | null}
 A marking is a list of pair labels in place order; [] is no contact.
 """
 from __future__ import annotations
 
 import math
+import re
 
 from compiler.errors import DecaError
 from compiler.model import marking_label, marking_list
-from compiler.units import parse_angle, parse_length, parse_speed
+from compiler.units import TIME_S, parse_angle, parse_length, parse_speed
 
 from .cli import emit_json
 
@@ -50,7 +55,8 @@ def add_arguments(p):
                    help="calibration error added to the position the controller sees (the "
                    "paper's Fig. 15), same units as --offset; the part and fixture do not move")
     p.add_argument("--seed", type=int, default=0,
-                   help="seeds the initial error and sensor noise (default: %(default)s)")
+                   help="seeds the initial error, sensor noise and sensor faults (default: "
+                   "%(default)s)")
     p.add_argument("--monitor", choices=MONITORS, default="contact",
                    help="contact: contacts read from the simulation; wrench: recognised from "
                    "the wrist wrench at --rate (default: %(default)s)")
@@ -64,6 +70,19 @@ def add_arguments(p):
                    "(reproducible runs)")
     p.add_argument("--t-max", type=float, metavar="S",
                    help="simulated time budget in s (default: 1 s + 600 mm / speed)")
+    p.add_argument("--dropout", metavar="P", default="0",
+                   help="sensor fault: probability that a tick's sample is lost and the "
+                   "previous one is used again (default 0)")
+    p.add_argument("--sensor-delay", metavar="S", default="0",
+                   help="sensor fault: constant extra age of every sample, in s or with a "
+                   "unit (0.005, 5ms; default 0)")
+    p.add_argument("--misread", metavar="P", default="0",
+                   help="sensor fault: probability that the monitor's marking is replaced by "
+                   "another known marking for one tick (default 0)")
+    p.add_argument("--q-noise", metavar="L", default="0",
+                   help="sensor fault: std of Gaussian noise on the sensed x and y (the angle: "
+                   "L / lever), in the task file's length unit or with a unit (0.5mm; "
+                   "default 0)")
     p.add_argument("--plot", metavar="FILE", help="write the force profile (.png, .svg, .pdf)")
     p.add_argument("--gif", metavar="FILE", help="write an animation of the insertion (.gif)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -110,6 +129,45 @@ def offset_arg(text, task, option="--offset") -> tuple:
     return tuple(out)
 
 
+def probability_arg(text, option) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise DecaError(f"{option} {text}: give a probability between 0 and 1") from None
+    if not math.isfinite(v) or not 0.0 <= v <= 1.0:
+        raise DecaError(f"{option} {text}: must be between 0 and 1")
+    return v
+
+
+_TIME = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*$")
+
+
+def time_arg(text, option) -> float:
+    """'0.005', '0.005s', '5ms' -> s (a bare number is in s, as for --latency); >= 0."""
+    m = _TIME.match(text)
+    if not m or (m.group(2) and m.group(2) not in TIME_S):
+        raise DecaError(f"{option} {text}: give a time in s, or with a unit (s, ms)")
+    v = float(m.group(1)) * TIME_S.get(m.group(2) or "s")
+    if not math.isfinite(v) or v < 0:
+        raise DecaError(f"{option} {text}: must be >= 0")
+    return v
+
+
+def length_arg(text, task, option) -> float:
+    """A length >= 0 in the task's length unit (or with a unit) -> mm."""
+    try:
+        v = float(text) * task.units.mm
+    except ValueError:
+        try:
+            v = parse_length(text)
+        except ValueError:
+            raise DecaError(f"{option} {text}: neither a number (in {task.units.length}) "
+                            f"nor a length with a unit") from None
+    if not math.isfinite(v) or v < 0:
+        raise DecaError(f"{option} {text}: must be >= 0")
+    return v
+
+
 def _check_positive(value, option, allow_zero=False):
     if value is None:
         return
@@ -141,17 +199,24 @@ def run(args) -> int:
         raise DecaError(f"--plot {args.plot}: use a .png, .svg or .pdf file name")
     if args.gif and not args.gif.lower().endswith(".gif"):
         raise DecaError(f"--gif {args.gif}: use a .gif file name")
+    dropout = probability_arg(args.dropout, "--dropout")
+    misread = probability_arg(args.misread, "--misread")
+    sensor_delay = time_arg(args.sensor_delay, "--sensor-delay")
     tables, task = load(args.table)
+    q_noise = length_arg(args.q_noise, task, "--q-noise")
     offset = offset_arg(args.offset, task) if args.offset is not None else None
     perr = (offset_arg(args.position_error, task, "--position-error")
             if args.position_error is not None else None)
 
+    from runtime.faults import SensorFaults
     from runtime.run import RunConfig, latency_summary, run_insertion
+    faults = SensorFaults(dropout=dropout, delay=sensor_delay, misread=misread,
+                          q_noise=q_noise)
     cfg = RunConfig(controller=args.controller, speed=speed, angle=angle, offset=offset,
                     position_error=perr,
                     seed=args.seed, monitor=args.monitor, noise=args.noise,
                     cpu_scale=args.cpu_scale, latency=args.latency, t_max=args.t_max,
-                    record=True)
+                    record=True, faults=faults if faults.active else None)
     try:
         result = run_insertion(tables, cfg)
     except ValueError as exc:          # e.g. the initial pose overlaps the fixture
@@ -195,8 +260,17 @@ def run_report(result, task, tables, cfg, args, latency_summary, order) -> dict:
         "compute_us": latency_summary(result.compute_s),
         "events": {k: int(v) for k, v in result.events.items()},
         "unwanted": int(result.unwanted), "recoveries": int(result.recoveries),
+        "faults": _faults(cfg, result),
         "plot": args.plot, "gif": args.gif,
     }
+
+
+def _faults(cfg, result) -> dict:
+    from runtime.faults import FAULTS, SensorFaults
+    f = cfg.faults or SensorFaults()
+    return {"dropout": f.dropout, "delay_s": f.delay, "misread": f.misread,
+            "q_noise_mm": f.q_noise,
+            "counts": {k: int(result.events.get(f"fault_{k}", 0)) for k in FAULTS}}
 
 
 def _us(d):
@@ -223,6 +297,12 @@ def _print_text(r, task) -> None:
           f"compute {_us(r['compute_us'])} (cpu-scale {r['cpu_scale']:g})")
     ev = ", ".join(f"{k} {v}" for k, v in sorted(r["events"].items())) or "none"
     print(f"events: {ev}; unwanted transitions {r['unwanted']}, recoveries {r['recoveries']}")
+    f = r["faults"]
+    if any(f[k] for k in ("dropout", "delay_s", "misread", "q_noise_mm")):
+        print(f"sensor faults: dropout {f['dropout']:g} ({f['counts']['dropout']} ticks), "
+              f"delay {f['delay_s'] * 1e3:g} ms ({f['counts']['delay']}), misread "
+              f"{f['misread']:g} ({f['counts']['misread']}), q noise {f['q_noise_mm']:g} mm "
+              f"({f['counts']['q_noise']})")
     for key in ("plot", "gif"):
         if r[key]:
             print(f"wrote {r[key]}")

@@ -20,6 +20,7 @@ import numpy as np
 from compiler.task import parse_task
 
 from .executor import OnlineController, TableController
+from .faults import FaultySensor, SensorFaults
 from .monitor import ContactMonitor, WrenchMonitor
 from .outcome import Judge
 from .tableset import TableSet
@@ -45,6 +46,8 @@ class RunConfig:
     accel: float = 2.0e5             # mm/s^2, robot command rate limit
     t_max: float | None = None       # s; None: 1 s + 600 mm / speed
     record: bool = True              # keep the per-tick trace (for plots)
+    faults: SensorFaults | None = None  # sensor faults between the plant and the monitor /
+    #                                   controller (runtime/faults.py); the Judge sees the truth
 
 
 @dataclass
@@ -142,6 +145,14 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None)
     def believed(q):
         return np.asarray(q, float) + bias
 
+    faults = cfg.faults
+    if isinstance(faults, dict):                  # e.g. a RunConfig passed as plain data
+        faults = SensorFaults(**faults)
+    sensor = None
+    if faults is not None and faults.active:
+        sensor = FaultySensor(faults, cfg.seed, lever=task.lever,
+                              markings=[frozenset(), *map(frozenset, an.space.markings)])
+
     trace, true_trace = [(0.0, start)], [(0.0, start)]
     latency, compute = [], []
     samples = {"t": [], "wrench": [], "q": [], "marking": [], "truth": []}
@@ -151,9 +162,14 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None)
     outcome = None
     s = world.sense()
     while outcome is None:
+        # the monitor and the controller see the faulty sample sf (on the controller's own
+        # clock, s.t); s stays the truth for the traces and the Judge
+        sf = s if sensor is None else sensor.filter_sample(s)
         t0 = time.perf_counter()
-        marking = monitor.update(s)
-        decision = ctl.decide(marking, believed(s.q), s.t)
+        marking = monitor.update(sf)
+        if sensor is not None:
+            marking = sensor.filter_marking(marking)
+        decision = ctl.decide(marking, believed(sf.q), s.t)
         wall = time.perf_counter() - t0
         compute.append(wall)
         delay = cfg.latency if cfg.latency is not None else wall * cfg.cpu_scale
@@ -195,7 +211,9 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None)
         if outcome is None and s.t >= t_max:
             outcome = judge.finish(s, truth)
     return RunResult(outcome.success, outcome.cause, outcome.t, world.peak_force, q0, trace,
-                     true_trace, latency, compute, dict(ctl.events), unwanted, recoveries,
+                     true_trace, latency, compute,
+                     {**ctl.events, **(sensor.events() if sensor is not None else {})},
+                     unwanted, recoveries,
                      outcome.detail, samples if cfg.record else {})
 
 
