@@ -5,11 +5,24 @@ print it on one line and exit with status 2 instead of showing a traceback.
 """
 from __future__ import annotations
 
+# what str.splitlines() breaks at; a message echoes keys and labels from the file, which may
+# hold any of these ("a\nb" is a valid quoted YAML key)
+_LINE_BREAKS = str.maketrans({c: repr(c)[1:-1] for c in
+                              "\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"})
+
+
+def one_line(text: str) -> str:
+    """`text` with every line break written as its escape (\\n, \\u2028, ...)."""
+    return text.translate(_LINE_BREAKS)
+
 
 class DecaError(Exception):
     """A user-facing error: bad input, refused table, impossible request (exit status 2)."""
 
     exit_code = 2
+
+    def __str__(self) -> str:
+        return one_line(super().__str__())
 
 
 class TaskError(DecaError):
@@ -26,7 +39,7 @@ class TaskError(DecaError):
     def __str__(self) -> str:
         where = self.file if self.line is None else f"{self.file}:{self.line}"
         key = f" {self.key}:" if self.key else ""
-        return f"{where}:{key} {self.message}"
+        return one_line(f"{where}:{key} {self.message}")
 
 
 class TableError(DecaError):

@@ -10,10 +10,12 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
-# finite only: .nan or .inf in a coordinate or range would slip past every geometric check
-Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-NonNeg = Annotated[float, Field(strict=True, ge=0, allow_inf_nan=False)]
-Pos = Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)]
+# finite only: .nan or .inf in a coordinate or range would slip past every geometric check;
+# and at most BIG in size: 1.0e+308 cm is inf in mm, and 1.0e+200 squares to inf in an area
+BIG = 1e9
+Num = Annotated[float, Field(strict=True, ge=-BIG, le=BIG, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(strict=True, ge=0, le=BIG, allow_inf_nan=False)]
+Pos = Annotated[float, Field(strict=True, gt=0, le=BIG, allow_inf_nan=False)]
 Point = Annotated[list[Num], Field(min_length=2, max_length=2)]
 Triple = Annotated[list[Num], Field(min_length=3, max_length=3)]
 NonNegTriple = Annotated[list[NonNeg], Field(min_length=3, max_length=3)]

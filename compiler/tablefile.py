@@ -1,8 +1,9 @@
 """The table file: one HDF5 file per task, written atomically, verified on load.
 
-Layout (format version 1):
+Layout (format version 3):
   /                attrs: format="deca-table", format_version, deca_version, task_name,
-                   task_sha256, created, lever_mm, units, solver, stats, content_sha256
+                   task_sha256, created, lever_mm, units, solver, stats, content_sha256,
+                   attrs_sha256
   /task/yaml       the task file's full text (the runtime needs only the table file)
   /net/json        places, transitions, reachable markings
   /plan/json       optimal event trajectory, contingency policy, edge costs, dead ends
@@ -11,8 +12,10 @@ Layout (format version 1):
 
 Fletcher-32 checksums catch corrupted chunks when read; content_sha256, a SHA-256 over
 every dataset's bytes and every table's attributes, catches any other change (tampering,
-truncation that still opens). Writes go to a temporary file in the same directory, then
-os.replace: an interrupted compile leaves no half-written table. h5py and numpy only.
+truncation that still opens); attrs_sha256 (format 3), a SHA-256 over the other root
+attributes, catches a changed, renamed or added one (the runtime uses lever_mm and
+task_name). Writes go to a temporary file in the same directory, then os.replace: an
+interrupted compile leaves no half-written table. h5py and numpy only.
 """
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ from . import __version__
 from .errors import TableError
 
 FORMAT = "deca-table"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 ARRAYS = ("u", "t", "feasible", "dropped", "smooth", "vmax")
 
 
@@ -75,6 +78,17 @@ def content_hash(task_text, net_json, plan_json, tables) -> str:
     return h.hexdigest()
 
 
+def attrs_hash(attrs: dict) -> str:
+    """SHA-256 over the root attributes but attrs_sha256 (values as read back: numpy
+    scalars as Python numbers, bytes as text)."""
+    plain = {}
+    for k, v in attrs.items():
+        if k != "attrs_sha256":
+            v = v.item() if isinstance(v, np.generic) else v
+            plain[k] = v.decode() if isinstance(v, bytes) else v
+    return hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()
+
+
 def _table_attrs(rec: TableRecord) -> dict:
     return {"marking": sorted(rec.marking), "transition": rec.transition, "rows": rec.rows,
             "lo": list(map(float, rec.lo)), "hi": list(map(float, rec.hi))}
@@ -101,6 +115,7 @@ def write_table_file(path, *, task, net: dict, plan: dict, tables: list, solver:
                 "solver": json.dumps(solver, sort_keys=True),
                 "stats": json.dumps(stats, sort_keys=True),
                 "content_sha256": content_hash(task.text, net_json, plan_json, tables)})
+            f.attrs["attrs_sha256"] = attrs_hash(dict(f.attrs))
             f.create_dataset("task/yaml", data=task.text)
             f.create_dataset("net/json", data=net_json)
             f.create_dataset("plan/json", data=plan_json)
@@ -166,15 +181,22 @@ def read_table_file(path, task_file=None) -> TableFile:
                 tables.append(TableRecord(frozenset(attrs["marking"]), attrs["transition"],
                                           attrs["rows"], tuple(attrs["lo"]), tuple(attrs["hi"]),
                                           arrays))
+            digest = content_hash(task_text, net_json, plan_json, tables)
+            attrs_digest = attrs_hash(meta)
     except TableError:
         raise
-    except (OSError, KeyError, ValueError, UnicodeDecodeError) as exc:
+    # h5py raises RuntimeError for corrupt metadata (attribute or link messages); a part
+    # of the wrong kind or type (dataset for group, number for text) gives Type/AttributeError
+    except (OSError, KeyError, ValueError, TypeError, AttributeError, RuntimeError,
+            UnicodeDecodeError) as exc:
         raise TableError(f"{path}: damaged or incomplete table file "
                          f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
-    digest = content_hash(task_text, net_json, plan_json, tables)
-    if digest != meta.get("content_sha256"):
-        raise TableError(f"{path}: contents changed since the table was written "
-                         f"(SHA-256 mismatch): recompile it")
+    for what, name, value in (("contents", "content_sha256", digest),
+                              ("root attributes", "attrs_sha256", attrs_digest)):
+        stored = meta.get(name)
+        if not isinstance(stored, str) or stored != value:
+            raise TableError(f"{path}: {what} changed since the table was written "
+                             f"(SHA-256 mismatch): recompile it")
     if task_file is not None:
         text = Path(task_file).read_text(encoding="utf-8")
         sha = hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -86,6 +86,11 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         inertia_per_density += j
     mass = spec.workpiece.mass * units.kg
     inertia = mass * inertia_per_density / area_total
+    touch_speed = (float(spec.contact.touch_speed) * mm if spec.contact.touch_speed
+                   else default_touch_speed(spec.contact.damage_force * units.newton, mass))
+    if not math.isfinite(touch_speed):
+        raise doc.error(("contact",), "the default touch_speed, 0.5 * damage_force * 1 ms / "
+                        "mass, overflows: give contact.touch_speed")
 
     net = spec.net
     places = tuple(net.places) if net and net.places is not None else None
@@ -111,8 +116,7 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         workpiece=workpiece, fixture=fixture, mass=mass, inertia=inertia,
         friction=float(spec.contact.friction),
         damage_force=float(spec.contact.damage_force) * units.newton,
-        touch_speed=(float(spec.contact.touch_speed) * mm if spec.contact.touch_speed
-                     else default_touch_speed(spec.contact.damage_force * units.newton, mass)),
+        touch_speed=touch_speed,
         brake_time=float(spec.contact.brake_time),
         lever=lever, lever_auto=lever_auto,
         initial_pose=initial,
@@ -222,7 +226,7 @@ def _body(doc, polygons, name, units, pattern, hint) -> Body:
             for key in ("vertex", "surface"):
                 label = str(getattr(entry, key))
                 where = base + (vi, key)
-                if not pattern.match(label):
+                if not pattern.fullmatch(label):  # not match: '$' would accept "a\n"
                     raise doc.error(where, f"{name} labels are {hint}; got '{label}'")
                 if label in seen:
                     raise doc.error(where, f"duplicate label '{label}' (already used at "
@@ -254,7 +258,7 @@ def _body(doc, polygons, name, units, pattern, hint) -> Body:
 
 def parse_pair(label: str):
     """'b-5' -> ('b', '5', True); '1-e' -> ('1', 'e', False); None if malformed."""
-    m = PAIR_LABEL.match(label)
+    m = PAIR_LABEL.fullmatch(label)
     if not m:
         return None
     v, s = m.groups()
@@ -322,7 +326,8 @@ def _check_against_geometry(task: Task, doc: Document) -> Task:
     if net.get("places") is not None:
         check_pairs(net["places"], ("net", "places"))
     for i, t in enumerate(net.get("transitions") or ()):
-        check_pairs(t["from"], ("net", "transitions", i, "from"))
+        src = "from" if "from" in t else "source"  # the schema takes the field name too
+        check_pairs(t[src], ("net", "transitions", i, src))
         check_pairs(t["to"], ("net", "transitions", i, "to"))
 
     sep = float(model.separation(np.array([task.initial_pose]))[0])
