@@ -186,13 +186,14 @@ class OnlineController(_Base):
             if sub is not None:
                 self._count("subset_state")
                 marking = sub
-        if not marking and self._touched and self._last_contact is not None:
+        regain = not marking and self._touched and self._last_contact is not None
+        if regain:
             self._count("lost_contact")
             marking = self._last_contact
         tname = self.policy.get(marking)
         if tname is None:
             return self._regain(t) if not marking else self._back_off(t, "unknown_state")
-        if marking:
+        if marking and not regain:               # the same rule as TableController
             target = self.net.by_name[tname].target
             self._last_contact = target if target < marking and target in self.policy else marking
         if not marking and self.null_box is not None:
