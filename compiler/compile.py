@@ -135,7 +135,7 @@ def table_unit(unit: dict) -> dict:
 def _run_units(units, workers, progress, cluster=None, journal=None) -> list:
     report = (lambda done, total, resumed: progress("tables", done, total)) if progress else None
     blocks = run_units(table_unit, units, workers=workers, cluster=cluster, journal=journal,
-                       progress=report)
+                       progress=report, what="table blocks")
     tables: dict = {}
     for b in blocks:                 # units are in table order, blocks in x order
         tables.setdefault((tuple(b["marking"]), b["transition"]), []).append(b)

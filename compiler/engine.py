@@ -26,10 +26,13 @@ import hashlib
 import json
 import os
 import pickle
+import signal
 import tempfile
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+
+from .errors import DecaError
 
 RETRIES = 2
 
@@ -37,13 +40,19 @@ RETRIES = 2
 class Interrupted(Exception):
     """The run was stopped (Ctrl-C); `done` of `total` units are in the journal."""
 
-    def __init__(self, done: int, total: int, journal):
-        super().__init__(f"interrupted with {done} of {total} work units done")
-        self.done, self.total, self.journal = done, total, journal
+    def __init__(self, done: int, total: int, journal, what: str = "work units"):
+        kept = f" and kept in {journal.path}" if journal is not None else ""
+        super().__init__(f"{done} of {total} {what} done{kept}; run the same command "
+                         f"again to continue")
+        self.done, self.total, self.journal, self.what = done, total, journal, what
 
 
 class UnitFailed(Exception):
     """A unit's worker died more than `retries` times."""
+
+
+class ClusterError(DecaError):
+    """The Dask scheduler could not be reached (one line, exit status 2)."""
 
 
 def unit_key(unit: dict) -> str:
@@ -110,12 +119,15 @@ def dask_client(cluster):
     if isinstance(cluster, Client):
         return cluster, False
     if isinstance(cluster, str):
-        return Client(cluster, timeout="20s"), True
+        try:
+            return Client(cluster, timeout="20s"), True
+        except (OSError, TimeoutError) as exc:
+            raise ClusterError(f"--cluster {cluster}: {type(exc).__name__}: {exc}") from None
     return Client(cluster), True     # a LocalCluster or any cluster object
 
 
 def run_units(fn, units, workers: int = 1, cluster=None, journal: Journal | None = None,
-              progress=None, retries: int = RETRIES) -> list:
+              progress=None, retries: int = RETRIES, what: str = "work units") -> list:
     """fn(unit) for every unit, results in unit order; see the module docstring.
 
     progress(done, total, resumed) is called once at the start (done = units found in the
@@ -153,8 +165,14 @@ def run_units(fn, units, workers: int = 1, cluster=None, journal: Journal | None
         else:
             _on_pool(fn, units, todo, workers, retries, finish)
     except KeyboardInterrupt:
-        raise Interrupted(done, total, journal) from None
+        raise Interrupted(done, total, journal, what) from None
     return out
+
+
+def _ignore_sigint():
+    # Ctrl-C reaches the whole process group: only the parent should act on it (it
+    # cancels the queued units and reports what was kept), not every worker with a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _on_pool(fn, units, todo, workers, retries, finish):
@@ -162,28 +180,43 @@ def _on_pool(fn, units, todo, workers, retries, finish):
     pending = list(todo)
     while pending:
         broken = False
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
             futures = {pool.submit(fn, units[i]): i for i in pending}
             waiting = set(futures)
-            while waiting:
-                finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    i = futures[fut]
-                    try:
-                        result = fut.result()
-                    except BrokenProcessPool:
-                        broken = True
-                        continue
-                    finish(i, result)
-                    pending.remove(i)
-                if broken:
-                    break
+            try:
+                broken = _collect(futures, waiting, pending, finish)
+            except KeyboardInterrupt:
+                pool.shutdown(wait=True, cancel_futures=True)   # running units finish...
+                for fut, i in futures.items():                   # ...and are kept
+                    if i in pending and fut.done() and not fut.cancelled() \
+                            and fut.exception() is None:
+                        finish(i, fut.result())
+                raise
         if broken:                   # a worker died: every unit still pending is retried
             for i in pending:
                 attempts[i] += 1
             dead = [i for i in pending if attempts[i] > retries]
             if dead:
                 raise UnitFailed(f"work unit {dead[0]} lost its worker {retries + 1} times")
+
+
+def _collect(futures, waiting, pending, finish) -> bool:
+    """Finish units as their futures complete; True when the pool broke (a worker died)."""
+    while waiting:
+        finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+        broken = False
+        for fut in finished:
+            i = futures[fut]
+            try:
+                result = fut.result()
+            except BrokenProcessPool:
+                broken = True
+                continue
+            finish(i, result)
+            pending.remove(i)
+        if broken:
+            return True
+    return False
 
 
 def _on_dask(fn, units, todo, cluster, retries, finish):

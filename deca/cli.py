@@ -14,6 +14,7 @@ import sys
 
 import deca
 from compiler import __version__
+from compiler.engine import Interrupted
 from compiler.errors import DecaError
 
 
@@ -71,6 +72,9 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # e.g. `deca inspect ... | head`
         sys.stderr.close()
         return 0
+    except Interrupted as exc:       # work kept in a journal (compiler/engine.py)
+        print(f"deca {args.command}: interrupted: {exc}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print(f"deca {args.command}: interrupted", file=sys.stderr)
         return 130

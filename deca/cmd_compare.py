@@ -26,7 +26,6 @@ import os
 import time
 from pathlib import Path
 
-from compiler.engine import Interrupted
 from compiler.errors import DecaError
 
 from . import jobs
@@ -124,13 +123,6 @@ def run(args) -> int:
                        [a for _, a in angles] if angles else (None,), args.trials, args.seed,
                        workers, progress_and_note, base, cluster=args.cluster,
                        journal=journal, table_sha=sha)
-    except Interrupted as exc:
-        pbar.close()
-        return jobs.interrupted(exc, "trials")
-    except (OSError, TimeoutError) as exc:
-        if args.cluster:
-            raise jobs.cluster_error(exc, args.cluster) from None
-        raise
     finally:
         pbar.close()
     summary = summarise(trials)

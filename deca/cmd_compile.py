@@ -5,7 +5,6 @@ import time
 from pathlib import Path
 
 from compiler.compile import compile_task, write_result
-from compiler.engine import Interrupted
 from compiler.errors import DecaError
 from compiler.model import marking_list
 from compiler.task import load_task
@@ -72,14 +71,6 @@ def run(args) -> int:
     try:
         result = compile_task(task, grid=grid, workers=args.workers, progress=progress_and_note,
                               cluster=args.cluster, journal=journal)
-    except Interrupted as exc:
-        for b in bars.values():
-            b.close()
-        return jobs.interrupted(exc, "table blocks")
-    except (OSError, TimeoutError) as exc:
-        if args.cluster:
-            raise jobs.cluster_error(exc, args.cluster) from None
-        raise
     finally:
         for b in bars.values():
             b.close()

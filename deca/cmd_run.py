@@ -113,20 +113,22 @@ def offset_arg(text, task, option="--offset") -> tuple:
     parts = [s.strip() for s in text.split(",")]
     if len(parts) != 2 or not all(parts):
         raise DecaError(f"{option} {text}: give two values DX,DY (in {task.units.length})")
-    out = []
-    for s in parts:
+    out = tuple(_length(s, task, f"{option} {text}: '{s}' is") for s in parts)
+    if not all(math.isfinite(v) for v in out):
+        raise DecaError(f"{option} {text}: values must be finite")
+    return out
+
+
+def _length(text, task, what) -> float:
+    """A length in the task's length unit, or with its own unit -> mm (may be inf)."""
+    try:
+        return float(text) * task.units.mm
+    except ValueError:
         try:
-            v = float(s) * task.units.mm
+            return parse_length(text)
         except ValueError:
-            try:
-                v = parse_length(s)
-            except ValueError:
-                raise DecaError(f"{option} {text}: '{s}' is neither a number (in "
-                                f"{task.units.length}) nor a length with a unit") from None
-        if not math.isfinite(v):
-            raise DecaError(f"{option} {text}: values must be finite")
-        out.append(v)
-    return tuple(out)
+            raise DecaError(f"{what} neither a number (in {task.units.length}) nor a "
+                            f"length with a unit") from None
 
 
 def probability_arg(text, option) -> float:
@@ -155,14 +157,7 @@ def time_arg(text, option) -> float:
 
 def length_arg(text, task, option) -> float:
     """A length >= 0 in the task's length unit (or with a unit) -> mm."""
-    try:
-        v = float(text) * task.units.mm
-    except ValueError:
-        try:
-            v = parse_length(text)
-        except ValueError:
-            raise DecaError(f"{option} {text}: neither a number (in {task.units.length}) "
-                            f"nor a length with a unit") from None
+    v = _length(text, task, f"{option} {text}:")
     if not math.isfinite(v) or v < 0:
         raise DecaError(f"{option} {text}: must be >= 0")
     return v

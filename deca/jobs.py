@@ -1,5 +1,8 @@
 """Command-line side of compiler/engine.py: --cluster, --fresh, the journal and its messages.
 
+An interrupted run (engine.Interrupted) is reported by deca/cli.py, exit status 130; an
+unreachable scheduler is an engine.ClusterError, a DecaError (one line, exit status 2).
+
 `deca compile` keeps finished table blocks in OUTPUT.partial/, `deca compare` finished
 trials in .deca/compare-KEY/ (KEY: a hash of the table file's content and every option
 that changes a trial). Run the same command again after Ctrl-C, a killed worker or a lost
@@ -10,7 +13,7 @@ from __future__ import annotations
 import shutil
 import sys
 
-from compiler.engine import Interrupted, Journal
+from compiler.engine import Journal
 from compiler.errors import DecaError
 
 
@@ -37,13 +40,3 @@ def resumed_note(resumed: int, total: int, path, what: str, quiet: bool = False)
     if resumed:
         print(f"resuming: {resumed} of {total} {what} already done (kept in {path})",
               file=sys.stderr)
-
-
-def interrupted(exc: Interrupted, what: str) -> int:
-    print(f"interrupted: {exc.done} of {exc.total} {what} done and kept in {exc.journal.path};"
-          f" run the same command again to continue", file=sys.stderr)
-    return 130
-
-
-def cluster_error(exc: Exception, address: str) -> DecaError:
-    return DecaError(f"--cluster {address}: {type(exc).__name__}: {exc}")

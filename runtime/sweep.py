@@ -102,7 +102,7 @@ def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, workers=
     workers = workers or os.cpu_count() or 1
     report = (lambda done, total, resumed: progress(done, total)) if progress else None
     return run_units(run_trial, units, workers=workers, cluster=cluster, journal=journal,
-                     progress=report)
+                     progress=report, what="trials")
 
 
 def _median(values):

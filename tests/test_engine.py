@@ -203,3 +203,23 @@ def test_compile_killed_part_way_resumes_to_the_same_table(tmp_path):
     for ra, rb in zip(a.tables, b.tables):
         for name in ra.arrays:
             np.testing.assert_array_equal(ra.arrays[name], rb.arrays[name], err_msg=name)
+
+
+def test_ctrl_c_on_a_local_pool_reports_what_was_kept_and_exits_130(tmp_path, dual_table_8):
+    opts = ["compare", dual_table_8, "--speeds", "37cm/s", "--angles", "30deg",
+            "--controllers", "table", "--trials", "12", "--workers", "2",
+            "--latency", "2e-5", "--t-max", "0.3"]
+    kept = lambda: list((tmp_path / ".deca").glob("compare-*/*.pkl"))
+    proc = _deca(*opts, cwd=tmp_path)
+    t0 = time.time()
+    while len(kept()) < 2 and proc.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)               # Ctrl-C reaches the whole group
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted:" in err and "run the same command again" in err
+    assert "Traceback" not in err                     # workers ignore SIGINT, parent reports
+    n = len(kept())
+    assert f"{n} of 12 trials done" in err
+    again = subprocess.run([*DECA, *opts], cwd=tmp_path, capture_output=True, text=True)
+    assert again.returncode == 0 and f"resuming: {n} of 12 trials" in again.stderr
