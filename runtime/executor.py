@@ -11,7 +11,13 @@ Clarabel as the paper did (with a simplex method) or with the exact solver, so a
 comparison shows what is due to the table and what to the solver.
 
 Defined behaviour off the map, each counted in `events`:
-  goal            the goal's contacts are made (extra wall contacts allowed): stop.
+  seat            the goal's contacts are made (extra wall contacts allowed) but the part is
+                  not yet at the goal pose (the single peg goes flush against the wall
+                  before it is deep enough): move straight into the goal pose's tolerance
+                  box (to the nearest pose inside its inner half), at the
+                  commanded speed or, within SEAT_TIME of it, proportionally slower; a
+                  contact lost on the way does not stop it.
+  goal            the goal's contacts made at the goal pose (within its tolerance): stop.
   subset_state    a marking outside the policy that contains a policy marking (extra wall
                   contacts): the command of that sub-state (runtime.tableset.stand_in).
   unknown_state   any other marking outside the policy (not in the net, or a dead end):
@@ -48,11 +54,16 @@ class Decision:
     mode: str            # interp | nearest | goal | backoff | hold | solver
 
 
+SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
+
+
 @dataclass
 class _Base:
     speed: float                      # mm/s: ||(x', y', l alpha')|| of the command
     lever: float                      # mm: l of eq. (21)
     goal: frozenset
+    goal_pose: tuple = (0.0, 0.0, 0.0)      # mm, mm, rad
+    goal_tolerance: tuple | None = None     # None: stop on the goal's contacts alone
     backoff: float = 0.02             # s of reversing after an unknown state
     regain: float = 0.05              # s of keeping the last command after losing contact
     events: dict = field(default_factory=dict)
@@ -67,6 +78,7 @@ class _Base:
         self._touched = False         # any contact seen yet (no contact before it is the
         #                               approach, after it a loss)
         self._last_contact = None     # the last marking with contact that had a command
+        self._seating = False         # moving to the goal pose in the goal's contacts
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")
@@ -78,6 +90,29 @@ class _Base:
 
     def _count(self, what):
         self.events[what] = self.events.get(what, 0) + 1
+
+    def _at_goal(self, marking, q, t) -> Decision | None:
+        """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
+        contact lost while seating (the peg leaves the wall inside the clearance) goes on
+        seating."""
+        if not (self.goal <= marking or (self._seating and not marking)):
+            self._seating = False
+            return None
+        q = np.asarray(q, float)
+        goal = np.asarray(self.goal_pose, float)
+        if self.goal_tolerance is None or np.all(np.abs(goal - q) <= self.goal_tolerance):
+            self._count("goal")
+            return self._send(np.zeros(3), None, "goal")
+        # aim at the nearest pose well inside the tolerance box, not at its centre: a
+        # window (the single peg's depth) is a window
+        half = 0.5 * np.asarray(self.goal_tolerance, float)
+        err = np.clip(q, goal - half, goal + half) - q
+        self._count("seat")
+        self._seating = True
+        w = np.array([1.0, 1.0, self.lever])
+        dist = float(np.linalg.norm(err * w))          # mm, in u = W q
+        speed = min(self.speed, dist / SEAT_TIME)
+        return self._send(err / dist * speed, None, "seat")
 
     def _scale(self, u, vmax=np.inf) -> np.ndarray:
         """u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap at q
@@ -113,13 +148,14 @@ class TableController(_Base):
     name = "table"
 
     def __init__(self, tables, speed: float, backoff: float = 0.02):
-        super().__init__(speed, tables.lever, tables.goal, backoff)
+        super().__init__(speed, tables.lever, tables.goal, tables.goal_pose,
+                         tables.goal_tolerance, backoff)
         self.tables = tables
 
     def decide(self, marking, q, t: float = 0.0) -> Decision:
-        if self.goal <= marking:
-            self._count("goal")
-            return self._send(np.zeros(3), None, "goal")
+        done = self._at_goal(marking, q, t)
+        if done is not None:
+            return done
         self._touched = self._touched or bool(marking)
         mode = None
         if marking and marking not in self.tables.entries:
@@ -156,7 +192,8 @@ class OnlineController(_Base):
     def __init__(self, task, model, net, policy: dict, speed: float, solver: str = "clarabel",
                  recoverable=frozenset(), null_box=None, backoff: float = 0.02, pairs=None,
                  costs=None):
-        super().__init__(speed, task.lever, task.goal_marking, backoff)
+        super().__init__(speed, task.lever, task.goal_marking, task.goal_pose,
+                         task.goal_tolerance, backoff)
         from compiler.controls import discrete_control  # the online baseline needs the solver
         from compiler.approach import speed_cap
         from compiler.synthesis import synthesize
@@ -177,9 +214,9 @@ class OnlineController(_Base):
         self._controls: dict = {}
 
     def decide(self, marking, q, t: float = 0.0) -> Decision:
-        if self.goal <= marking:
-            self._count("goal")
-            return self._send(np.zeros(3), None, "goal")
+        done = self._at_goal(marking, q, t)
+        if done is not None:
+            return done
         self._touched = self._touched or bool(marking)
         if marking and marking not in self.policy and self.costs:
             sub = stand_in(marking, self.costs)

@@ -50,6 +50,10 @@ class TableSet:
                 Table.from_arrays(rec.lo, rec.hi, rec.arrays), tuple(rec.rows))
         self.lever = float(tf.meta["lever_mm"])
         self.cost_to_go = {frozenset(p["from"]): float(p["cost_to_go"]) for p in tf.plan["policy"]}
+        from compiler.task import parse_task      # numpy, yaml, pydantic: no solver
+        task = parse_task(tf.task_text, tf.meta["task_name"] + ".yaml")
+        self.goal_pose = tuple(task.goal_pose)             # mm, mm, rad
+        self.goal_tolerance = tuple(task.goal_tolerance)
 
     @classmethod
     def load(cls, path, task_file=None) -> "TableSet":

@@ -98,3 +98,24 @@ def test_start_outside_the_null_grid_uses_its_edge_then_loss_regains(dual_table_
     c.decide(frozenset({"a-10"}), ts.entries[frozenset({"a-10"})].table.lo, 0.001)
     d = c.decide(frozenset(), far, 0.002)                    # contact lost: regain
     assert d.mode == "regain" and c.events["lost_contact"] == 1
+
+
+def test_in_the_goal_contacts_the_executor_seats_into_the_tolerance_box_then_stops(table_path):
+    """Single peg: flush against the wall ({1-e, b-6}) is the goal's contacts at any depth;
+    the executor moves into the goal pose's tolerance box (its inner half), then stops."""
+    ts = TableSet.load(table_path)
+    goal, tol = np.array(ts.goal_pose), np.array(ts.goal_tolerance)
+    c = TableController(ts, speed=100.0)
+    shallow = goal - np.array([0.0, 0.9 * tol[1], 0.0])      # inside the box: stop
+    d = c.decide(ts.goal, shallow, 0.0)
+    assert d.mode == "goal" and not any(d.qdot)
+    too_high = goal - np.array([0.0, 1.5 * tol[1], 0.0])     # 0.5 tol above the box
+    d = c.decide(ts.goal | {"c-9"}, too_high, 0.001)          # extra contacts allowed
+    assert d.mode == "seat" and c.events["seat"] == 1
+    qdot = np.array(d.qdot)
+    assert qdot[1] > 0 and abs(qdot[0]) < 1e-12 and abs(qdot[2]) < 1e-12   # straight down (y)
+    # to the inner half of the box: 1.0 tol to go, at min(speed, distance / SEAT_TIME)
+    from runtime.executor import SEAT_TIME
+    assert qdot[1] == pytest.approx(min(100.0, tol[1] / SEAT_TIME), rel=1e-9)
+    d = c.decide(frozenset(), too_high, 0.002)                # contact lost: keeps seating
+    assert d.mode == "seat"
