@@ -802,13 +802,15 @@ def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=froz
 
     orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
     contacts: "keep" imposes eq. (12) on the kept contacts (see above); "rows" does not.
-    objective: "maxmin" (default) commands the max-min direction of eq. (20); "progress"
-    commands the fastest approach to the wanted transition keeping every kept disabling
-    row at margin >= min(0.1, t*/2) (compiler/progress.py). guard=True sets aside the
+    objective: "posture" (default) is the lexicographic step above (t* first, then toward
+    the goal orientation among commands at margin >= POSTURE_RHO t*); "maxmin" commands
+    the max-min direction of eq. (20) itself; "progress" (an earlier experiment) the
+    fastest approach to the wanted transition keeping every kept disabling row at margin
+    >= min(0.1, t*/2) (compiler/progress.py). guard=True (default) sets aside the
     disabling gains that cannot close before the wanted contact along the command (see
-    _not_first). Both are experiments toward closed-loop insertion (issue 6), off by
-    default until a simulation shows they help. `t` is always t*, the max-min margin.
-    The result's `rows` are the rows actually used (its `dropped` columns follow them).
+    _not_first). The planner costs edges with objective="maxmin", guard=False: eq. (20)'s
+    margins. `t` is always t*, the max-min margin of the rows used. The result's `rows`
+    are the rows actually used (its `dropped` columns follow them).
     """
     Q = np.atleast_2d(np.asarray(Q, float))
     if contacts == "rows":
@@ -870,8 +872,9 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
     """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
 
     solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at
-    the TIGHT settings unless clarabel_settings is given). Both apply the same relaxation.
-    orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
+    the TIGHT settings unless clarabel_settings is given). Both apply the same relaxation,
+    the same guard and objective (see synthesize_batch; Clarabel solves the posture step
+    too, through ClarabelPosture). orientation: see compiler.controls.row_vectors.
     """
     Q = np.asarray(q, float).reshape(1, 3)
     if contacts == "rows":
