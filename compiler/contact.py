@@ -113,10 +113,7 @@ class ContactModel:
         out["t"] = np.concatenate([t_w, t_f], 1)
         out["cone"] = np.concatenate([cone_w, cone_f], 1)
         if which is not None:  # restore the caller's order
-            order = np.concatenate([np.flatnonzero(np.asarray(which) < self.n_w),
-                                    np.flatnonzero(np.asarray(which) >= self.n_w)])
-            inv = np.empty_like(order)
-            inv[order] = np.arange(len(order))
+            inv = self._caller_order(which)
             out = {k: val[:, inv] for k, val in out.items()}
         return out
 
@@ -229,12 +226,18 @@ class ContactModel:
         dist = np.concatenate([dist_w, dist_f], 1)
         rate = np.concatenate([rate_w, rate_f], 1)
         if which is not None:
-            order = np.concatenate([np.flatnonzero(np.asarray(which) < self.n_w),
-                                    np.flatnonzero(np.asarray(which) >= self.n_w)])
-            inv = np.empty_like(order)
-            inv[order] = np.arange(len(order))
+            inv = self._caller_order(which)
             dist, rate = dist[:, inv], rate[:, inv]
         return dist, rate
+
+    def _caller_order(self, which):
+        """Column permutation from (workpiece-vertex pairs, fixture-vertex pairs), the order
+        _split evaluates them in, back to the order of `which`."""
+        which = np.asarray(which)
+        order = np.concatenate([np.flatnonzero(which < self.n_w), np.flatnonzero(which >= self.n_w)])
+        inv = np.empty_like(order)
+        inv[order] = np.arange(len(order))
+        return inv
 
     def _split(self, which):
         if which is None:

@@ -625,7 +625,7 @@ def _keep(model, control, Q, lever, orientation, press):
         G = np.einsum("nij,nmj->nmi", P, G)
         norm = np.linalg.norm(G, axis=-1, keepdims=True)
         G = np.where(norm > 1e-9, G / np.maximum(norm, 1e-300), 0.0)
-    return kc, G, inward
+    return kc, G, inward, P
 
 
 def _add_press(u, t, inward, press):
@@ -818,7 +818,7 @@ def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=froz
         return synthesize_from_rows(control, G, lever, recoverable, tol)
     if contacts != "keep":
         raise ValueError(f"contacts must be 'keep' or 'rows', got {contacts!r}")
-    kc, G, inward = _keep(model, control, Q, lever, orientation, press)
+    kc, G, inward, P = _keep(model, control, Q, lever, orientation, press)
     b = synthesize_from_rows(kc, G, lever, recoverable, tol)
     if guard:                    # rows set aside accumulate over the passes
         aside = np.zeros(G.shape[:2], bool)
@@ -837,7 +837,6 @@ def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=froz
     elif objective == "progress":
         u0 = _progress(G, b.dropped, b.t)
     elif objective == "posture":
-        P, _ = _tangent(model, control, Q, lever)
         c = _posture_target(b.u, Q, model.task.goal_pose[2], P)
         u0 = _posture(G, b.dropped, b.t, c)
     else:
@@ -882,7 +881,7 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
         return solve_rows(control, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
     if contacts != "keep":
         raise ValueError(f"contacts must be 'keep' or 'rows', got {contacts!r}")
-    kc, G, inward = _keep(model, control, Q, lever, orientation, press)
+    kc, G, inward, P = _keep(model, control, Q, lever, orientation, press)
     A, _ = row_vectors(model, kc, Q, lever, orientation=orientation)
     res = solve_rows(kc, A[0], G[0], lever, solver, recoverable, tol, clarabel_settings)
     if guard:                    # rows set aside accumulate over the passes
@@ -902,7 +901,6 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
     if objective == "progress":
         u0 = _progress(G, dropped, np.array([res.t]), solver)
     elif objective == "posture":
-        P, _ = _tangent(model, control, Q, lever)
         c = _posture_target(u0, Q, model.task.goal_pose[2], P)
         u0 = _posture(G, dropped, np.array([res.t]), c, solver)
     elif objective != "maxmin":

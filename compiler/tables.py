@@ -36,20 +36,6 @@ class GridSpec:
         return np.stack([X.ravel(), Y.ravel(), A.ravel()], 1)
 
 
-@dataclass(frozen=True)
-class TableData:
-    marking: frozenset
-    transition: str
-    control: DiscreteControl
-    grid: GridSpec
-    u: np.ndarray          # (nx, ny, na, 3) float32, unit command in u-space
-    t: np.ndarray          # (nx, ny, na) float32, max-min margin
-    feasible: np.ndarray   # (nx, ny, na) bool
-    dropped: np.ndarray    # (nx, ny, na) uint32, bit k set when row k was dropped
-    smooth: np.ndarray     # (nx-1, ny-1, na-1) bool, safe to interpolate inside
-    vmax: np.ndarray       # (nx, ny, na) float32, mm/s: approach-speed cap of the command
-
-
 def grid_for(samples: np.ndarray, region, shape, uncertainty) -> GridSpec:
     """A box around a marking's sample configurations, padded, clipped to the region."""
     lo, hi = samples.min(0), samples.max(0)
@@ -97,16 +83,6 @@ def assemble(blocks) -> dict:
               for k in ("u", "t", "feasible", "dropped", "vmax")}
     arrays["smooth"] = smooth_cells(arrays["u"], arrays["feasible"], arrays["dropped"])
     return arrays
-
-
-def compute_table(model, control: DiscreteControl, grid: GridSpec, lever: float,
-                  recoverable=frozenset(), pairs=None) -> TableData:
-    """The whole table in one block."""
-    b = compute_block(model, control, grid, lever, recoverable, pairs)
-    a = assemble([b])
-    used = DiscreteControl(control.marking, control.chosen, control.B, b["rows"])
-    return TableData(control.marking, control.chosen.name, used, grid, a["u"], a["t"],
-                     a["feasible"], a["dropped"], a["smooth"], a["vmax"])
 
 
 def smooth_cells(u, feasible, dropped, jump_deg: float = JUMP_DEG) -> np.ndarray:

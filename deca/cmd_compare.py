@@ -115,7 +115,7 @@ def run(args) -> int:
     def progress_and_note(done, n):
         if not noted:
             noted.append(True)
-            jobs.resumed_note(done, n, partial, "trials", args.json)
+            jobs.resumed_note(done, n, partial, "trials")
         progress(done, n)
 
     try:

@@ -65,7 +65,7 @@ def run(args) -> int:
     def progress_and_note(stage, done, total):
         if stage == "tables" and not noted:
             noted.append(True)
-            jobs.resumed_note(done, total, partial, "table blocks", args.json)
+            jobs.resumed_note(done, total, partial, "table blocks")
         progress(stage, done, total)
 
     try:

@@ -35,7 +35,7 @@ def journal(path, fresh: bool) -> Journal:
         raise DecaError(f"cannot keep partial results in {path}: {exc.strerror}") from None
 
 
-def resumed_note(resumed: int, total: int, path, what: str, quiet: bool = False) -> None:
+def resumed_note(resumed: int, total: int, path, what: str) -> None:
     """One line on stderr (also under --json: stdout stays the report)."""
     if resumed:
         print(f"resuming: {resumed} of {total} {what} already done (kept in {path})",

@@ -38,8 +38,8 @@ def test_a_controller_ten_ms_late_does_not_insert_at_150cm_s(tables, angle):
 
 
 def test_the_approach_speed_cap_slows_only_near_contact(tables):
-    """Far from the fixture the command runs at the commanded speed; on contact it is slowed
-    to the cap, and the cap at contact is the task's touch speed over the closing rate."""
+    """Far from the fixture (the null table's centre) the cap is above 37 cm/s; a run at
+    150 cm/s is slowed by it near contact (the cap's law itself: tests/test_approach.py)."""
     null = tables.entries[frozenset()].table
     far = null.lookup(np.array(null.lo) + 0.5 * (np.array(null.hi) - np.array(null.lo)))
     assert far.vmax > 370.0                               # mm/s: not slowed at 37 cm/s
