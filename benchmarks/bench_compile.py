@@ -25,9 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from compiler.compile import compile_task, control_for, table_of, write_result  # noqa: E402
-from compiler.controls import row_vectors  # noqa: E402
-from compiler.synthesis import ClarabelMaxMin, synthesize  # noqa: E402
-from compiler.task import load_task  # noqa: E402
+from compiler.synthesis.controls import row_vectors  # noqa: E402
+from compiler.synthesis.solve import ClarabelMaxMin, synthesize  # noqa: E402
+from compiler.task.load import load_task  # noqa: E402
 
 
 def main():

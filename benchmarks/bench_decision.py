@@ -25,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from compiler.units import parse_speed  # noqa: E402
+from compiler.task.units import parse_speed  # noqa: E402
 from runtime.executor import OnlineController, TableController  # noqa: E402
 from runtime.run import RunConfig, _analysis, compiled_net, run_insertion  # noqa: E402
 from runtime.tableset import TableSet  # noqa: E402
@@ -50,7 +50,7 @@ def record_inputs(tables, speed):
 
 
 def controllers(tables, speed):
-    from compiler.task import parse_task
+    from compiler.task.load import parse_task
     tf = tables.file
     task = parse_task(tf.task_text, tf.meta["task_name"] + ".yaml")
     an = _analysis(tf.task_text, task.path)
@@ -87,7 +87,7 @@ def main(argv=None):
     path = args.table
     if path is None:
         from compiler.compile import compile_task, write_result
-        from compiler.task import load_task
+        from compiler.task.load import load_task
         path = str(Path(tempfile.mkdtemp()) / "dual_peg.h5")
         write_result(path, compile_task(load_task(ROOT / "tasks" / "dual_peg.yaml"), workers=2))
     tables = TableSet.load(path)

@@ -4,7 +4,7 @@
 
 Instances: every (marking, next transition) of tasks/dual_peg.yaml, at the marking's state
 samples and at random neighbours of them (±2 mm, ±2 deg), rows built by
-compiler.controls.row_vectors. The same instances go to both solvers in one run:
+compiler.synthesis.controls.row_vectors. The same instances go to both solvers in one run:
   * exact: maxmin_exact over each batch of equal row count m (one core: BLAS threads are
     pinned to 1 before numpy loads; the solver itself is elementwise numpy);
   * clarabel: ClarabelMaxMin(m).solve per instance (DPP parameters, canonicalised once),
@@ -31,11 +31,11 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from compiler.analysis import analyse  # noqa: E402
-from compiler.controls import discrete_control, row_vectors  # noqa: E402
-from compiler.synthesis import (ClarabelMaxMin, maxmin_exact, synthesize,  # noqa: E402
+from compiler.model.analysis import analyse  # noqa: E402
+from compiler.synthesis.controls import discrete_control, row_vectors  # noqa: E402
+from compiler.synthesis.solve import (ClarabelMaxMin, maxmin_exact, synthesize,  # noqa: E402
                                 synthesize_from_rows)
-from compiler.task import load_task  # noqa: E402
+from compiler.task.load import load_task  # noqa: E402
 
 TOL = 1e-9
 

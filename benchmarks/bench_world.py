@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from compiler.task import load_task  # noqa: E402
+from compiler.task.load import load_task  # noqa: E402
 from runtime.world import World  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

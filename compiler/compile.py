@@ -14,16 +14,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .analysis import Analysis, analyse
-from .controls import discrete_control
-from .interp import Table
-from .model import Task, marking_list
-from .petri import PetriNet, Transition
-from .planner import Plan, plan as make_plan
-from .synthesis import synthesize_batch
-from .tablefile import TableRecord, write_table_file
-from .engine import run_units
-from .tables import JUMP_DEG, GridSpec, assemble, compute_block, grid_for
+from compiler.model.analysis import Analysis, analyse
+from compiler.synthesis.controls import discrete_control
+from compiler.tables.interp import Table
+from compiler.task.records import Task, marking_list
+from compiler.model.petri import PetriNet, Transition
+from compiler.plan.planner import Plan, plan as make_plan
+from compiler.synthesis.solve import synthesize_batch
+from compiler.tables.tablefile import TableRecord, write_table_file
+from compiler.engine import run_units
+from compiler.tables.grid import JUMP_DEG, GridSpec, assemble, compute_block, grid_for
 
 SOLVER_TOL = 1e-9
 
@@ -108,8 +108,8 @@ def _table_units(an: Analysis, plan: Plan, shape) -> list:
 
 @functools.lru_cache(maxsize=2)
 def _model(task_text: str, task_path: str):
-    from .contact import ContactModel
-    from .task import parse_task
+    from compiler.model.contact import ContactModel
+    from compiler.task.load import parse_task
     task = parse_task(task_text, task_path)
     return task, ContactModel(task)
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .model import marking_label
+from compiler.task.records import marking_label
 
 
 def _plt():
@@ -61,7 +61,7 @@ def write_scene(task, model, path, poses=(), title=None) -> None:
     """The fixture and the workpiece at some poses (internal units), in the task's units."""
     import numpy as np
 
-    from .geometry import transform
+    from compiler.model.geometry import transform
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     plt = _plt()
     s = 1.0 / task.units.mm

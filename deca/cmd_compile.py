@@ -6,8 +6,8 @@ from pathlib import Path
 
 from compiler.compile import compile_task, write_result
 from compiler.errors import DecaError
-from compiler.model import marking_list
-from compiler.task import load_task
+from compiler.task.records import marking_list
+from compiler.task.load import load_task
 
 from . import jobs
 from .cli import emit_json

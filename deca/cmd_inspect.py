@@ -1,8 +1,8 @@
 """deca inspect TASK.yaml: places, transitions (as the paper's Table 3), reachable markings."""
 from __future__ import annotations
 
-from compiler.analysis import analyse, inspect_report
-from compiler.task import load_task
+from compiler.model.analysis import analyse, inspect_report
+from compiler.task.load import load_task
 
 from .cli import emit_json
 from .progress import bar, callback
@@ -90,7 +90,7 @@ def table_report(tf) -> dict:
 
 
 def _inspect_table(args) -> int:
-    from compiler.tablefile import read_table_file
+    from compiler.tables.tablefile import read_table_file
     tf = read_table_file(args.task, task_file=args.against)
     r = table_report(tf)
     if args.json:

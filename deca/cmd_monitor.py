@@ -15,10 +15,10 @@ delay_ms values are null when no event was detected.
 """
 from __future__ import annotations
 
-from compiler.analysis import analyse
+from compiler.model.analysis import analyse
 from compiler.errors import DecaError
-from compiler.task import load_task
-from compiler.units import parse_speed
+from compiler.task.load import load_task
+from compiler.task.units import parse_speed
 
 from .cli import emit_json
 

@@ -26,8 +26,8 @@ import math
 import re
 
 from compiler.errors import DecaError
-from compiler.model import marking_label, marking_list
-from compiler.units import TIME_S, parse_angle, parse_length, parse_speed
+from compiler.task.records import marking_label, marking_list
+from compiler.task.units import TIME_S, parse_angle, parse_length, parse_speed
 
 from .cli import emit_json
 
@@ -172,7 +172,7 @@ def _check_positive(value, option, allow_zero=False):
 
 def load(table):
     """The table set and its task (TableError, a DecaError, passes through)."""
-    from compiler.task import parse_task
+    from compiler.task.load import parse_task
     from runtime.tableset import TableSet
     tables = TableSet.load(table)
     task = parse_task(tables.file.task_text, tables.file.meta["task_name"] + ".yaml")

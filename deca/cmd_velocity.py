@@ -23,14 +23,14 @@ import math
 
 import numpy as np
 
-from compiler.analysis import analyse
-from compiler.controls import discrete_control
+from compiler.model.analysis import analyse
+from compiler.synthesis.controls import discrete_control
 from compiler.errors import DecaError
-from compiler.model import marking_label, marking_list
-from compiler.synthesis import synthesize
-from compiler.task import load_task
+from compiler.task.records import marking_label, marking_list
+from compiler.synthesis.solve import synthesize
+from compiler.task.load import load_task
 
-from compiler.synthesis import PRESS, kept_pairs
+from compiler.synthesis.solve import PRESS, kept_pairs
 
 from .cli import emit_json
 
@@ -52,7 +52,7 @@ def add_arguments(p):
                         "written, loss rows included")
     p.add_argument("--orientation", choices=("segment", "paper", "approach"), default="segment",
                    help="rows as in (17)-(19) (paper), or with rows of pairs not in "
-                        "contact oriented by sign(h) (approach); see compiler/controls.py")
+                        "contact oriented by sign(h) (approach); see compiler/synthesis/controls.py")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 

@@ -26,7 +26,7 @@ Defined behaviour off the map, each counted in `events`:
   no_command      the table has no feasible node near q (or the solver none): back off.
   outside_grid    q outside the table's grid: the edge value is used (clamped), counted.
   slowed          the command followed at the approach-speed cap, below the commanded
-                  speed (compiler/approach.py): a contact is near and closing.
+                  speed (compiler/synthesis/approach.py): a contact is near and closing.
   lost_contact    no contact after a contact was made (a bounce, or the part dropped off
                   an edge into the hole): the command of the state the plan is in, at the
                   current q: the last contact state if its planned transition is a gain
@@ -116,7 +116,7 @@ class _Base:
 
     def _scale(self, u, vmax=np.inf) -> np.ndarray:
         """u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap at q
-        when that is lower (compiler/approach.py; counted as `slowed`)."""
+        when that is lower (compiler/synthesis/approach.py; counted as `slowed`)."""
         speed = self.speed
         if vmax < speed:
             speed = vmax
@@ -194,9 +194,9 @@ class OnlineController(_Base):
                  costs=None):
         super().__init__(speed, task.lever, task.goal_marking, task.goal_pose,
                          task.goal_tolerance, backoff)
-        from compiler.controls import discrete_control  # the online baseline needs the solver
-        from compiler.approach import speed_cap
-        from compiler.synthesis import synthesize
+        from compiler.synthesis.controls import discrete_control  # the online baseline needs the solver
+        from compiler.synthesis.approach import speed_cap
+        from compiler.synthesis.solve import synthesize
         self._speed_cap = speed_cap
         self._pairs = pairs
         self._control_of = discrete_control
@@ -208,7 +208,7 @@ class OnlineController(_Base):
         self.null_box = null_box          # (lo, hi) of the null table's grid: same rule
         self.costs = dict(costs or {})    # marking -> cost-to-go, for stand_in
         if solver == "clarabel":          # build every cvxpy problem before the run starts
-            from compiler.synthesis import warm_up_clarabel
+            from compiler.synthesis.solve import warm_up_clarabel
             rows = [len(net.place_enabled(m)) for m in policy]
             warm_up_clarabel(max(rows, default=1))
         self._controls: dict = {}

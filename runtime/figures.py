@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from compiler.model import marking_label
+from compiler.task.records import marking_label
 
 PAPER_LIMIT_CM_S = 75.0      # §5: the paper's controller was capped here by its computation
 MAX_FRAMES = 150
@@ -116,7 +116,7 @@ def animation(result, task, path, fps=25, order=None) -> None:
     """A GIF of the workpiece moving in the fixture, at most MAX_FRAMES frames."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from compiler.geometry import transform
+    from compiler.model.geometry import transform
     s = _need_samples(result)
     plt = _plt()
     q = np.asarray(s["q"], float).reshape(-1, 3)
@@ -159,7 +159,7 @@ def animation(result, task, path, fps=25, order=None) -> None:
 
 def success_vs_speed(report, path, unit="cm/s") -> None:
     """Success rate against speed, one line per controller (a `deca compare` report)."""
-    from compiler.units import LENGTH_MM
+    from compiler.task.units import LENGTH_MM
     plt = _plt()
     per = LENGTH_MM[unit.split("/")[0]]
     fig, ax = plt.subplots(figsize=(7, 4.2))

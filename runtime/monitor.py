@@ -22,7 +22,7 @@ WrenchMonitor   recognition from the wrist wrench and the estimated pose, in the
   Petri net's successors), plus -- with an extra `jump_penalty` -- any other marking of the
   net or of `extra_markings`, so a missed event can be recovered. A candidate must be geometrically plausible at the
   estimated pose: every pair within `pose_tol` mm of contact (h of eq. 6, surface segment
-  and cone tests of compiler.contact with loose tolerances). Score:
+  and cone tests of compiler.model.contact with loose tolerances). Score:
         score(m) = r_m + penalty * |m|  (+ jump_penalty if m is not a successor)
   so a pair is only believed when it carries force above the noise; the lowest score wins.
   With `confirm` > 1 a new marking must win that many consecutive samples.

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from compiler.task import parse_task
+from compiler.task.load import parse_task
 
 from .executor import OnlineController, TableController
 from .faults import FaultySensor, SensorFaults
@@ -70,13 +70,13 @@ class RunResult:
 
 @functools.lru_cache(maxsize=4)
 def _analysis(task_text: str, path: str):
-    from compiler.analysis import analyse
+    from compiler.model.analysis import analyse
     return analyse(parse_task(task_text, path))
 
 
 def compiled_net(tf):
     """The Petri net as compiled into the table file (what both controllers act on)."""
-    from compiler.petri import PetriNet, Transition
+    from compiler.model.petri import PetriNet, Transition
     ts = [Transition(t["name"], frozenset(t["from"]), frozenset(t["to"]), t["pair"], t["delta"])
           for t in tf.net["transitions"]]
     return PetriNet([p for p in tf.net["places"] if p != "null"], ts)

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from compiler.interp import Table
-from compiler.tablefile import TableFile, read_table_file
+from compiler.tables.interp import Table
+from compiler.tables.tablefile import TableFile, read_table_file
 
 
 def stand_in(marking, costs: dict):
@@ -50,7 +50,7 @@ class TableSet:
                 Table.from_arrays(rec.lo, rec.hi, rec.arrays), tuple(rec.rows))
         self.lever = float(tf.meta["lever_mm"])
         self.cost_to_go = {frozenset(p["from"]): float(p["cost_to_go"]) for p in tf.plan["policy"]}
-        from compiler.task import parse_task      # numpy, yaml, pydantic: no solver
+        from compiler.task.load import parse_task      # numpy, yaml, pydantic: no solver
         task = parse_task(tf.task_text, tf.meta["task_name"] + ".yaml")
         self.goal_pose = tuple(task.goal_pose)             # mm, mm, rad
         self.goal_tolerance = tuple(task.goal_tolerance)

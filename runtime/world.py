@@ -41,9 +41,9 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from compiler import geometry
-from compiler.contact import ContactModel
-from compiler.model import Task
+from compiler.model import geometry
+from compiler.model.contact import ContactModel
+from compiler.task.records import Task
 
 _N = 1e-3            # N per pymunk force unit (kg mm / s^2)
 WORKPIECE, FIXTURE = 1, 2

@@ -13,7 +13,7 @@ def compiled_table(tmp_path_factory):
     """compiled_table(name, n) -> path (str) of tasks/NAME.yaml compiled at an n^3 grid,
     compiled once per session for each (name, n)."""
     from compiler.compile import compile_task, write_result
-    from compiler.task import load_task
+    from compiler.task.load import load_task
     cache: dict = {}
 
     def build(name: str, n: int) -> str:

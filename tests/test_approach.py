@@ -6,10 +6,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from compiler.approach import default_touch_speed, speed_cap
-from compiler.contact import ContactModel
-from compiler.progress import best_direction
-from compiler.task import load_task
+from compiler.synthesis.approach import default_touch_speed, speed_cap
+from compiler.model.contact import ContactModel
+from compiler.synthesis.progress import best_direction
+from compiler.task.load import load_task
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 
@@ -97,7 +97,7 @@ def test_best_direction_matches_clarabel(seed):
 
 def test_projection_puts_grid_nodes_on_the_contact_manifold(dual):
     """Every pair of the state has h = 0 after projection (1e-9 mm), near realizable samples."""
-    from compiler.analysis import analyse
+    from compiler.model.analysis import analyse
     task, model = dual
     an = analyse(task)
     rng = np.random.default_rng(6)

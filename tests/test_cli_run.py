@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from compiler.task import load_task
+from compiler.task.load import load_task
 from deca.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,7 +69,7 @@ def test_run_text(table, capsys):
 def test_animation_written(table, tmp_path):
     from PIL import Image
 
-    from compiler.task import parse_task
+    from compiler.task.load import parse_task
     from runtime.figures import MAX_FRAMES, animation
     from runtime.run import RunConfig, run_insertion
     from runtime.tableset import TableSet

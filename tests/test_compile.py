@@ -11,9 +11,9 @@ import pytest
 
 from compiler.compile import compile_task, control_for, recoverable_set, table_of, write_result
 from compiler.errors import TableError
-from compiler.synthesis import synthesize_batch
-from compiler.tablefile import read_table_file, write_table_file
-from compiler.task import load_task
+from compiler.synthesis.solve import synthesize_batch
+from compiler.tables.tablefile import read_table_file, write_table_file
+from compiler.task.load import load_task
 from deca.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

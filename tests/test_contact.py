@@ -14,11 +14,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from compiler.contact import ContactModel
-from compiler.geometry import rotation
-from compiler.model import Body, Polygon
-from compiler.states import enumerate_states
-from compiler.task import load_task
+from compiler.model.contact import ContactModel
+from compiler.model.geometry import rotation
+from compiler.task.records import Body, Polygon
+from compiler.model.states import enumerate_states
+from compiler.task.load import load_task
 
 TASKS = Path(__file__).parent.parent / "tasks"
 SETTINGS = settings(max_examples=40, deadline=None,

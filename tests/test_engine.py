@@ -118,7 +118,7 @@ def local_cluster():
 
 def test_compile_on_a_dask_cluster_equals_the_local_compile(local_cluster):
     from compiler.compile import compile_task
-    from compiler.task import load_task
+    from compiler.task.load import load_task
     task = load_task(ROOT / "tasks" / "single_peg.yaml")
     local = compile_task(task, grid=(8, 8, 8), workers=1)
     remote = compile_task(task, grid=(8, 8, 8), cluster=local_cluster)
@@ -182,7 +182,7 @@ def test_compare_killed_part_way_resumes_and_matches_an_uninterrupted_run(tmp_pa
 
 
 def test_compile_killed_part_way_resumes_to_the_same_table(tmp_path):
-    from compiler.tablefile import read_table_file
+    from compiler.tables.tablefile import read_table_file
     task = str(ROOT / "tasks" / "dual_peg.yaml")
     out = tmp_path / "dual.h5"
     opts = ["compile", task, "--grid", "10", "-o", str(out), "--workers", "1"]

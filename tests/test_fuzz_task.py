@@ -25,9 +25,9 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from compiler.errors import DecaError, TableError, TaskError
-from compiler.model import Task
-from compiler.schema import TaskSpec
-from compiler.task import parse_task
+from compiler.task.records import Task
+from compiler.task.schema import TaskSpec
+from compiler.task.load import parse_task
 
 ROOT = Path(__file__).resolve().parents[1]
 TEXTS = {name: (ROOT / "tasks" / f"{name}.yaml").read_text(encoding="utf-8")
@@ -324,7 +324,7 @@ def test_cli_inspect_mutated_files(tmp_path):
 @pytest.fixture(scope="module")
 def table(compiled_table):
     """(path, bytes, TableFile) of the single peg compiled at an 8^3 grid."""
-    from compiler.tablefile import read_table_file
+    from compiler.tables.tablefile import read_table_file
     path = Path(compiled_table("single_peg", 8))
     return path, path.read_bytes(), read_table_file(path)
 
@@ -351,7 +351,7 @@ def _same_contents(a, b) -> bool:
 def check_read(path: Path, original) -> None:
     """read_table_file(path) returns the original contents or raises a one-line TableError
     naming the path."""
-    from compiler.tablefile import read_table_file
+    from compiler.tables.tablefile import read_table_file
     try:
         tf = read_table_file(path)
     except TableError as exc:

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from compiler import geometry
-from compiler.task import load_task
+from compiler.model import geometry
+from compiler.task.load import load_task
 
 TASKS = Path(__file__).parent.parent / "tasks"
 

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from compiler.analysis import analyse
-from compiler.task import load_task
+from compiler.model.analysis import analyse
+from compiler.task.load import load_task
 from deca.cli import main
 from runtime.monitor import (ContactMonitor, WrenchMonitor, _nnls_numpy, nnls,
                              recognition_metrics)

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from compiler.analysis import analyse
-from compiler.controls import DISABLING, ENABLING, discrete_control, row_vectors
-from compiler.paper_rows import LEVER, PRINTED, TABLE1, check, event_rows, printed_rows
-from compiler.synthesis import TIGHT, ClarabelMaxMin, maxmin_exact, synthesize
-from compiler.task import load_task
+from compiler.model.analysis import analyse
+from compiler.synthesis.controls import DISABLING, ENABLING, discrete_control, row_vectors
+from compiler.synthesis.paper_rows import LEVER, PRINTED, TABLE1, check, event_rows, printed_rows
+from compiler.synthesis.solve import TIGHT, ClarabelMaxMin, maxmin_exact, synthesize
+from compiler.task.load import load_task
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "single_peg.yaml"
 FEAS = 1e-12

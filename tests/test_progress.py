@@ -1,4 +1,4 @@
-"""The progress-first direction (compiler/progress.py) and the time-to-event guard."""
+"""The progress-first direction (compiler/synthesis/progress.py) and the time-to-event guard."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from compiler.progress import progress_direction
-from compiler.synthesis import maxmin_exact
+from compiler.synthesis.progress import progress_direction
+from compiler.synthesis.solve import maxmin_exact
 
 
 def test_progress_direction_matches_clarabel_on_random_instances():
@@ -37,10 +37,10 @@ def test_progress_direction_matches_clarabel_on_random_instances():
 def test_guard_sets_aside_the_bottom_face_of_a_sliding_peg():
     """{b-5} -> {b-5, 1-e} at Table 1's pose: sliding b toward corner 1 brings the bottom face
     f toward corner 1 exactly as fast; 1-f cannot close first, so the guard sets it aside."""
-    from compiler.analysis import analyse
-    from compiler.controls import discrete_control
-    from compiler.synthesis import synthesize
-    from compiler.task import load_task
+    from compiler.model.analysis import analyse
+    from compiler.synthesis.controls import discrete_control
+    from compiler.synthesis.solve import synthesize
+    from compiler.task.load import load_task
     task = load_task(Path(__file__).resolve().parents[1] / "tasks" / "single_peg.yaml")
     an = analyse(task)
     src, dst = frozenset({"b-5"}), frozenset({"b-5", "1-e"})

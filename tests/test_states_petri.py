@@ -7,9 +7,9 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from compiler.analysis import analyse
-from compiler.petri import NULL_PLACE, PetriNet
-from compiler.task import load_task
+from compiler.model.analysis import analyse
+from compiler.model.petri import NULL_PLACE, PetriNet
+from compiler.task.load import load_task
 
 TASKS = Path(__file__).parent.parent / "tasks"
 M = frozenset
@@ -177,7 +177,7 @@ def test_toy_net_semantics():
 def test_restrict_mode_keeps_the_listed_transition_names(dual):
     from dataclasses import replace
 
-    from compiler.petri import build_net
+    from compiler.model.petri import build_net
     net = build_net(replace(dual.task, net_mode="restrict"), dual.space)
     listed = {(t.source, t.target): t.name for t in dual.task.net_transitions}
     assert net.transitions

@@ -18,9 +18,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from compiler.controls import DISABLING, ENABLING, ControlRow, DiscreteControl
-from compiler.petri import Transition
-from compiler.synthesis import (TIGHT, ZERO_T, BatchVelocity, ClarabelMaxMin, maxmin_exact,
+from compiler.synthesis.controls import DISABLING, ENABLING, ControlRow, DiscreteControl
+from compiler.model.petri import Transition
+from compiler.synthesis.solve import (TIGHT, ZERO_T, BatchVelocity, ClarabelMaxMin, maxmin_exact,
                                 solve_rows, synthesize_from_rows)
 
 DT = 1e-8
@@ -265,7 +265,7 @@ def test_batch_relaxation_matches_single():
 def test_conflict_filter_does_not_change_the_relaxation(monkeypatch):
     # the relaxation skips drop sets certified infeasible by a conflict (a row set whose
     # hull holds the origin); with the filter off every drop set is solved: same answers.
-    import compiler.synthesis as S
+    import compiler.synthesis.solve as S
 
     rng = np.random.default_rng(11)
     c = _control([("te", "A")] + [(f"t{k}", f"M{k}") for k in range(1, 8)])

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from compiler.errors import TaskError
-from compiler.task import load_task, parse_task
+from compiler.task.load import load_task, parse_task
 from deca.cli import main
 
 BAD = Path(__file__).parent / "bad_tasks"

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from compiler.task import load_task
+from compiler.task.load import load_task
 from runtime.outcome import Judge, JudgeParams
 from runtime.scripts import Segment, insertion_script, run_script, waypoint_script
 from runtime.world import World, WorldSettings
@@ -207,7 +207,7 @@ def test_units_and_api(single):
 def test_an_isolated_state_is_a_dead_end(single):
     """Flat on the hole's bottom against the right wall, {b-6, b-9, c-9, d-6}: realizable but
     outside the net (no single-pair transition leaves it) -> dead_end after 20 ms."""
-    from compiler.analysis import analyse
+    from compiler.model.analysis import analyse
     an = analyse(single)
     world = World(single, seed=0)
     world.reset((10.0, 61.2807144, 0.0))

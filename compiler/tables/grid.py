@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .approach import STORED_CAP, speed_cap
-from .controls import DiscreteControl
-from .synthesis import synthesize_batch
+from compiler.synthesis.approach import STORED_CAP, speed_cap
+from compiler.synthesis.controls import DiscreteControl
+from compiler.synthesis.solve import synthesize_batch
 
 JUMP_DEG = 20.0
 
@@ -53,7 +53,7 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
     t, feasible, dropped, vmax, and the rows used. A block is the compiler's work unit;
     blocks of one table are put together by `assemble`.
 
-    pairs: the contact pairs the approach-speed cap checks (compiler/approach.py).
+    pairs: the contact pairs the approach-speed cap checks (compiler/synthesis/approach.py).
     """
     i0, i1 = x_range if x_range is not None else (0, grid.shape[0])
     ax, ay, aa = grid.axes()

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import ContactModel, evaluate_pairs
+from compiler.model.contact import ContactModel, evaluate_pairs
 
 T_SAMPLES = (0.0, 0.02, 0.15, 0.35, 0.5, 0.65, 0.85, 0.98, 1.0)
 

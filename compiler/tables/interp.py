@@ -24,7 +24,7 @@ class Lookup:
     mode: str            # INTERP, NEAREST or NONE (no feasible node nearby)
     clamped: bool        # q was outside the grid and was clamped to its edge
     dropped: int         # bitmask of disabling rows dropped at the node(s) used
-    vmax: float = float("inf")  # mm/s, approach-speed cap (compiler/approach.py): the
+    vmax: float = float("inf")  # mm/s, approach-speed cap (compiler/synthesis/approach.py): the
     #                              smallest of the cell's corners, or the node used
 
 

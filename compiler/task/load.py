@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
-from . import geometry
-from .errors import TaskError
-from .approach import default_touch_speed
-from .model import Body, ListedTransition, Polygon, Task
-from .schema import TaskSpec
-from .units import Units
-from .yamlio import Document, read_yaml
+from compiler.model import geometry
+from compiler.errors import TaskError
+from compiler.synthesis.approach import default_touch_speed
+from compiler.task.records import Body, ListedTransition, Polygon, Task
+from compiler.task.schema import TaskSpec
+from compiler.task.units import Units
+from compiler.task.yamlio import Document, read_yaml
 
 WORKPIECE_LABEL = re.compile(r"^[a-z]+$")
 FIXTURE_LABEL = re.compile(r"^[0-9]+$")
@@ -189,7 +189,7 @@ def _doc_path(data, loc) -> tuple:
 
 
 def _allowed_keys(path) -> list:
-    from .schema import TaskSpec as model
+    from compiler.task.schema import TaskSpec as model
     cls = model
     for part in path:
         if isinstance(part, int):
@@ -282,7 +282,7 @@ def canonical_pair(label: str, known) -> str:
 def _check_against_geometry(task: Task, doc: Document) -> Task:
     from dataclasses import replace
 
-    from .contact import ContactModel  # the contact model needs the Task it validates
+    from compiler.model.contact import ContactModel  # the contact model needs the Task it validates
 
     model = ContactModel(task)
     known = set(model.labels)

@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import TableError
+from compiler import __version__
+from compiler.errors import TableError
 
 FORMAT = "deca-table"
 FORMAT_VERSION = 3

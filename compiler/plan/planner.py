@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from .analysis import Analysis
-from .controls import discrete_control
-from .guarded import first_contacts, initial_box, sphere_directions
-from .synthesis import synthesize_batch
+from compiler.model.analysis import Analysis
+from compiler.synthesis.controls import discrete_control
+from compiler.plan.guarded import first_contacts, initial_box, sphere_directions
+from compiler.synthesis.solve import synthesize_batch
 
 GUARDED_STARTS, GUARDED_DIRECTIONS = 16, 160
 

@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import geometry
-from .model import Pair, Task
+from compiler.model import geometry
+from compiler.task.records import Pair, Task
 
 _J = np.array([[0.0, -1.0], [1.0, 0.0]])
 

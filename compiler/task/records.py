@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .units import Units
+from compiler.task.units import Units
 
 Marking = frozenset  # a contact state: frozenset of pair labels such as "b-5"; empty = null
 

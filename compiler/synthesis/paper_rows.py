@@ -3,9 +3,9 @@
 Each printed row is "r q-dot < 0" (enabling, eq. (17) already multiplied out) or
 "r q-dot >= 0" (disabling, (18)/(19)). With u = W q-dot, W = diag(1, 1, l), they become the
 unit rows g = -r W^-1/|r W^-1| (enabling) and g = +r W^-1/|r W^-1| (disabling) of
-compiler.controls, and the max-min (26) is maxmin_exact on those rows.
+compiler.synthesis.controls, and the max-min (26) is maxmin_exact on those rows.
 
-Lengths in cm (the paper's), angles in rad. `python -m compiler.paper_rows` prints the
+Lengths in cm (the paper's), angles in rad. `python -m compiler.synthesis.paper_rows` prints the
 side-by-side tables of docs/paper_example.md.
 """
 from __future__ import annotations
@@ -71,7 +71,7 @@ def check(event, u, lever=LEVER, drop=()):
 
 
 def _report(lever):
-    from .synthesis import maxmin_exact
+    from compiler.synthesis.solve import maxmin_exact
 
     lines = [f"l = {lever:.4f} cm", "",
              "| event | eq. | row | printed: a q-dot | printed: g.u | ours: a q-dot | ours: g.u |",

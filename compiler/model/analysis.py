@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import networkx as nx
 
-from .contact import ContactModel
-from .model import Task, marking_list
-from .petri import PetriNet, build_net
-from .states import StateSpace, enumerate_states
+from compiler.model.contact import ContactModel
+from compiler.task.records import Task, marking_list
+from compiler.model.petri import PetriNet, build_net
+from compiler.model.states import StateSpace, enumerate_states
 
 
 @dataclass(frozen=True)

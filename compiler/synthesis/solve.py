@@ -1,6 +1,6 @@
 """Velocity synthesis: the max-min problem (20) with the magnitude condition (21).
 
-With the unit rows g_k of compiler.controls (u = W q-dot, W = diag(1, 1, l)):
+With the unit rows g_k of compiler.synthesis.controls (u = W q-dot, W = diag(1, 1, l)):
 
     maximize t  subject to  g_k . u >= t  (k = 1..m),   ||u|| <= 1.
 
@@ -56,7 +56,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .controls import ENABLING, ZERO_ROW, DiscreteControl, row_vectors, w_inverse
+from compiler.synthesis.controls import ENABLING, ZERO_ROW, DiscreteControl, row_vectors, w_inverse
 
 CHUNK = 1024          # instances per vectorised block (keeps the (n, #supports) arrays in cache)
 EPS_OPT = 1e-12       # optimality condition p . (g_k - p) >= -EPS_OPT (rows have unit length)
@@ -639,8 +639,8 @@ def _add_press(u, t, inward, press):
 
 
 def _progress(G, dropped, t, solver="exact"):
-    """Replace the max-min directions by progress-first ones (compiler/progress.py)."""
-    from .progress import progress_direction
+    """Replace the max-min directions by progress-first ones (compiler/synthesis/progress.py)."""
+    from compiler.synthesis.progress import progress_direction
     valid = (np.linalg.norm(G, axis=-1) > ZERO_ROW) & ~dropped
     if solver == "exact":
         return progress_direction(G, valid, t)[0]
@@ -651,7 +651,7 @@ def _progress_clarabel(G, valid, t_star):
     """The same problem through cvxpy + Clarabel (for the online baseline)."""
     import cvxpy as cp
 
-    from .progress import DELTA
+    from compiler.synthesis.progress import DELTA
     if t_star <= 0:
         return np.zeros(3)
     d = min(DELTA, 0.5 * t_star)
@@ -690,7 +690,7 @@ def _posture_target(u_star, Q, alpha_goal, P):
 
 def _posture(G, dropped, t, c, solver="exact"):
     """Replace the max-min directions by the posture-first ones (see above)."""
-    from .progress import best_direction
+    from compiler.synthesis.progress import best_direction
     valid = (np.linalg.norm(G, axis=-1) > ZERO_ROW) & ~dropped
     d = POSTURE_RHO * np.maximum(np.asarray(t, float), 0.0)
     if solver == "exact":
@@ -800,13 +800,13 @@ def synthesize_batch(model, control: DiscreteControl, Q, lever, recoverable=froz
                      press=PRESS, objective="posture", guard=True) -> BatchVelocity:
     """The exact max-min command, with relaxation, at every configuration of Q (N, 3).
 
-    orientation: see compiler.controls.row_vectors ("paper" is (17)-(19) as written).
+    orientation: see compiler.synthesis.controls.row_vectors ("paper" is (17)-(19) as written).
     contacts: "keep" imposes eq. (12) on the kept contacts (see above); "rows" does not.
     objective: "posture" (default) is the lexicographic step above (t* first, then toward
     the goal orientation among commands at margin >= POSTURE_RHO t*); "maxmin" commands
     the max-min direction of eq. (20) itself; "progress" (an earlier experiment) the
     fastest approach to the wanted transition keeping every kept disabling row at margin
-    >= min(0.1, t*/2) (compiler/progress.py). guard=True (default) sets aside the
+    >= min(0.1, t*/2) (compiler/synthesis/progress.py). guard=True (default) sets aside the
     disabling gains that cannot close before the wanted contact along the command (see
     _not_first). The planner costs edges with objective="maxmin", guard=False: eq. (20)'s
     margins. `t` is always t*, the max-min margin of the rows used. The result's `rows`
@@ -873,7 +873,7 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
     solver "exact" (vectorised min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at
     the TIGHT settings unless clarabel_settings is given). Both apply the same relaxation,
     the same guard and objective (see synthesize_batch; Clarabel solves the posture step
-    too, through ClarabelPosture). orientation: see compiler.controls.row_vectors.
+    too, through ClarabelPosture). orientation: see compiler.synthesis.controls.row_vectors.
     """
     Q = np.asarray(q, float).reshape(1, 3)
     if contacts == "rows":

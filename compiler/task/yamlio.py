@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from .errors import TaskError
+from compiler.errors import TaskError
 
 KeyPath = tuple  # tuple of str | int, e.g. ("workpiece", "polygons", 0, "outline")
 

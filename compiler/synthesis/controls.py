@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .petri import PetriNet, Transition
+from compiler.model.petri import PetriNet, Transition
 
 ENABLING = "enabling"
 DISABLING = "disabling"

@@ -61,7 +61,7 @@ class FixtureSpec(Raw):
 class ContactSpec(Raw):
     friction: NonNeg
     damage_force: Pos
-    touch_speed: Pos | None = None     # length unit / s; None: derived (compiler/approach.py)
+    touch_speed: Pos | None = None     # length unit / s; None: derived (compiler/synthesis/approach.py)
     brake_time: Pos = 0.04             # s
 
 
