@@ -30,6 +30,7 @@ from compiler.errors import DecaError
 
 from . import jobs
 from .cli import emit_json
+from .outputs import FIGURE, check_output
 from .cmd_run import CONTROLLERS, MONITORS, _check_positive, angle_arg, load, speed_arg
 from .progress import bar
 
@@ -89,8 +90,8 @@ def run(args) -> int:
     _check_positive(args.cpu_scale, "--cpu-scale")
     _check_positive(args.latency, "--latency", allow_zero=True)
     _check_positive(args.t_max, "--t-max")
-    if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
-        raise DecaError(f"--plot {args.plot}: use a .png, .svg or .pdf file name")
+    if args.plot:
+        check_output(args.plot, FIGURE, "--plot")       # before any work (deca/outputs.py)
     tables, task = load(args.table)                # refuse a bad table before any work
     workers = args.workers or os.cpu_count() or 1
 

@@ -19,6 +19,9 @@ JSON shape (times in s, forces in N, q in the task file's units):
                       counts are ticks (one per decision), all 0 without faults
    "plot": str | null, "gif": str | null}
 A marking is a list of pair labels in place order; [] is no contact.
+
+Exit status: 0 the insertion succeeded, 1 it failed (the outcome is printed as usual),
+2 bad input (one line on stderr, before any work).
 """
 from __future__ import annotations
 
@@ -30,10 +33,12 @@ from compiler.task.records import marking_label, marking_list
 from compiler.task.units import TIME_S, parse_angle, parse_length, parse_speed
 
 from .cli import emit_json
+from .outputs import FIGURE, check_output
 
 HELP = "simulate one insertion with the table-driven or an online controller"
 CONTROLLERS = ("table", "online", "online-exact")
 MONITORS = ("contact", "wrench")
+EXIT_FAILED = 1       # exit status of a run whose insertion failed (0: success, 2: bad input)
 
 
 def add_arguments(p):
@@ -190,10 +195,10 @@ def run(args) -> int:
     _check_positive(args.latency, "--latency", allow_zero=True)
     _check_positive(args.t_max, "--t-max")
     _check_positive(args.noise, "--noise", allow_zero=True)
-    if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
-        raise DecaError(f"--plot {args.plot}: use a .png, .svg or .pdf file name")
-    if args.gif and not args.gif.lower().endswith(".gif"):
-        raise DecaError(f"--gif {args.gif}: use a .gif file name")
+    if args.plot:
+        check_output(args.plot, FIGURE, "--plot")       # before any work (deca/outputs.py)
+    if args.gif:
+        check_output(args.gif, (".gif",), "--gif")
     dropout = probability_arg(args.dropout, "--dropout")
     misread = probability_arg(args.misread, "--misread")
     sensor_delay = time_arg(args.sensor_delay, "--sensor-delay")
@@ -228,7 +233,7 @@ def run(args) -> int:
         emit_json(report)
     else:
         _print_text(report, task)
-    return 0
+    return 0 if report["success"] else EXIT_FAILED
 
 
 def _trace(trace, order):

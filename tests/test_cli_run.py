@@ -20,8 +20,11 @@ def table(dual_table_8):
 
 
 def _json(capsys, *argv):
-    assert main([*argv, "--json"]) == 0
-    return json.loads(capsys.readouterr().out)
+    """The JSON report; deca run's exit status says whether the insertion succeeded."""
+    rc = main([*argv, "--json"])
+    r = json.loads(capsys.readouterr().out)
+    assert rc == (0 if argv[0] == "compare" or r["success"] else 1), (rc, r.get("cause"))
+    return r
 
 
 def test_run_json_shape_and_plot(table, tmp_path, capsys):
@@ -61,9 +64,26 @@ def test_run_offset_in_task_units(table, capsys):
 
 
 def test_run_text(table, capsys):
-    assert main(["run", table, "--speed", "64cm/s", "--angle", "30deg", *FAST]) == 0
+    assert main(["run", table, "--speed", "64cm/s", "--angle", "30deg", *FAST]) == 1  # timeout
     out = capsys.readouterr().out
-    assert "outcome:" in out and "recognised contact states:" in out and "latency" in out
+    assert "outcome: FAILED (timeout)" in out
+    assert "recognised contact states:" in out and "latency" in out
+
+
+@pytest.mark.parametrize("json_flag", [(), ("--json",)])
+def test_run_exit_status_success_and_failure(table, capsys, json_flag):
+    """0: the insertion succeeded; 1: it failed, the outcome still printed; 2: bad input."""
+    ok = ["run", table, "--speed", "37cm/s", "--angle", "20deg", "--latency", "0", *json_flag]
+    assert main(ok) == 0                                 # succeeds at the 8^3 grid
+    out = capsys.readouterr().out
+    assert ('"success": true' in out) if json_flag else ("outcome: SUCCESS" in out)
+    assert main(["run", table, "--speed", "37cm/s", "--angle", "20deg", *FAST, *json_flag]) == 1
+    cap = capsys.readouterr()
+    assert ('"cause": "timeout"' in cap.out) if json_flag else ("FAILED (timeout)" in cap.out)
+    assert cap.err == ""
+    assert main(["run", table, "--speed", "fast", *json_flag]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
 
 
 def test_animation_written(table, tmp_path):
