@@ -11,7 +11,7 @@ import pytest
 
 from compiler.compile import compile_task, control_for, recoverable_set, table_of, write_result
 from compiler.errors import TableError
-from compiler.synthesis.solve import synthesize_batch
+from compiler.synthesis.pipeline import synthesize_batch
 from compiler.tables.tablefile import read_table_file, write_table_file
 from compiler.task.load import load_task
 from deca.cli import main
@@ -122,7 +122,7 @@ def test_tampered_table_is_refused(single, tmp_path):
     with h5py.File(dst, "r+") as f:
         u = f["tables/000/u"]
         u[0, 0, 0, 0] = u[0, 0, 0, 0] + 0.5
-    with pytest.raises(TableError, match="contents changed"):
+    with pytest.raises(TableError, match="changed since it was written"):
         read_table_file(dst)
 
 

@@ -1,6 +1,10 @@
 """The table file: one HDF5 file per task, written atomically, verified on load.
 
-Layout (format version 3):
+Layout (format version 4):
+  bytes 0-511      HDF5 user block: the seal, "deca-table-seal <sha256 of bytes 512..end>\n";
+                   checked BEFORE the HDF5 library parses anything, because libhdf5 can
+                   crash the process (a segfault, not an exception) on some corrupt
+                   attribute messages -- seen with flipped bytes in tests/test_fuzz_task.py
   /                attrs: format="deca-table", format_version, deca_version, task_name,
                    task_sha256, created, lever_mm, units, solver, stats, content_sha256,
                    attrs_sha256
@@ -33,7 +37,9 @@ from compiler import __version__
 from compiler.errors import TableError
 
 FORMAT = "deca-table"
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
+SEAL_SIZE = 512                      # bytes of HDF5 user block holding the seal
+SEAL_MAGIC = b"deca-table-seal "
 ARRAYS = ("u", "t", "feasible", "dropped", "smooth", "vmax")
 
 
@@ -105,7 +111,7 @@ def write_table_file(path, *, task, net: dict, plan: dict, tables: list, solver:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        with h5py.File(tmp, "w") as f:
+        with h5py.File(tmp, "w", userblock_size=SEAL_SIZE) as f:
             f.attrs.update({
                 "format": FORMAT, "format_version": FORMAT_VERSION, "deca_version": __version__,
                 "task_name": task.name, "task_sha256": task.sha256,
@@ -131,6 +137,11 @@ def write_table_file(path, *, task, net: dict, plan: dict, tables: list, solver:
                                      shuffle=True, fletcher32=True)
             f.flush()
         with open(tmp, "rb+") as fh:
+            fh.seek(SEAL_SIZE)
+            digest = hashlib.sha256(fh.read()).hexdigest().encode()
+            fh.seek(0)
+            fh.write((SEAL_MAGIC + digest + b"\n").ljust(SEAL_SIZE, b"\0"))
+            fh.flush()
             os.fsync(fh.fileno())
         umask = os.umask(0)
         os.umask(umask)
@@ -142,6 +153,24 @@ def write_table_file(path, *, task, net: dict, plan: dict, tables: list, solver:
     return path.stat().st_size
 
 
+def _check_seal(path: Path) -> None:
+    """Refuse a file whose bytes changed since it was written, before libhdf5 sees it."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise TableError(f"{path}: cannot read ({exc.strerror})") from None
+    head = data[:SEAL_SIZE]
+    if not head.startswith(SEAL_MAGIC):
+        if data[:8] == b"\x89HDF\r\n\x1a\n":
+            raise TableError(f"{path}: an HDF5 file without a deca seal (not a deca table "
+                             f"file, or one of an older format): recompile")
+        raise TableError(f"{path}: not a deca table file")
+    stored = head[len(SEAL_MAGIC):len(SEAL_MAGIC) + 64]
+    if hashlib.sha256(data[SEAL_SIZE:]).hexdigest().encode() != stored:
+        raise TableError(f"{path}: damaged or changed since it was written (SHA-256 of the "
+                         f"file does not match its seal): recompile")
+
+
 def read_table_file(path, task_file=None) -> TableFile:
     """Load and verify a table file; with task_file, refuse one compiled from another task."""
     import h5py
@@ -149,6 +178,7 @@ def read_table_file(path, task_file=None) -> TableFile:
     path = Path(path)
     if not path.exists():
         raise TableError(f"{path}: no such file")
+    _check_seal(path)
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
