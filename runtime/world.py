@@ -28,10 +28,19 @@ outward normal matches the contact normal and that passes through the point. A p
 two vertices meet (corner on corner) takes every pair the contact model finds active there.
 Labels closer than MERGE collapse into one (a vertex at the seam of two convex pieces), and a
 label stays on for HOLD after its last arbiter so flush contacts do not chatter.
-Per-contact normal forces are the solver's accumulated normal impulses (jnAcc) / dt.
+Per-contact normal forces are the solver's accumulated normal impulses (jnAcc) / dt, read
+through runtime/pymunk_contacts.py (the one module touching pymunk's private structs).
+
+The robot. World.command(qdot) sets the velocity the robot's servo tracks; with
+servo_accel set (mm/s^2, runtime/robot.py sets it) the robot's actual velocity ramps toward
+it at that acceleration, in every physics substep -- a velocity servo in continuous time,
+whatever the rate at which commands arrive. servo_accel = inf (default) makes the command
+take effect at once (scripted motions in tests and the monitor benchmark).
 
 Settings (dt, slop, bias, iterations): see WorldSettings and the convergence test in
-tests/test_world.py; DESIGN.md has the measurements they start from.
+tests/test_world.py (chipmunk has no swept collision: the overlap per impact is about
+0.2-0.5 v dt, so dt = 2e-5 s keeps it below 0.02 mm up to 2 m/s; slop and bias are
+lengths and rates, and their defaults are wrong at the millimetre scale).
 """
 from __future__ import annotations
 
@@ -44,6 +53,8 @@ import pymunk
 from compiler.model import geometry
 from compiler.model.contact import ContactModel
 from compiler.task.records import Task
+
+from .pymunk_contacts import read_arbiter, shape_key
 
 _N = 1e-3            # N per pymunk force unit (kg mm / s^2)
 WORKPIECE, FIXTURE = 1, 2
@@ -104,7 +115,7 @@ class World:
         self.settings = s = settings
         self.dt = s.dt
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        self.servo_accel = math.inf        # mm/s^2 of the robot's velocity ramp (see above)
         self.model = ContactModel(task)
         self.wrist = wrist
         self._build_space()
@@ -171,7 +182,7 @@ class World:
                     surfs.append((poly.surface_labels[i], float(a[0]), float(a[1]),
                                   float(c[0]), float(c[1]),
                                   float(normals[i, 0]), float(normals[i, 1])))
-            (self._piece_w if kind == "w" else self._piece_f)[shape._shape] = (verts, surfs)
+            (self._piece_w if kind == "w" else self._piece_f)[shape_key(shape)] = (verts, surfs)
         self._labels = set(self.model.labels)
         self._memo: dict = {}
         scale = max(abs(c) for b in (self.task.workpiece, self.task.fixture)
@@ -200,7 +211,8 @@ class World:
             b.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(self.body)
         self.t = 0.0
-        self._qdot_cmd = (0.0, 0.0, 0.0)
+        self._qdot_cmd = (0.0, 0.0, 0.0)   # the robot's actual velocity
+        self._qdot_target = (0.0, 0.0, 0.0)
         self._rq = q0
         self._read_body()
         self._last_seen: dict = {}         # label -> t of last arbiter
@@ -216,13 +228,6 @@ class World:
         self._step_forces: dict = {}
         self._error = None
 
-    def sample_initial_pose(self) -> tuple:
-        """A pose drawn uniformly from the task's initial pose +- initial_uncertainty (seeded
-        by the World's seed). Note it may overlap the fixture when the nominal pose is in
-        contact; callers decide (e.g. lift it by the overlap, or reject)."""
-        q, u = self.task.initial_pose, self.task.initial_uncertainty
-        return tuple(float(q[i] + self.rng.uniform(-u[i], u[i])) for i in range(3))
-
     def place_robot(self, q):
         """Teleport the robot's grip to q (mm, mm, rad): for setting up a preload after
         reset(), never during a run (the wrist would see a step)."""
@@ -232,13 +237,38 @@ class World:
         self._rq = q
 
     def command(self, qdot):
-        """Robot velocity (mm/s, mm/s, rad/s) in frame a, held until the next command."""
+        """Robot velocity target (mm/s, mm/s, rad/s) in frame a, held until the next command;
+        reached at once, or at servo_accel (the rotation weighted by the lever)."""
         qdot = tuple(float(v) for v in qdot)
         if len(qdot) != 3 or not all(math.isfinite(v) for v in qdot):
             raise ValueError(f"command needs 3 finite numbers, got {qdot}")
+        self._qdot_target = qdot
+        if not math.isfinite(self.servo_accel):
+            self._set_robot_velocity(qdot)
+
+    @property
+    def robot_velocity(self) -> tuple:
+        """The robot's actual velocity (mm/s, mm/s, rad/s), which ramps toward the command."""
+        return self._qdot_cmd
+
+    def _set_robot_velocity(self, qdot):
         self._qdot_cmd = qdot
         self.robot.velocity = qdot[:2]
         self.robot.angular_velocity = qdot[2]
+
+    def _ramp(self, dt):
+        """One substep of the servo: move the velocity toward the target by at most
+        servo_accel * dt in the norm ||(vx, vy, l w)|| of the command's speed."""
+        cur, tgt = self._qdot_cmd, self._qdot_target
+        lev = self.task.lever
+        dx, dy, dw = tgt[0] - cur[0], tgt[1] - cur[1], (tgt[2] - cur[2]) * lev
+        norm = math.sqrt(dx * dx + dy * dy + dw * dw)
+        step = self.servo_accel * dt
+        if norm <= step:
+            self._set_robot_velocity(tgt)
+        else:
+            f = step / norm
+            self._set_robot_velocity((cur[0] + dx * f, cur[1] + dy * f, cur[2] + dw * f / lev))
 
     def step(self, duration: float):
         """Advance by duration (s), in substeps of dt (at least one)."""
@@ -316,6 +346,8 @@ class World:
         return fx, fy, mz
 
     def _substep(self, dt):
+        if self._qdot_cmd != self._qdot_target:
+            self._ramp(dt)
         b = self.body
         fx, fy, mz = self._wrist_wrench()
         gx, gy = self._g_off
@@ -336,22 +368,17 @@ class World:
         return fx, fy, mz
 
     def _post_solve(self, arbiter, space, data):
-        # Arbiters are transient: copy what is needed now, straight from chipmunk's struct
-        # (cpArbiter: shapes a, b; normal n from a to b; contacts with r1, r2 relative to
-        # each body's centre of gravity, and the accumulated impulses jnAcc, jtAcc).
+        # Arbiters are transient: copy what is needed now (runtime/pymunk_contacts.py).
         # Exceptions raised in a pymunk callback are swallowed: keep the first, re-raise it.
         try:
-            raw = arbiter._arbiter
-            if raw.a in self._piece_w:
-                wp, fp, sign = self._piece_w[raw.a], self._piece_f[raw.b], 1.0
+            ka, kb, nx, ny, pts = read_arbiter(arbiter)
+            if ka in self._piece_w:
+                wp, fp, sign = self._piece_w[ka], self._piece_f[kb], 1.0
+                cs = pts
             else:
-                wp, fp, sign = self._piece_w[raw.b], self._piece_f[raw.a], -1.0
-            cs = []
-            for i in range(raw.count):
-                c = raw.contacts[i]
-                rw, rf = (c.r1, c.r2) if sign > 0 else (c.r2, c.r1)
-                cs.append((rw.x, rw.y, rf.x, rf.y, c.jnAcc, c.jtAcc))
-            self._arb.append((sign * raw.n.x, sign * raw.n.y, wp, fp, cs))
+                wp, fp, sign = self._piece_w[kb], self._piece_f[ka], -1.0
+                cs = [(r2x, r2y, r1x, r1y, jn, jt) for r1x, r1y, r2x, r2y, jn, jt in pts]
+            self._arb.append((sign * nx, sign * ny, wp, fp, cs))
         except Exception as exc:  # pragma: no cover - surfaced by _substep
             self._error = self._error or exc
 

@@ -216,3 +216,63 @@ def test_an_isolated_state_is_a_dead_end(single):
     assert run.outcome.cause == "dead_end", run.outcome
     assert run.outcome.marking == {"b-6", "b-9", "c-9", "d-6"}
     assert 0.02 <= run.outcome.t < 0.1
+
+
+def test_private_contact_adapter_matches_pymunk_public_api(dual):
+    """runtime/pymunk_contacts.py reads chipmunk's arbiter struct (per-point impulses are
+    not public). At every arbiter of a sliding insertion its points must be pymunk's public
+    contact points and its impulses must sum to the public total impulse (up to the
+    arbiter's swap sign): a pymunk release that changes the struct fails here."""
+    from runtime.pymunk_contacts import read_arbiter
+    world = World(dual)
+    world.reset(dual.initial_pose)
+    checked, failures = [], []
+
+    def probe(arbiter, space, data):
+        world._post_solve(arbiter, space, data)
+        try:                                   # pymunk swallows a callback's exceptions
+            check(arbiter)
+        except AssertionError as exc:
+            failures.append(exc)
+
+    def check(arbiter):
+        ka, kb, nx, ny, pts = read_arbiter(arbiter)
+        cps = arbiter.contact_point_set
+        assert len(pts) == len(cps.points)
+        body_a = arbiter.shapes[0].body
+        for (r1x, r1y, r2x, r2y, _, _), cp in zip(pts, cps.points):
+            # r1/r2 are relative to chipmunk's body a / b centres of gravity, either order
+            ends = {(round(cp.point_a.x, 6), round(cp.point_a.y, 6)),
+                    (round(cp.point_b.x, 6), round(cp.point_b.y, 6))}
+            for body in (body_a, arbiter.shapes[1].body):
+                g = body.local_to_world(body.center_of_gravity)
+                for rx, ry in ((r1x, r1y), (r2x, r2y)):
+                    ends.discard((round(g.x + rx, 6), round(g.y + ry, 6)))
+            assert not ends, ends
+        sx = sum(nx * jn - ny * jt for *_, jn, jt in pts)
+        sy = sum(ny * jn + nx * jt for *_, jn, jt in pts)
+        total = arbiter.total_impulse
+        scale = 1e-9 * (1.0 + math.hypot(sx, sy))
+        assert (math.hypot(sx - total.x, sy - total.y) <= scale
+                or math.hypot(sx + total.x, sy + total.y) <= scale), (sx, sy, total)
+        checked.append(1)
+
+    world.space.on_collision(1, 2, post_solve=probe)
+    world.command((-60.0, 80.0, 0.0))          # toward the goal: lands on the top and slides
+    for _ in range(400):
+        world.step(1e-3)
+    assert not failures, failures[:3]
+    assert len(checked) > 1000
+
+
+def test_servo_ramps_the_robot_at_its_acceleration(single):
+    """With servo_accel set, a velocity step reaches the target after v / accel (to one
+    substep), the speed rising linearly in between."""
+    world = World(single)
+    world.servo_accel = 1.0e5                   # mm/s^2
+    world.reset(single.initial_pose)
+    world.command((200.0, 0.0, 0.0))            # 200 mm/s: 2 ms at 1e5 mm/s^2
+    world.step(1e-3)
+    assert world.robot_velocity[0] == pytest.approx(100.0, abs=world.dt * 1e5)
+    world.step(1.2e-3)
+    assert world.robot_velocity == pytest.approx((200.0, 0.0, 0.0))
