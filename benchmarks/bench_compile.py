@@ -26,7 +26,8 @@ sys.path.insert(0, str(ROOT))
 
 from compiler.compile import compile_task, control_for, table_of, write_result  # noqa: E402
 from compiler.synthesis.controls import row_vectors  # noqa: E402
-from compiler.synthesis.solve import ClarabelMaxMin, synthesize  # noqa: E402
+from compiler.synthesis.pipeline import synthesize  # noqa: E402
+from compiler.synthesis.reference import ClarabelMaxMin  # noqa: E402
 from compiler.task.load import load_task  # noqa: E402
 
 

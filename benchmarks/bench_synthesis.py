@@ -33,8 +33,9 @@ sys.path.insert(0, str(ROOT))
 
 from compiler.model.analysis import analyse  # noqa: E402
 from compiler.synthesis.controls import discrete_control, row_vectors  # noqa: E402
-from compiler.synthesis.solve import (ClarabelMaxMin, maxmin_exact, synthesize,  # noqa: E402
-                                synthesize_from_rows)
+from compiler.synthesis.maxmin import maxmin_exact  # noqa: E402
+from compiler.synthesis.pipeline import synthesize, synthesize_from_rows  # noqa: E402
+from compiler.synthesis.reference import ClarabelMaxMin  # noqa: E402
 from compiler.task.load import load_task  # noqa: E402
 
 TOL = 1e-9

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from compiler.synthesis.approach import default_touch_speed, speed_cap
 from compiler.model.contact import ContactModel
-from compiler.synthesis.progress import best_direction
+from compiler.synthesis.posture import best_direction
 from compiler.task.load import load_task
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"

@@ -16,7 +16,9 @@ import pytest
 from compiler.model.analysis import analyse
 from compiler.synthesis.controls import DISABLING, ENABLING, discrete_control, row_vectors
 from compiler.synthesis.paper_rows import LEVER, PRINTED, TABLE1, check, event_rows, printed_rows
-from compiler.synthesis.solve import TIGHT, ClarabelMaxMin, maxmin_exact, synthesize
+from compiler.synthesis.maxmin import maxmin_exact
+from compiler.synthesis.pipeline import synthesize
+from compiler.synthesis.reference import TIGHT, ClarabelMaxMin
 from compiler.task.load import load_task
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "single_peg.yaml"
@@ -65,8 +67,9 @@ def test_event3_conflict_reported_by_the_paper_is_not_in_the_printed_rows():
 
 
 def test_printed_solutions_against_printed_rows():
-    # (27) violates (23) (a1 q' = -0.042 at l = 1 cm, DESIGN.md; -0.028 at l = 3.16 cm) and
-    # (37) violates (36); (31) satisfies (28)-(29) but far from the max-min optimum.
+    # (27) violates (23) (a1 q' = -0.042 at l = 1 cm, see docs/paper_example.md; -0.028 at
+    # l = 3.16 cm) and (37) violates (36); (31) satisfies (28)-(29) but far from the
+    # max-min optimum.
     for lever, a1q in ((1.0, -0.0420), (LEVER, -0.0276)):
         _, aq, _, ok = check(1, PRINTED[1], lever)
         assert not ok[1] and aq[1] == pytest.approx(a1q, abs=5e-5)
@@ -140,9 +143,9 @@ def test_row_vectors_units(single_peg):
 
 def test_orientation_of_rows_for_pairs_behind_a_surface_line(single_peg):
     # In {1-e} with the peg's corner b inside the hole, b is 'behind' surface 5's line
-    # (h(b-5) < 0, no overlap). (18) as written then forbids b going deeper, and the
-    # max-min command of t18 lifts the peg (u_y < 0, y points down); reading the gain
-    # condition as d|h|/dt < 0 ("approach") lets it go down into the hole.
+    # (h(b-5) < 0, no overlap). (18) as written ("paper") then forbids b going deeper, and
+    # the max-min command of t18 lifts the peg (u_y < 0, y points down); the default
+    # "segment" rows (the distance to the surface *segment*) let it go down into the hole.
     task, an = single_peg
     src, dst = PATH[2], PATH[3]
     c = discrete_control(an.net, src, an.net.between(src, dst))
@@ -152,11 +155,14 @@ def test_orientation_of_rows_for_pairs_behind_a_surface_line(single_peg):
     assert len(deep) >= 3
     for q in deep[:5]:
         paper = synthesize(an.model, c, q, task.lever, orientation="paper", contacts="rows")
-        appr = synthesize(an.model, c, q, task.lever, orientation="approach", contacts="rows")
-        assert paper.feasible and appr.feasible
-        assert paper.u[1] < 0 < appr.u[1]
-        # rows of pairs in contact are unchanged; others flip with sign(h)
+        seg = synthesize(an.model, c, q, task.lever, orientation="segment", contacts="rows")
+        assert paper.feasible and seg.feasible
+        assert paper.u[1] < 0 < seg.u[1]
+        # rows of pairs in contact are unchanged; rows of pairs well behind their
+        # surface's line (h < -1 mm) point the other way
         hk = an.model.h(q[None], [an.model.index[r.pair] for r in c.rows])[0]
         for k, r in enumerate(c.rows):
-            same = r.pair in src or hk[k] >= 0
-            np.testing.assert_allclose(appr.G[k], paper.G[k] if same else -paper.G[k])
+            if r.pair in src:
+                np.testing.assert_allclose(seg.G[k], paper.G[k])
+            elif hk[k] < -1.0:
+                assert seg.G[k] @ paper.G[k] < 0

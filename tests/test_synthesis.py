@@ -20,8 +20,11 @@ from hypothesis import strategies as st
 
 from compiler.synthesis.controls import DISABLING, ENABLING, ControlRow, DiscreteControl
 from compiler.model.petri import Transition
-from compiler.synthesis.solve import (TIGHT, ZERO_T, BatchVelocity, ClarabelMaxMin, maxmin_exact,
-                                solve_rows, synthesize_from_rows)
+from compiler.synthesis.maxmin import maxmin_exact
+from compiler.synthesis.pipeline import solve_rows, synthesize_from_rows
+from compiler.synthesis.reference import TIGHT, ClarabelMaxMin
+from compiler.synthesis.results import BatchVelocity
+from compiler.synthesis.tolerances import ZERO_T
 
 DT = 1e-8
 DU = 1e-5
@@ -265,7 +268,7 @@ def test_batch_relaxation_matches_single():
 def test_conflict_filter_does_not_change_the_relaxation(monkeypatch):
     # the relaxation skips drop sets certified infeasible by a conflict (a row set whose
     # hull holds the origin); with the filter off every drop set is solved: same answers.
-    import compiler.synthesis.solve as S
+    import compiler.synthesis.relax as S
 
     rng = np.random.default_rng(11)
     c = _control([("te", "A")] + [(f"t{k}", f"M{k}") for k in range(1, 8)])
@@ -282,3 +285,26 @@ def test_conflict_filter_does_not_change_the_relaxation(monkeypatch):
     np.testing.assert_array_equal(on.dropped, off.dropped)
     np.testing.assert_allclose(on.t, off.t, atol=1e-12)
     assert on.feasible.all()
+
+
+# --- the time-to-event guard -----------------------------------------------------------
+def test_guard_sets_aside_the_bottom_face_of_a_sliding_peg():
+    """{b-5} -> {b-5, 1-e} at Table 1's pose: sliding b toward corner 1 brings the bottom face
+    f toward corner 1 exactly as fast; 1-f cannot close first, so the guard sets it aside."""
+    from pathlib import Path
+
+    from compiler.model.analysis import analyse
+    from compiler.synthesis.controls import discrete_control
+    from compiler.synthesis.pipeline import synthesize
+    from compiler.task.load import load_task
+    task = load_task(Path(__file__).resolve().parents[1] / "tasks" / "single_peg.yaml")
+    an = analyse(task)
+    src, dst = frozenset({"b-5"}), frozenset({"b-5", "1-e"})
+    c = discrete_control(an.net, src, an.net.between(src, dst))
+    q = np.array(task.initial_pose)
+    plain = synthesize(an.model, c, q, task.lever, objective="maxmin", guard=False)
+    guarded = synthesize(an.model, c, q, task.lever, objective="maxmin", guard=True)
+    assert guarded.feasible and guarded.dropped == ()
+    assert guarded.t > plain.t                 # the conservative row no longer binds
+    i = [r.pair for r in guarded.control.rows].index("1-f")
+    assert not np.any(guarded.G[i])            # set aside, not relaxed

@@ -36,7 +36,7 @@ import numpy as np
 from compiler.model.analysis import Analysis
 from compiler.synthesis.controls import discrete_control
 from compiler.plan.guarded import first_contacts, initial_box, sphere_directions
-from compiler.synthesis.solve import synthesize_batch
+from compiler.synthesis.pipeline import synthesize_batch
 
 GUARDED_STARTS, GUARDED_DIRECTIONS = 16, 160
 

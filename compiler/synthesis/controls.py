@@ -107,17 +107,16 @@ def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="segme
     Returns (A, G), both (N, m, 3): A[n, k] = a_k(q_n) (dimensionless in x and y, mm/rad
     in alpha), G[n, k] the unit row in u-space; the requirement is G[n, k] . u >= t.
 
-    orientation "paper" (default) is (17)-(19) as written. It assumes, as eq. (13) says,
-    that a pair not yet in contact has h > 0. A pair whose vertex lies behind the surface's
-    line, beyond the end of the surface segment, has h < 0 without overlap: that is how a
-    corner-on-corner contact such as {b-5, 1-e} is approached (at Table 1's pose
-    h(1-e) = -4.57 mm), and there (17) points the wrong way. orientation "approach" reads
-    "the distance must decrease" as d|h|/dt < 0: rows of pairs not in the current marking
-    are multiplied by sign(h(q)). Rows of pairs in contact (h = 0) are unchanged.
     orientation "segment" (the default, used by the compiler and the runtime) uses, for
     pairs not in the current marking, the gradient of the vertex's distance to the surface
     *segment* (ContactModel.segment_gradients): a_k itself while the vertex projects inside
     the segment, the gradient of the distance to the nearest end beyond it.
+    orientation "paper" is eq. (17)-(19) on h as printed, a_k = dh_k/dq for every row: for
+    the paper-example checks only (tests/test_paper_example.py, paper_rows.py). It assumes,
+    as eq. (13) says, that a pair not yet in contact has h > 0; a pair whose vertex lies
+    behind the surface's line, beyond the end of the surface segment, has h < 0 without
+    overlap -- that is how a corner-on-corner contact such as {b-5, 1-e} is approached (at
+    Table 1's pose h(1-e) = -4.57 mm) -- and there (17) points the wrong way.
     """
     Q = np.atleast_2d(np.asarray(Q, float))
     idx = [model.index[r.pair] for r in control.rows]
@@ -130,12 +129,8 @@ def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="segme
             _, grad = model.segment_gradients(Q, which=idx)
             A = np.where(apart[None, :, None], grad, A)
         G = normalise_rows(A, signs, lever)
-    elif orientation == "approach":
-        apart = np.array([r.pair not in control.marking for r in control.rows])
-        flip = np.where(apart[None, :] & (ev["h"] < 0), -1.0, 1.0)       # (N, m)
-        G = normalise_rows(A * flip[..., None], signs, lever)
     elif orientation == "paper":
         G = normalise_rows(A, signs, lever)
     else:
-        raise ValueError(f"unknown orientation {orientation!r} (use 'paper' or 'approach')")
+        raise ValueError(f"unknown orientation {orientation!r} (use 'segment' or 'paper')")
     return A, G

@@ -71,7 +71,7 @@ def check(event, u, lever=LEVER, drop=()):
 
 
 def _report(lever):
-    from compiler.synthesis.solve import maxmin_exact
+    from compiler.synthesis.maxmin import maxmin_exact
 
     lines = [f"l = {lever:.4f} cm", "",
              "| event | eq. | row | printed: a q-dot | printed: g.u | ours: a q-dot | ours: g.u |",

@@ -17,7 +17,7 @@ import numpy as np
 
 from compiler.synthesis.approach import STORED_CAP, speed_cap
 from compiler.synthesis.controls import DiscreteControl
-from compiler.synthesis.solve import synthesize_batch
+from compiler.synthesis.pipeline import synthesize_batch
 
 JUMP_DEG = 20.0
 

@@ -1,0 +1,196 @@
+"""Relaxation: which disabling rows to give up when no command satisfies them all.
+
+The paper drops inequality (35) in §4.2 and t11 in §5.1 by hand. Here, when the full set
+is infeasible (t* <= tol), drop the fewest *disabling* rows (never the enabling row) that
+make it strictly feasible; among drops of equal size prefer those whose dropped transitions
+all lead to `recoverable` markings (fewest non-recoverable first), then the largest margin
+t. The dropped transitions are no longer guaranteed not to fire.
+
+What is returned when no direction is strictly feasible:
+* the enabling row is a zero vector (a_i W^-1 = 0: q-dot has no first-order effect on the
+  pair to change): nothing can enable the transition; u = q-dot = 0, t = 0,
+  feasible = False, dropped = () -- dropping rows cannot help ("dead");
+* a disabling row is a zero vector: the first-order test cannot guarantee that transition
+  either way; it is reported as dropped (not guaranteed) and left out of the max-min
+  ("forced");
+* otherwise the enabling row alone is always strictly feasible (u = g_enabling, t = 1), so
+  relaxation always ends with feasible = True.
+
+Two implementations of the same rule: relax_batch (vectorised over instances, exact
+solver, with the conflict filter below) for the tables, and relax_one (one instance, any
+max-min solver) for the online backends.
+"""
+from __future__ import annotations
+
+import functools
+import itertools
+
+import numpy as np
+
+from compiler.synthesis.controls import ENABLING, ZERO_ROW
+from compiler.synthesis.maxmin import _solve_block, _supports, _table
+from compiler.synthesis.tolerances import CERT, DEGEN_AREA, FOOT_IN, SLACK
+
+
+def prepare(control, G, recoverable):
+    """Validity, forced drops (zero disabling rows), dead instances (zero enabling row) and
+    the non-recoverable flag of each row, for G (N, m, 3)."""
+    norms = np.linalg.norm(G, axis=-1)
+    zero = norms <= ZERO_ROW
+    dead = zero[:, 0]
+    forced = zero.copy()
+    forced[:, 0] = False
+    valid = ~zero
+    nonrec = np.array([r.kind != ENABLING and r.target not in recoverable
+                       for r in control.rows], bool)
+    return valid, forced, dead, np.broadcast_to(nonrec, G.shape[:2])
+
+
+def _drop_sets(m: int, k: int):
+    """Every set of k disabling rows (indices 1..m-1), as a (D, k) array."""
+    return np.array(list(itertools.combinations(range(1, m), k)), dtype=np.intp).reshape(-1, k)
+
+
+@functools.lru_cache(maxsize=None)
+def _conflict_index(m: int):
+    """Pairs, triples and quadruples of m rows, with their row bitmasks."""
+    sets = [c for k in (2, 3, 4) for c in itertools.combinations(range(m), k)]
+    masks = np.array([sum(1 << r for r in c) for c in sets], dtype=np.int64)
+    trip = {c: i for i, c in enumerate(itertools.combinations(range(m), 3))}
+    return sets, masks, trip
+
+
+def _conflicts(G, valid):
+    """Row sets that certify infeasibility: 0 lies in (or within CERT of) their hull.
+
+    A drop set that keeps every row of some conflict leaves t* <= CERT + rounding < tol, so
+    the relaxation need not solve it. Conflicts: segments and triangles at distance
+    <= CERT from the origin with the foot inside (to FOOT_IN), computed in coordinates, and
+    tetrahedra whose four barycentric signs agree (0 strictly inside, or within rounding
+    of a face -- then t* is at rounding level too). Returns (masks (F,) int64, conf (n, F)).
+    """
+    n, m, _ = G.shape
+    sets, masks, trip = _conflict_index(m)
+    if m < 2:
+        return masks, np.zeros((n, 0), bool)
+    pairs = list(itertools.combinations(range(m), 2))
+    i2, j2 = (np.array(v) for v in zip(*pairs))
+    X = np.cross(G[:, i2], G[:, j2])                                 # (n, C2, 3)
+    d = G[:, j2] - G[:, i2]
+    dd = np.einsum("npd,npd->np", d, d)
+    with np.errstate(all="ignore"):
+        lam = -np.einsum("npd,npd->np", G[:, i2], d) / dd
+        dist_e = np.sqrt(np.einsum("npd,npd->np", X, X) / dd)
+    conf_e = (dd > 0) & (lam >= -FOOT_IN) & (lam <= 1 + FOOT_IN) & (dist_e <= CERT)
+    parts = [conf_e]
+    if m >= 3:
+        triples = list(itertools.combinations(range(m), 3))
+        i3, j3, k3 = (np.array(v) for v in zip(*triples))
+        pidx = {p: q for q, p in enumerate(pairs)}
+        x_jk = X[:, [pidx[(j, k)] for _, j, k in triples]]
+        x_ik = X[:, [pidx[(i, k)] for i, _, k in triples]]
+        x_ij = X[:, [pidx[(i, j)] for i, j, _ in triples]]
+        nrm = x_ij + x_jk - x_ik                                     # (g_j-g_i) x (g_k-g_i)
+        nn = np.einsum("ntd,ntd->nt", nrm, nrm)
+        det = np.einsum("ntd,ntd->nt", G[:, i3], x_jk)                # [g_i, g_j, g_k]
+        with np.errstate(all="ignore"):
+            li = np.einsum("ntd,ntd->nt", nrm, x_jk) / nn
+            lj = -np.einsum("ntd,ntd->nt", nrm, x_ik) / nn
+            lk = np.einsum("ntd,ntd->nt", nrm, x_ij) / nn
+            dist_t = np.abs(det) / np.sqrt(nn)
+        conf_t = ((nn > DEGEN_AREA) & (li >= -FOOT_IN) & (lj >= -FOOT_IN) & (lk >= -FOOT_IN)
+                  & (dist_t <= CERT))
+        parts.append(conf_t)
+        if m >= 4:
+            quads = list(itertools.combinations(range(m), 4))
+            sg = []
+            for drop, sign in ((0, 1), (1, -1), (2, 1), (3, -1)):
+                cols = [trip[tuple(q[r] for r in range(4) if r != drop)] for q in quads]
+                sg.append(sign * det[:, cols])
+            sg = np.stack(sg)                                        # (4, n, C4)
+            conf_q = (sg > 0).all(0) | (sg < 0).all(0)
+            parts.append(conf_q)
+    conf = np.concatenate(parts, axis=1)
+    if valid is not None and not valid.all():
+        bad_rows = (~valid).astype(np.int64) @ (1 << np.arange(m, dtype=np.int64))
+        conf &= (masks[None, :] & bad_rows[:, None]) == 0
+    return masks, conf
+
+
+def relax_batch(G, valid, nonrec, tol):
+    """Fewest dropped disabling rows, then fewest non-recoverable, then largest t (exact)."""
+    n, m, _ = G.shape
+    sup = _supports(m)
+    tab = _table(G, valid, sup)
+    tab_slack = _table(G, valid, sup, slack=SLACK)
+    masks, conf = _conflicts(G, valid)
+    best_t = np.zeros(n)
+    best_u = np.zeros((n, 3))
+    best_drop = np.zeros((n, m), bool)
+    open_ = np.ones(n, bool)
+    for k in range(1, m):
+        if not open_.any():
+            break
+        idx = np.flatnonzero(open_)
+        Gs, vs = G[idx], valid[idx]
+        tabs = tuple(None if a is None else a[:, idx] for a in tab)
+        tabs_slack = tuple(None if a is None else a[:, idx] for a in tab_slack)
+        key_best = np.full(len(idx), np.inf)       # nonrec count, ties by -t
+        t_k = np.zeros(len(idx))
+        u_k = np.zeros((len(idx), 3))
+        d_k = np.zeros((len(idx), m), bool)
+        conf_s = conf[idx]
+        for D in _drop_sets(m, k):
+            # certified infeasible: some conflict keeps all its rows
+            bD = int(sum(1 << int(r) for r in D))
+            live = (masks & bD) == 0
+            todo = ~(conf_s[:, live].any(axis=1))
+            if not todo.any():
+                continue
+            ti = np.flatnonzero(todo)
+            allowed = ~sup["member"][:, D].any(axis=1)
+            vD = vs[ti].copy()
+            vD[:, D] = False
+            t = np.zeros(len(idx))
+            u = np.zeros((len(idx), 3))
+            t[ti], u[ti] = _solve_block(Gs[ti], vD, tuple(None if a is None else a[:, ti]
+                                                          for a in tabs), sup, allowed,
+                                        tuple(None if a is None else a[:, ti]
+                                              for a in tabs_slack))
+            ok = t > tol
+            key = nonrec[idx][:, D].sum(axis=1) - t / 4.0    # t <= 1, so counts dominate
+            take = ok & (key < key_best)
+            key_best[take], t_k[take], u_k[take] = key[take], t[take], u[take]
+            if take.any():
+                mask = np.zeros(m, bool)
+                mask[D] = True
+                d_k[take] = mask
+        done = np.isfinite(key_best)
+        gi = idx[done]
+        best_t[gi], best_u[gi], best_drop[gi] = t_k[done], u_k[done], d_k[done]
+        open_[gi] = False
+    return best_t, best_u, best_drop
+
+
+def relax_one(solve, G, valid, nonrec, tol):
+    """The same rule for one instance, every sub-problem solved by `solve`.
+
+    solve(G (k, 3)) -> (t, u) is any max-min solver; G (m, 3), valid and nonrec (m,) bool.
+    Returns (t, u, D): D the tuple of dropped row indices (empty, t = 0 when nothing works).
+    Ties in the key (non-recoverable count, -t) go to the first drop set in
+    itertools.combinations order, as in relax_batch.
+    """
+    m = len(G)
+    for k in range(1, m):
+        best = None
+        for D in itertools.combinations(range(1, m), k):
+            keep = valid.copy()
+            keep[list(D)] = False
+            t, u = solve(G[keep])
+            if t > tol:
+                key = (int(nonrec[list(D)].sum()), -t)
+                if best is None or key < best[0]:
+                    best = (key, t, u, D)
+        if best is not None:
+            return best[1], best[2], best[3]
+    return 0.0, np.zeros(3), ()
