@@ -6,86 +6,130 @@ from pathlib import Path
 from compiler.task.records import marking_label
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot with the file-only Agg backend (no display needed); the one place
+    deca imports matplotlib (runtime/figures.py draws with it too)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
 
 
-def write_graph(an, path) -> None:
-    """The reachability graph as .dot, .png or .svg (markings layered by contact count)."""
+PLAN = "#c0392b"          # the planned trajectory
+INITIAL, GOAL, DEAD, OTHER = "#cfe0f7", "#c9eac9", "#f3d6d6", "#f4f4f4"
+
+
+def _layout(graph):
+    """Columns by number of contacts, each column ordered by its neighbours' rows in the
+    column before (fewer crossings); positions (x, y) with y downwards in [0, 1]."""
+    layers: dict = {}
+    for m in graph.nodes:
+        layers.setdefault(len(m), []).append(m)
+    pos, rank = {}, {}
+    for x in sorted(layers):
+        col = sorted(layers[x], key=lambda m: sorted(m))
+        def bary(m):
+            r = [rank[n] for n in (*graph.predecessors(m), *graph.successors(m)) if n in rank
+                 and len(n) < len(m)]
+            return sum(r) / len(r) if r else 0.5
+        col.sort(key=bary)
+        for k, m in enumerate(col):
+            rank[m] = (k + 0.5) / len(col)
+            pos[m] = (float(x), rank[m])
+    return pos, max(len(c) for c in layers.values())
+
+
+def write_graph(an, path, trajectory=()) -> None:
+    """The reachability graph as .dot, .png, .svg or .pdf.
+
+    One box per reachable contact state, in columns by number of contacts; an arrow per
+    transition, labelled with its name. The initial state is blue, the goal green, dead ends
+    (no path to the goal) red; `trajectory` (markings, e.g. a table file's plan) is drawn
+    bold in red, its states numbered 0, 1, 2, ... as in the paper's section 5.
+    """
+    import networkx as nx
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     order = an.order()
     graph = an.graph
     goal = an.task.goal_marking
+    traj = [frozenset(m) for m in trajectory]
+    number = {m: k for k, m in enumerate(traj)}
+    plan_edges = set(zip(traj, traj[1:]))
+    dead = ({m for m in graph.nodes if not nx.has_path(graph, m, goal)}
+            if goal in graph else set(graph.nodes))
+
+    def fill(m):
+        return (GOAL if m == goal else INITIAL if m == an.initial else
+                DEAD if m in dead else OTHER)
+
+    def label(m, sep=None):
+        text = marking_label(m, order)          # the one spelling: {a-10, 2-e}, null
+        return f"{number[m]}: {text}" if m in number else text
+
     if path.suffix == ".dot":
         lines = ["digraph reachability {", "  rankdir=LR;", "  node [shape=box, fontsize=10];"]
         ids = {m: f"m{i}" for i, m in enumerate(graph.nodes)}
         for m, i in ids.items():
-            style = ', style=filled, fillcolor="#cde8cd"' if m == goal else (
-                ', style=filled, fillcolor="#dde6f5"' if m == an.initial else "")
-            lines.append(f'  {i} [label="{marking_label(m, order)}"{style}];')
+            bold = f', color="{PLAN}", penwidth=2' if m in number else ""
+            lines.append(f'  {i} [label="{label(m)}", style=filled, '
+                         f'fillcolor="{fill(m)}"{bold}];')
         for a, b, data in graph.edges(data=True):
-            lines.append(f'  {ids[a]} -> {ids[b]} [label="{data["transition"]}", fontsize=8];')
+            bold = f', color="{PLAN}", penwidth=2' if (a, b) in plan_edges else ""
+            lines.append(f'  {ids[a]} -> {ids[b]} [label="{data["transition"]}", '
+                         f'fontsize=8{bold}];')
         lines.append("}")
         path.write_text("\n".join(lines) + "\n")
         return
     if path.suffix not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--graph {path}: use a .png, .svg, .pdf or .dot file name")
-    import networkx as nx
-    plt = _plt()
-    for m in graph.nodes:
-        graph.nodes[m]["layer"] = len(m)
-    pos = nx.multipartite_layout(graph, subset_key="layer")
-    fig, ax = plt.subplots(figsize=(max(8, 0.9 * graph.number_of_nodes() ** 0.8), 7))
-    colors = ["#7fbf7f" if m == goal else "#8fb3e6" if m == an.initial else "#e8e8e8"
-              for m in graph.nodes]
-    nx.draw_networkx_edges(graph, pos, ax=ax, arrows=True, arrowsize=8, width=0.6,
-                           edge_color="#999999", connectionstyle="arc3,rad=0.08")
-    nx.draw_networkx_nodes(graph, pos, ax=ax, node_color=colors, node_size=900,
-                           edgecolors="#555555", linewidths=0.5)
-    nx.draw_networkx_labels(graph, pos, ax=ax, font_size=6,
-                            labels={m: marking_label(m, order).strip("{}").replace(", ", "\n")
-                                    or "null" for m in graph.nodes})
-    ax.set_title(f"{an.task.name}: reachable contact states (columns: number of contacts; "
-                 f"blue initial, green goal)", fontsize=9)
+    plt = pyplot()
+    pos, tallest = _layout(graph)
+    ncol = len({x for x, _ in pos.values()})
+    fig, ax = plt.subplots(figsize=(max(8.0, 3.2 * ncol), max(5.0, 0.62 * tallest + 1.6)))
+    ax.set_xlim(-0.5, ncol - 0.5)
+    ax.set_ylim(1.0 + 0.5 / tallest, -0.9 / tallest)
     ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-
-
-def write_scene(task, model, path, poses=(), title=None) -> None:
-    """The fixture and the workpiece at some poses (internal units), in the task's units."""
-    import numpy as np
-
-    from compiler.model.geometry import transform
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    plt = _plt()
-    s = 1.0 / task.units.mm
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for poly in task.fixture.polygons:
-        pts = np.array(poly.vertices) * s
-        ax.fill(pts[:, 0], pts[:, 1], color="#c9c9c9", ec="#444444", lw=0.8)
-        for (x, y), lab in zip(pts, poly.vertex_labels):
-            ax.annotate(lab, (x, y), fontsize=7, color="#333333")
-    for k, q in enumerate(poses):
-        for poly in task.workpiece.polygons:
-            pts = transform(np.array(poly.vertices), np.asarray(q, float)) * s
-            ax.fill(pts[:, 0], pts[:, 1], alpha=0.35 if k else 0.6, color="#3b78c4",
-                    ec="#1d3f6e", lw=0.8)
-            if k == 0:
-                for (x, y), lab in zip(pts, poly.vertex_labels):
-                    ax.annotate(lab, (x, y), fontsize=7, color="#1d3f6e")
-    ax.set_aspect("equal")
-    if task.y_axis_down:
-        ax.invert_yaxis()
-    ax.set_xlabel(f"x [{task.units.length}]")
-    ax.set_ylabel(f"y [{task.units.length}]" + (" (down)" if task.y_axis_down else ""))
-    if title:
-        ax.set_title(title, fontsize=9)
+    boxes = {}
+    for m, (x, y) in pos.items():
+        on = m in number
+        boxes[m] = ax.text(x, y, label(m), ha="center", va="center", zorder=3,
+                           fontsize=7 if on else 6.5, fontweight="bold" if on else "normal",
+                           bbox=dict(boxstyle="round,pad=0.3", fc=fill(m),
+                                     ec=PLAN if on else "#777777", lw=1.6 if on else 0.6))
+    fig.canvas.draw()                                  # box sizes, for clipping the arrows
+    to_px, to_data = ax.transData.transform, ax.transData.inverted().transform
+    rad = 0.15
+    for a, b, data in graph.edges(data=True):
+        on = (a, b) in plan_edges
+        ax.annotate("", xy=pos[b], xytext=pos[a], zorder=4 if on else 1,
+                    arrowprops=dict(arrowstyle="-|>", mutation_scale=11 if on else 8,
+                                    color=PLAN if on else "#8a8a8a", lw=1.8 if on else 0.6,
+                                    patchA=boxes[a], patchB=boxes[b], shrinkA=1, shrinkB=1,
+                                    connectionstyle=f"arc3,rad={rad}"))
+        (x1, y1), (x2, y2) = to_px(pos[a]), to_px(pos[b])     # arc3's midpoint, in pixels
+        mid = to_data((0.5 * (x1 + x2) + 0.5 * rad * (y2 - y1),
+                       0.5 * (y1 + y2) - 0.5 * rad * (x2 - x1)))
+        ax.text(*mid, data["transition"], fontsize=6.5 if on else 5, ha="center", va="center",
+                color=PLAN if on else "#555555", zorder=5 if on else 2,
+                fontweight="bold" if on else "normal",
+                bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.85))
+    for x in range(ncol):
+        ax.text(x, -0.55 / tallest, f"{x} contact{'s' if x != 1 else ''}", ha="center",
+                fontsize=8, color="#444444")
+    handles = [plt.Rectangle((0, 0), 1, 1, fc=c, ec="#777777", lw=0.6)
+               for c in (INITIAL, GOAL, DEAD)]
+    names = ["initial", "goal", "dead end (goal unreachable)"]
+    if traj:
+        handles.append(plt.Line2D([], [], color=PLAN, lw=1.8))
+        names.append("planned trajectory (states numbered)")
+    ax.legend(handles, names, fontsize=7, loc="lower center", ncol=len(names),
+              bbox_to_anchor=(0.5, -0.04), frameon=False)
+    ax.set_title(f"{an.task.name}: {graph.number_of_nodes()} reachable contact states, "
+                 f"{graph.number_of_edges()} transitions (arrows)"
+                 + ("" if traj else "; compile and inspect the table file to see the plan"),
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=150)
     plt.close(fig)

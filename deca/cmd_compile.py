@@ -6,19 +6,24 @@ from pathlib import Path
 
 from compiler.compile import compile_task, write_result
 from compiler.errors import DecaError
-from compiler.task.records import marking_list
-from compiler.task.load import load_task
+from compiler.task.records import marking_label, marking_list
 
 from . import jobs
-from .cli import emit_json
+from .cli import TABLE_TERMS, TERMS, emit_json, load_task_file
+from .outputs import check_output
 from .progress import bar
 
 HELP = "compile a task file into its event plan, contingency policy and velocity tables"
+EPILOG = (TABLE_TERMS + "\n" + TERMS + "\npartial results: finished table blocks are kept "
+          "in OUTPUT.partial/ beside the output until it is written; run the same command "
+          "again after an interruption and only the missing blocks are computed.")
 
 
 def add_arguments(p):
     p.add_argument("task", help="task file (YAML)")
-    p.add_argument("-o", "--output", metavar="FILE", help="table file to write (default tables/NAME.h5)")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="table file to write, .h5 (default tables/NAME.h5); its partial "
+                   "results are kept in FILE.partial/ until it is written")
     p.add_argument("--grid", metavar="N", help="grid nodes per axis, N or NX,NY,NA (default: the task file's compile.grid)")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="processes for the tables (default 1)")
     jobs.add_arguments(p, "table blocks")
@@ -43,8 +48,13 @@ def run(args) -> int:
     grid = _grid(args.grid)
     if args.workers < 1:
         raise DecaError("--workers must be at least 1")
-    task = load_task(args.task)                      # validate before any work
+    task = load_task_file(args.task)                 # validate before any work
     out = Path(args.output) if args.output else Path("tables") / f"{task.name}.h5"
+    check_output(out, (".h5", ".hdf5"), "-o", make_parents=True)   # and the output
+    partial = out.with_name(out.name + ".partial")  # beside the output, nowhere else
+    if partial.exists() and not partial.is_dir():
+        raise DecaError(f"-o {out}: {partial} (kept partial results) is a file, not a "
+                        f"folder; remove it")
     t0 = time.perf_counter()
     bars = {}
 
@@ -58,7 +68,6 @@ def run(args) -> int:
         b.n = done
         b.refresh()
 
-    partial = out.with_name(out.name + ".partial")
     journal = jobs.journal(partial, args.fresh)
     noted = []
 
@@ -125,21 +134,30 @@ def compile_report(result, out, size, seconds) -> dict:
 
 
 def _label(m, order):
-    return ",".join(marking_list(m, order)) or "null"
+    return ",".join(marking_list(m, order)) or "null"       # JSON keys (docs/json.md)
+
+
+def _state(pairs) -> str:
+    """A JSON marking (pair list, place order) as the one spelling of the text output."""
+    return marking_label(pairs, list(pairs))
 
 
 def _print_text(r) -> None:
     print(f"compiled {r['task']} -> {r['file']}  ({r['bytes'] / 1e6:.2f} MB, {r['seconds']:.1f} s)")
     print(f"contact states: {r['markings']} realizable, {r['reachable']} reachable; "
           f"{r['transitions']} transitions")
-    traj = " -> ".join(("{" + ", ".join(m) + "}") if m else "null" for m in r["trajectory"])
+    traj = " -> ".join(_state(m) for m in r["trajectory"])
     print(f"optimal event trajectory ({', '.join(r['trajectory_transitions'])}):\n  {traj}")
-    print(f"contingency policy: {len(r['policy'])} markings; goal unreachable from "
-          f"{len(r['dead_ends'])}")
-    print(f"\n  {'from':<28} {'next':<6} {'grid':<10} {'feasible':>8} {'relaxed':>8}  dropped")
+    dead = len(r["dead_ends"])
+    print(f"contingency policy: a next transition for {len(r['policy'])} contact states; "
+          + (f"{dead} dead end{'s' if dead != 1 else ''} (reachable states from which the "
+             f"goal cannot be reached)" if dead else "no dead ends"))
+    print(f"\nvelocity tables (feasible: share of grid nodes with a command that enables the "
+          f"transition and disables every other; relaxed: share where some were given up, "
+          f"listed under dropped; see deca compile --help):")
+    print(f"  {'from':<28} {'next':<6} {'grid':<10} {'feasible':>8} {'relaxed':>8}  dropped")
     for t in r["tables"]:
-        frm = ",".join(t["from"]) or "null"
-        print(f"  {frm:<28} {t['transition']:<6} {'x'.join(map(str, t['grid'])):<10} "
+        print(f"  {_state(t['from']):<28} {t['transition']:<6} {'x'.join(map(str, t['grid'])):<10} "
               f"{t['feasible_fraction']:>8.3f} {t['relaxed_fraction']:>8.3f}  "
               f"{', '.join(t['dropped']) or '-'}")
     a = r["accuracy_deg"]

@@ -1,34 +1,49 @@
 """deca inspect TASK.yaml: places, transitions (as the paper's Table 3), reachable markings."""
 from __future__ import annotations
 
+from compiler.errors import DecaError
 from compiler.model.analysis import analyse, inspect_report
-from compiler.task.load import load_task
+from compiler.task.records import marking_label
 
-from .cli import emit_json
+from .cli import TABLE_TERMS, TERMS, emit_json, load_task_file
+from .outputs import FIGURE, check_output
 from .progress import bar, callback
 
 HELP = ("show a task's contact pairs, transitions and reachable contact states, or verify "
         "and summarise a table file")
+EPILOG = (TERMS + "\ntransitions: tN gains or loses one contact pair (the paper's Table 3).\n"
+          "reachable: contact states the net can reach from the initial state.\n"
+          "--graph: the reachability graph, one box per reachable state (columns: number of "
+          "contacts), arrows labelled with transitions, the planned trajectory in bold "
+          "(planning takes a few seconds more).\n" + TABLE_TERMS)
+GRAPH = (*FIGURE, ".dot")
 
 
 def add_arguments(p):
     p.add_argument("task", help="task file (YAML) or table file (.h5)")
     p.add_argument("--task", dest="against", metavar="TASK.yaml",
                    help="with a table file: refuse it unless it was compiled from this task file")
-    p.add_argument("--graph", metavar="FILE", help="draw the reachability graph (.png, .svg, .pdf or .dot)")
+    p.add_argument("--graph", metavar="FILE", help="draw the reachability graph (.png, .svg, "
+                   ".pdf or .dot); from a table file, with its planned trajectory")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
 
 
 def run(args) -> int:
+    if args.graph:
+        check_output(args.graph, GRAPH, "--graph")      # before any work (deca/outputs.py)
     if args.task.endswith((".h5", ".hdf5")):
         return _inspect_table(args)
-    task = load_task(args.task)
+    if args.against:
+        raise DecaError(f"--task {args.against}: only with a table file (.h5), to check it "
+                        f"was compiled from that task")
+    task = load_task_file(args.task)
     with bar(1, "contact states", enabled=not args.json) as pbar:
         an = analyse(task, progress=callback(pbar))
     report = inspect_report(an)
     if args.graph:
         from compiler.draw import write_graph
-        write_graph(an, args.graph)
+        from compiler.plan.planner import plan
+        write_graph(an, args.graph, trajectory=plan(an).trajectory)   # the plan, drawn bold
     if args.json:
         emit_json(report)
         return 0
@@ -37,7 +52,8 @@ def run(args) -> int:
 
 
 def _fmt(pairs):
-    return "(" + ") (".join(pairs) + ")" if pairs else "no contact"
+    """A JSON marking (pairs in place order) in the one spelling of the text output."""
+    return marking_label(pairs, list(pairs))
 
 
 def _print_text(r, graph_file) -> None:
@@ -53,6 +69,10 @@ def _print_text(r, graph_file) -> None:
         q = ", ".join(f"{v:.4g}" for v in m["q"]) if m["q"] else "-"
         print(f"  {_fmt(m['pairs']):<40} e.g. q = ({q})")
     print(f"\ngoal {_fmt(r['goal'])}: " + ("reachable" if r["goal_reachable"] else "NOT reachable"))
+    dead = r.get("unreachable_goal_from") or []
+    if dead:
+        print(f"dead ends (reachable states from which the goal cannot be reached): "
+              + ", ".join(_fmt(m) for m in dead))
     listed = r["listed"]
     if listed["places"]:
         bad = [p["label"] for p in listed["places"] if not p["realizable"]]
@@ -93,6 +113,8 @@ def _inspect_table(args) -> int:
     from compiler.tables.tablefile import read_table_file
     tf = read_table_file(args.task, task_file=args.against)
     r = table_report(tf)
+    if args.graph:
+        _table_graph(tf, args.graph, quiet=args.json)
     if args.json:
         emit_json(r)
         return 0
@@ -103,10 +125,23 @@ def _inspect_table(args) -> int:
     print("checksums verified: chunk Fletcher-32 and content SHA-256 " + r["content_sha256"][:16] + "...")
     if args.against:
         print(f"compiled from {args.against}: yes")
-    traj = " -> ".join(("{" + ", ".join(m) + "}") if m else "null" for m in r["trajectory"])
+    traj = " -> ".join(_fmt(m) for m in r["trajectory"])
     print(f"trajectory ({', '.join(r['transitions'])}): {traj}")
-    print(f"policy: {len(r['policy'])} markings; tables: {len(r['tables'])}")
+    print(f"policy: a next transition for {len(r['policy'])} contact states; "
+          f"{len(r['dead_ends'])} dead ends; tables: {len(r['tables'])}")
+    order = tf.net.pairs
     for t in r["tables"]:
-        print(f"  {(', '.join(t['from']) or 'null'):<28} {t['transition']:<6} "
+        print(f"  {marking_label(t['from'], order):<28} {t['transition']:<6} "
               f"{'x'.join(map(str, t['grid']))}  feasible {t['feasible_fraction']:.3f}")
+    if args.graph:
+        print(f"reachability graph written to {args.graph}")
     return 0
+
+
+def _table_graph(tf, path, quiet=False) -> None:
+    """The reachability graph of the task embedded in a table file, its plan drawn bold."""
+    from compiler.draw import write_graph
+    task = tf.task()
+    with bar(1, "contact states", enabled=not quiet) as pbar:
+        an = analyse(task, progress=callback(pbar))
+    write_graph(an, path, trajectory=[frozenset(m) for m in tf.plan["trajectory"]])

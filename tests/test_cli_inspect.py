@@ -102,4 +102,30 @@ def test_graph_image_written(tmp_path, suffix, magic):
     assert code == 0, err
     assert out.read_bytes().startswith(magic)
     assert f"reachability graph written to {out}" in stdout
-    assert "transitions (" in stdout and "goal (b-6) (1-e): reachable" in stdout
+    assert "transitions (" in stdout and "goal {b-6, 1-e}: reachable" in stdout
+
+
+def test_table_graph_draws_the_plan(dual_table_8, tmp_path):
+    """--graph on a table file is not ignored: the embedded task's net, its plan in bold."""
+    dot = tmp_path / "net.dot"
+    code, stdout, err = _run(["inspect", dual_table_8, "--graph", str(dot)])
+    assert code == 0, err
+    text = dot.read_text()
+    assert text.count("penwidth=2") >= 2 and 'label="0: null"' in text
+    assert f"reachability graph written to {dot}" in stdout
+
+
+def test_one_spelling_of_states(dual_table_8):
+    """Text output spells a state as marking_label does: {a-10, 2-e}, pairs in place order."""
+    code, stdout, _ = _run(["inspect", dual_table_8])
+    assert code == 0 and "{a-10, 2-e}" in stdout and "2-e, a-10" not in stdout
+    code, stdout, _ = _run(["inspect", str(TASKS / "dual_peg.yaml")])
+    assert code == 0 and "{a-10, 2-e}" in stdout and "(a-10) (2-e)" not in stdout
+
+
+@pytest.mark.parametrize("graph", ["/proc/net.png", "DIR", "DIR/none/net.png", "DIR/net.txt"])
+def test_graph_refused_before_work(tmp_path, graph):
+    code, stdout, err = _run(["inspect", str(TASKS / "dual_peg.yaml"), "--graph",
+                              graph.replace("DIR", str(tmp_path))])
+    assert code == 2 and stdout == "" and err.count("\n") == 1
+    assert err.startswith("deca inspect: error: --graph") and list(tmp_path.iterdir()) == []

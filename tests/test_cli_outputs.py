@@ -83,3 +83,23 @@ def test_compare_plot_refused_first(table, tmp_path, capsys, monkeypatch, value,
     _refused(capsys, ["compare", table, "--trials", "50", "--plot",
                       value.replace("DIR", str(tmp_path))], message)
     assert _listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("value, message", [
+    ("DIR", "is a directory; give a file name"),
+    ("/proc/x.h5", "-o /proc/x.h5: cannot write in /proc"),
+    ("DIR/x.txt", "use a .h5 or .hdf5 file name"),
+])
+def test_compile_output_refused_first(tmp_path, capsys, monkeypatch, value, message):
+    """No compile work, no OUTPUT.partial/ beside a directory, nothing in the cwd either."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "out").mkdir()
+    value = value.replace("DIR", str(tmp_path / "out"))
+    line = _refused(capsys, ["compile", str(ROOT / "tasks" / "single_peg.yaml"), "-o", value],
+                    message)
+    assert ".partial" not in line
+    assert _listing(tmp_path) == ["out"] and _listing(tmp_path / "out") == []
+
+
+def test_table_given_as_task(dual_table_8, capsys):
+    _refused(capsys, ["compile", dual_table_8], "is a deca table file (written by deca compile)")
