@@ -1,12 +1,14 @@
 """Figures of runs: force profiles (the paper's Figs. 11-15), an animation, success vs speed.
 
-matplotlib is imported on demand only (compiler.draw._plt sets the Agg backend), so the
+matplotlib is imported on demand only (compiler.draw.pyplot sets the Agg backend), so the
 runtime itself never needs it.
 
-    force_profile(result, task, path)   wrist Fx, Fy (N), Mz (N*length unit) against time (ms),
-                                        recognised and true contact states as labelled spans
+    force_profile(result, task, path)   contact force with the damage limit, wrist Fx, Fy (N),
+                                        Mz (N*length unit) against time (ms), and a state lane
+                                        (recognised and true contact states, named rows)
     animation(result, task, path)       a GIF of the part moving in the fixture (<= 150 frames)
-    success_vs_speed(report, path)      success rate against speed, one line per controller
+    success_vs_speed(report, path)      success rate against speed, one line per controller,
+                                        Wilson 95 % intervals, the 90 % line labelled
 """
 from __future__ import annotations
 
@@ -21,8 +23,8 @@ MAX_FRAMES = 150
 
 
 def _plt():
-    from compiler.draw import _plt as plt
-    return plt()
+    from compiler.draw import pyplot
+    return pyplot()
 
 
 def state_names(trajectory=()) -> dict:
@@ -55,13 +57,23 @@ def _need_samples(result):
     return s
 
 
-def force_profile(result, task, path, trajectory=(), order=None, title=None) -> None:
-    """Wrist force and moment against time, the contact state as bands underneath.
+PLANNED = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+           "#17becf", "#bcbd22", "#7f7f7f"]     # one distinct colour per planned state
+OFF_PLAN = "#c8c8c8"                             # every other state: one muted colour
+LIMIT = "#c0392b"
 
-    Forces in N, the moment in N times the task's length unit (the simulation's N*mm divided
-    by task.units.mm), time in ms as in the paper's figures. The bottom panel has two rows of
-    spans: the state the monitor recognised (what the controller acted on) and the true
-    geometric state; states on the optimal trajectory are numbered 0, 1, 2, ... as in §5.
+
+def force_profile(result, task, path, trajectory=(), order=None, title=None) -> None:
+    """Contact force, wrist wrench and the contact state against time.
+
+    Top: the contact force (largest normal force over the contacts, N; samples
+    "contact_force" when the run recorded it) with the task's damage limit, the quantity
+    `deca run` reports as peak contact force. Then the wrist wrench the monitor senses: Fx, Fy
+    (N) and Mz (N times the task's length unit). Bottom: a state lane, one named row per
+    contact state: a thick bar while the monitor recognised it (what the controller acted
+    on), a thin black line while it truly held. States on the optimal trajectory are numbered
+    0, 1, 2, ... as in section 5 and have distinct colours, the rest one muted grey; the
+    force panels are shaded with the recognised planned state. Time in ms.
     """
     s = _need_samples(result)
     plt = _plt()
@@ -69,45 +81,82 @@ def force_profile(result, task, path, trajectory=(), order=None, title=None) -> 
     w = np.asarray(s["wrench"], float).reshape(-1, 3)
     unit = task.units.length
     names = state_names(trajectory)
-    t_end = float(t_ms[-1])
-    rows = [("recognised", _spans(t_ms, s["marking"], t_end)),
-            ("true", _spans(t_ms, s["truth"], t_end))]
-    seen = []
-    for _, spans in rows:
-        for _, _, m in spans:
-            if m not in seen:
-                seen.append(m)
-    light = [*plt.get_cmap("Set3").colors, *plt.get_cmap("Pastel2").colors]
-    colour = {m: light[k % len(light)] for k, m in enumerate(seen)}
-
-    fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True,
-                             gridspec_kw={"height_ratios": [1, 1, 1, 0.8]})
-    series = [(w[:, 0], "Fx [N]"), (w[:, 1], "Fy [N]"),
-              (w[:, 2] / task.units.mm, f"Mz [N·{unit}]")]
-    for ax, (y, lab) in zip(axes, series):
-        ax.plot(t_ms, y, lw=0.8, color="#1d3f6e")
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-        for t0, _, m in rows[0][1][1:]:            # recognised state changes
-            ax.axvline(t0, color="#999999", lw=0.5, ls=":")
-    ax = axes[3]
-    for k, (name, spans) in enumerate(rows):
-        y0 = 1 - k
-        for t0, t1, m in spans:
-            ax.broken_barh([(t0, max(t1 - t0, 1e-9))], (y0 - 0.4, 0.8),
-                           facecolors=colour[m], edgecolors="#555555", lw=0.4)
-            if t1 - t0 > 0.04 * max(t_end, 1e-9):
-                ax.text(0.5 * (t0 + t1), y0, _label(m, names, order), ha="center",
-                        va="center", fontsize=6, clip_on=True)
-    ax.set_yticks([1, 0], [r[0] for r in rows])
-    ax.set_ylim(-0.6, 1.6)
-    ax.set_xlabel("time [ms]")
-    handles = [plt.Rectangle((0, 0), 1, 1, fc=colour[m], ec="#555555", lw=0.4) for m in seen]
-    ax.legend(handles, [_label(m, names, order) for m in seen], fontsize=6, ncol=4,
-              loc="upper center", bbox_to_anchor=(0.5, -0.45), frameon=False)
-    verdict = "success" if result.success else f"failed: {result.cause}"
-    axes[0].set_title(title or f"{task.name}: {verdict} at {result.time_s * 1e3:.0f} ms, "
-                      f"peak force {result.peak_force_n:.1f} N", fontsize=9)
+    t_end = max(float(t_ms[-1]), result.time_s * 1e3)
+    rec, true = _spans(t_ms, s["marking"], t_end), _spans(t_ms, s["truth"], t_end)
+    traj = [frozenset(m) for m in trajectory]
+    seen = [m for m in traj if any(m == x for *_, x in rec + true)]
+    seen += sorted({m for *_, m in rec + true if m not in traj}, key=lambda m: (len(m), sorted(m)))
+    colour = {m: (PLANNED[k % len(PLANNED)] if m in names else OFF_PLAN)
+              for k, m in enumerate(seen)}
+    contact = s.get("contact_force")
+    panels = (["contact"] if contact is not None else []) + ["F", "M", "lane"]
+    ratios = {"contact": 1.1, "F": 1.0, "M": 0.8, "lane": 0.16 * len(seen) + 0.35}
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.2 * sum(ratios[p] for p in panels)
+                                                      + 1.0),
+                             sharex=True, gridspec_kw={"height_ratios": [ratios[p] for p in panels]})
+    ax_of = dict(zip(panels, axes))
+    limit = float(task.damage_force)
+    if contact is not None:
+        ax = ax_of["contact"]
+        f = np.asarray(contact, float)
+        ax.plot(t_ms, f, lw=0.9, color="#222222", label="contact force (largest over the contacts)")
+        ax.axhline(limit, color=LIMIT, lw=1.2, ls="--", label=f"damage limit {limit:g} N")
+        k = int(np.argmax(f))
+        ax.plot(t_ms[k], f[k], "o", ms=4, color=LIMIT if f[k] > limit else "#222222")
+        right = t_ms[k] > 0.7 * t_end                  # keep the label inside the axes
+        ax.annotate(f"largest sample {f[k]:.1f} N", (t_ms[k], f[k]),
+                    xytext=(-5 if right else 4, 2), textcoords="offset points", fontsize=7,
+                    ha="right" if right else "left")
+        ax.set_ylim(0, max(limit, float(f.max())) * 1.4)
+        ax.set_ylabel("contact\nforce [N]")
+        ax.legend(fontsize=7, loc="upper left", ncol=2, frameon=False)
+    ax = ax_of["F"]
+    ax.plot(t_ms, w[:, 0], lw=0.8, color="#1d3f6e", label="Fx")
+    ax.plot(t_ms, w[:, 1], lw=0.8, color="#8e44ad", label="Fy")
+    ax.set_ylabel("wrist\nforce [N]")
+    ax.legend(fontsize=7, loc="upper left", ncol=2, frameon=False,
+              title="wrist wrench (what the monitor senses)", title_fontsize=7)
+    ax = ax_of["M"]
+    ax.plot(t_ms, w[:, 2] / task.units.mm, lw=0.8, color="#1d3f6e")
+    ax.set_ylabel(f"wrist Mz\n[N·{unit}]")
+    for p in panels[:-1]:
+        a = ax_of[p]
+        a.grid(alpha=0.3)
+        for t0, t1, m in rec:                       # shade with the recognised planned state
+            if m in names:
+                a.axvspan(t0, t1, color=colour[m], alpha=0.10, lw=0)
+    lane = ax_of["lane"]
+    row = {m: k for k, m in enumerate(seen)}
+    min_w = 0.003 * max(t_end, 1e-9)                 # a state held for one tick stays visible
+    for t0, t1, m in rec:
+        lane.broken_barh([(t0, max(t1 - t0, min_w))], (row[m] - 0.36, 0.72),
+                         facecolors=colour[m], edgecolors="none")
+    for t0, t1, m in true:
+        lane.plot([t0, max(t1, t0 + min_w)], [row[m], row[m]], color="black", lw=1.2,
+                  solid_capstyle="butt")
+    lane.set_yticks(range(len(seen)), [_label(m, names, order) for m in seen], fontsize=7)
+    for tick, m in zip(lane.get_yticklabels(), seen):
+        tick.set_color("#000000" if m in names else "#777777")
+    lane.set_ylim(len(seen) - 0.5, -0.5)
+    lane.grid(axis="x", alpha=0.3)
+    lane.set_xlabel("time [ms]")
+    lane.set_xlim(0, t_end * 1.01)
+    goal = frozenset(task.goal_marking)
+    if result.success:
+        for a in axes:
+            a.axvline(result.time_s * 1e3, color="#2ca02c", lw=1.0)
+        axes[0].annotate(f"goal reached, {result.time_s * 1e3:.0f} ms",
+                         (result.time_s * 1e3, 1.0), xycoords=("data", "axes fraction"),
+                         xytext=(-3, -3), textcoords="offset points", ha="right", va="top",
+                         fontsize=7, color="#2ca02c", fontweight="bold")
+    lane.set_title("contact state: bar = recognised by the monitor, black line = true; "
+                   "numbered = on the planned trajectory", fontsize=7, loc="left")
+    verdict = "success" if result.success else f"failed ({result.cause})"
+    fmax = float(np.hypot(w[:, 0], w[:, 1]).max())
+    axes[0].set_title(title or f"{task.name}: {verdict} at {result.time_s * 1e3:.0f} ms; "
+                      f"peak contact force {result.peak_force_n:.1f} N (1 ms mean, as judged; limit "
+                      f"{limit:g} N); peak wrist force {fmax:.1f} N", fontsize=9)
+    fig.align_ylabels(axes)
     fig.tight_layout()
     _save(fig, path, plt)
 
@@ -157,30 +206,58 @@ def animation(result, task, path, fps=25, order=None) -> None:
     plt.close(fig)
 
 
+def wilson(successes: float, n: int, z: float = 1.96) -> tuple:
+    """Wilson score interval (95 % for z = 1.96) of a success rate: (lo, hi) in [0, 1]."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = successes / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
 def success_vs_speed(report, path, unit="cm/s") -> None:
-    """Success rate against speed, one line per controller (a `deca compare` report)."""
+    """Success rate against speed, one line per controller (a `deca compare` report), with
+    Wilson 95 % intervals from each point's trial count and the 90 % line labelled."""
     from compiler.task.units import LENGTH_MM
     plt = _plt()
     per = LENGTH_MM[unit.split("/")[0]]
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
     by_ctl = {}
     for r in report["results"]:
-        by_ctl.setdefault(r["controller"], []).append((r["speed_mm_s"] / per, r["success_rate"]))
-    styles = [("o", "-", 9), ("s", "--", 7), ("^", ":", 5), ("D", "-.", 4)]
-    for k, (ctl, pts) in enumerate(by_ctl.items()):
-        pts.sort()
-        x, y = zip(*pts)
-        marker, ls, size = styles[k % len(styles)]      # overlapping lines stay visible
-        ax.plot(x, np.asarray(y) * 100, marker=marker, ls=ls, ms=size, label=ctl)
-    ax.axhline(90, color="#999999", lw=0.7, ls="--")
-    if unit == "cm/s":
+        n = int(r.get("trials", 0))
+        by_ctl.setdefault(r["controller"], []).append(
+            (r["speed_mm_s"] / per, r["success_rate"], wilson(round(r["success_rate"] * n), n)))
+    styles = [("o", "-", 7), ("s", "--", 6), ("^", ":", 6), ("D", "-.", 5)]
+    colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
+    ctls = list(by_ctl)
+    speeds = sorted({x for pts in by_ctl.values() for x, *_ in pts})
+    gaps = np.diff(speeds) if len(speeds) > 1 else np.array([max(speeds[0], 1.0)])
+    shift = 0.06 * float(gaps.min())              # side by side, so intervals do not hide
+    for k, ctl in enumerate(ctls):
+        pts = sorted(by_ctl[ctl])
+        x = np.array([p[0] for p in pts]) + shift * (k - (len(ctls) - 1) / 2)
+        y = np.array([p[1] for p in pts]) * 100
+        lo = np.array([p[2][0] for p in pts]) * 100
+        hi = np.array([p[2][1] for p in pts]) * 100
+        marker, ls, size = styles[k % len(styles)]
+        c = colours[k % len(colours)]
+        ax.errorbar(x, y, yerr=[y - lo, hi - y], marker=marker, ls=ls, ms=size, color=c,
+                    capsize=3, lw=1.2, elinewidth=0.9, label=ctl)
+    ax.axhline(90, color="#555555", lw=0.8, ls="--")
+    ax.text(1.0, 90, "90 % success ", transform=ax.get_yaxis_transform(), ha="right",
+            va="bottom", fontsize=7, color="#555555")
+    if unit == "cm/s" and speeds[0] <= PAPER_LIMIT_CM_S <= speeds[-1] * 1.5:
         ax.axvline(PAPER_LIMIT_CM_S, color="#c44", lw=0.7, ls=":")
-        ax.text(PAPER_LIMIT_CM_S, 3, " paper's limit", color="#c44", fontsize=7)
+        ax.text(PAPER_LIMIT_CM_S, 0.55, " paper's limit (75 cm/s)", color="#c44", fontsize=7,
+                rotation=90, va="center", ha="right", transform=ax.get_xaxis_transform())
     ax.set_xlabel(f"commanded speed [{unit}]")
     ax.set_ylabel("success rate [%]")
-    ax.set_ylim(-2, 102)
+    ax.set_ylim(-2, 104)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower left", title="controller (bars: Wilson 95 % interval)",
+              title_fontsize=7)
     counts = sorted({r["trials"] for r in report["results"] if "trials" in r})
     n = ("?" if not counts else str(counts[0]) if len(counts) == 1
          else f"{counts[0]}-{counts[-1]}")
