@@ -17,10 +17,9 @@ from __future__ import annotations
 
 from compiler.model.analysis import analyse
 from compiler.errors import DecaError
-from compiler.task.load import load_task
 from compiler.task.units import parse_speed
 
-from .cli import emit_json
+from .cli import emit_json, load_task_file
 
 HELP = "measure the contact-state monitors' accuracy and delay on scripted insertions"
 
@@ -35,7 +34,8 @@ def add_arguments(p):
                    help="pose estimate noise, mm std (angle: MM_STD / lever rad)")
     p.add_argument("--rate", type=float, default=300.0, metavar="HZ",
                    help="wrench monitor sample rate (default: %(default)s Hz, the paper's)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="seeds the wrench and pose noise and the world (default: %(default)s)")
     p.add_argument("--no-inertia", dest="inertia", action="store_false",
                    help="wrench monitor: quasi-static balance only, no inertia compensation")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -72,7 +72,7 @@ def evaluate(task, an, speed, noise=0.0, pose_noise=0.0, rate=300.0, seed=0,
 
 
 def run(args) -> int:
-    task = load_task(args.task)
+    task = load_task_file(args.task)
     speeds = []
     for text in args.speeds.split(","):
         try:
