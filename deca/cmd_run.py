@@ -177,15 +177,14 @@ def _check_positive(value, option, allow_zero=False):
 
 def load(table):
     """The table set and its task (TableError, a DecaError, passes through)."""
-    from compiler.task.load import parse_task
     from runtime.tableset import TableSet
     tables = TableSet.load(table)
-    task = parse_task(tables.file.task_text, tables.file.meta["task_name"] + ".yaml")
+    task = tables.file.task()
     return tables, task
 
 
 def place_order(tables) -> list:
-    return [p for p in tables.file.net["places"] if p != "null"]
+    return tables.file.net.pairs
 
 
 def run(args) -> int:

@@ -76,10 +76,7 @@ def _analysis(task_text: str, path: str):
 
 def compiled_net(tf):
     """The Petri net as compiled into the table file (what both controllers act on)."""
-    from compiler.model.petri import PetriNet, Transition
-    ts = [Transition(t["name"], frozenset(t["from"]), frozenset(t["to"]), t["pair"], t["delta"])
-          for t in tf.net["transitions"]]
-    return PetriNet([p for p in tf.net["places"] if p != "null"], ts)
+    return tf.net.petri()
 
 
 def initial_pose(task, model, cfg: RunConfig) -> tuple:

@@ -38,10 +38,10 @@ class Entry:
 class TableSet:
     def __init__(self, tf: TableFile):
         self.file = tf
-        self.goal = frozenset(tf.net["goal"])
-        self.initial = frozenset(tf.net["initial"])
+        self.goal = tf.net.goal
+        self.initial = tf.net.initial
         self.trajectory = tuple(frozenset(m) for m in tf.plan["trajectory"])
-        self.known = frozenset(frozenset(m) for m in tf.net["reachable"])
+        self.known = frozenset(tf.net.reachable)
         targets = {p["transition"]: frozenset(p["to"]) for p in tf.plan["policy"]}
         self.entries = {}
         for rec in tf.tables:
@@ -50,8 +50,7 @@ class TableSet:
                 Table.from_arrays(rec.lo, rec.hi, rec.arrays), tuple(rec.rows))
         self.lever = float(tf.meta["lever_mm"])
         self.cost_to_go = {frozenset(p["from"]): float(p["cost_to_go"]) for p in tf.plan["policy"]}
-        from compiler.task.load import parse_task      # numpy, yaml, pydantic: no solver
-        task = parse_task(tf.task_text, tf.meta["task_name"] + ".yaml")
+        task = tf.task()                                   # numpy, yaml, pydantic: no solver
         self.goal_pose = tuple(task.goal_pose)             # mm, mm, rad
         self.goal_tolerance = tuple(task.goal_tolerance)
 

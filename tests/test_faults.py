@@ -194,10 +194,9 @@ def test_the_judge_sees_the_true_state(tables, monkeypatch):
     """With noise, delay and misreads, the Judge still gets the plant's pose and the
     geometric truth, and the recorded samples are the true ones."""
     import runtime.run as run_mod
-    from compiler.task.load import parse_task
     from runtime.world import World
     tf = tables.file
-    world = World(parse_task(tf.task_text, tf.meta["task_name"] + ".yaml"), seed=0)
+    world = World(tf.task(), seed=0)
     seen = []
 
     class Recording(Judge):

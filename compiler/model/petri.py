@@ -18,9 +18,12 @@ input to the output places.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 NULL_PLACE = "null"
 
@@ -113,6 +116,8 @@ class PetriNet:
 
     def reachability_graph(self, initial) -> nx.DiGraph:
         """Markings reachable from `initial` by firing place-enabled transitions."""
+        import networkx as nx          # here only: a table file's reader needs no networkx
+
         initial = frozenset(initial)
         graph = nx.DiGraph()
         graph.add_node(initial)

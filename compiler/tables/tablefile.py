@@ -28,13 +28,14 @@ import hashlib
 import json
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from compiler import __version__
 from compiler.errors import TableError
+from compiler.model.petri import NULL_PLACE, PetriNet, Transition
 
 FORMAT = "deca-table"
 FORMAT_VERSION = 4
@@ -54,13 +55,54 @@ class TableRecord:
 
 
 @dataclass(frozen=True)
+class CompiledNet:
+    """/net/json as a record: the Petri net the tables were compiled for (the compiled
+    net keeps only the transitions a decision controls), read once with the file."""
+
+    places: tuple          # place labels as stored: "null" (p0, no contact) first, then the
+                           #   contact pairs ("b-5", ...)
+    transitions: tuple     # (compiler.model.petri.Transition, ...): name, source and target
+                           #   markings (frozensets of pair labels), pair, delta +1 gain/-1 loss
+    reachable: tuple       # markings (frozensets) reachable from `initial`
+    initial: frozenset     # the marking at the task's initial pose
+    goal: frozenset        # the task's goal marking
+
+    @property
+    def pairs(self) -> list:
+        """The contact-pair places, without the null place (the order markings are
+        printed in)."""
+        return [p for p in self.places if p != NULL_PLACE]
+
+    def petri(self) -> PetriNet:
+        """The compiler.model.petri.PetriNet of these places and transitions (what both
+        controllers and the wrench monitor act on)."""
+        return PetriNet(self.pairs, self.transitions)
+
+    @classmethod
+    def from_json(cls, doc: dict) -> "CompiledNet":
+        return cls(tuple(doc["places"]),
+                   tuple(Transition(t["name"], frozenset(t["from"]), frozenset(t["to"]),
+                                    t["pair"], int(t["delta"])) for t in doc["transitions"]),
+                   tuple(frozenset(m) for m in doc["reachable"]),
+                   frozenset(doc["initial"]), frozenset(doc["goal"]))
+
+
+@dataclass(frozen=True)
 class TableFile:
     path: str
     meta: dict             # root attributes (decoded)
-    task_text: str
-    net: dict
-    plan: dict
+    task_text: str         # the task file's full text, as compiled
+    net: CompiledNet       # /net/json
+    plan: dict             # /plan/json: trajectory, transitions, policy, dead_ends, edges
     tables: list           # [TableRecord]
+    _parsed: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def task(self):
+        """The embedded task (compiler.task.records.Task), parsed once per TableFile."""
+        if "task" not in self._parsed:
+            from compiler.task.load import parse_task     # yaml, pydantic: only when asked
+            self._parsed["task"] = parse_task(self.task_text, self.meta["task_name"] + ".yaml")
+        return self._parsed["task"]
 
 
 def _digest(h, name, arr):
@@ -235,5 +277,10 @@ def read_table_file(path, task_file=None) -> TableFile:
                              f"{task_file} (task SHA-256 {meta['task_sha256'][:12]}... in the "
                              f"table, {sha[:12]}... on disk): recompile with deca compile "
                              f"{task_file}")
-    return TableFile(str(path), meta, task_text, json.loads(net_json), json.loads(plan_json),
-                     tables)
+    try:
+        net = CompiledNet.from_json(json.loads(net_json))
+        plan = json.loads(plan_json)
+    except (ValueError, KeyError, TypeError) as exc:   # sealed and hashed: a writer's bug
+        raise TableError(f"{path}: the compiled net or plan does not read "
+                         f"({type(exc).__name__}: {exc}): recompile") from None
+    return TableFile(str(path), meta, task_text, net, plan, tables)
