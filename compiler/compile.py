@@ -2,8 +2,8 @@
 
     compile_task(task)  ->  CompileResult  ->  write_result(path, result)
 
-Each block of x-slices of a table is an independent work unit (`table_unit`, plain data in
-and out), so the tables can be computed on a process pool (--workers) or a Dask cluster
+Each block of x-slices of a table is an independent work unit (`table_unit`: a TableUnit
+record in, a TableBlock out, both plain picklable data), so the tables can be computed on a process pool (--workers) or a Dask cluster
 (--cluster), with finished blocks journaled for resumption (compiler/engine.py).
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from compiler.tables.interp import Table
 from compiler.task.records import Task, marking_list
 from compiler.model.petri import PetriNet, Transition
 from compiler.plan.planner import Plan, plan as make_plan
-from compiler.synthesis.solve import synthesize_batch
+from compiler.synthesis.pipeline import synthesize_batch
 from compiler.tables.tablefile import TableRecord, write_table_file
 from compiler.engine import run_units
 from compiler.tables.grid import JUMP_DEG, GridSpec, assemble, compute_block, grid_for
@@ -84,25 +84,83 @@ def controlled_transitions(an: Analysis, plan: Plan, marking) -> list:
 
 
 BLOCK_NODES = 8192       # grid nodes per work unit (x-slices of one table)
+UNIT_FORMAT = 1          # bump when TableUnit or table_unit's result changes meaning
+
+
+def _marking_key(m):
+    return (len(m), sorted(m))
+
+
+@dataclass(frozen=True)
+class TableUnit:
+    """One block of x-slices of one table: everything a worker needs, canonical by
+    construction (markings and sets sorted), so that its key (engine.unit_key, over
+    `canonical()`) is the same in every process and on every run. A changed task text,
+    grid, block or net gives another key: a journal never returns a result for other
+    inputs."""
+
+    task_text: str           # the task file's text (the worker parses it)
+    task_path: str           # where it was read from (in the worker's error messages)
+    marking: tuple           # the table's marking: pair labels, sorted
+    transition: str          # the policy's next transition out of it
+    outgoing: tuple          # the controlled transitions out of `marking`, in the net's
+                             #   order: (name, source, target, pair, delta +1/-1), markings
+                             #   as sorted label tuples
+    lo: tuple                # (x mm, y mm, alpha rad) of the table grid's first node
+    hi: tuple                # (x mm, y mm, alpha rad) of its last node
+    shape: tuple             # (nx, ny, nalpha) grid nodes
+    x_range: tuple           # (i0, i1): the block's x-slices, i1 exclusive
+    recoverable: tuple       # markings the policy recovers from (sorted label tuples),
+                             #   sorted by (size, labels)
+    pairs: tuple             # every pair label of a realizable marking, sorted (the
+                             #   approach-speed cap checks these)
+
+    @classmethod
+    def make(cls, task, marking, transition, outgoing, grid: GridSpec, x_range,
+             recoverable, pairs) -> "TableUnit":
+        return cls(task.text, str(task.path), tuple(sorted(marking)), str(transition),
+                   tuple((t.name, tuple(sorted(t.source)), tuple(sorted(t.target)), t.pair,
+                          int(t.delta)) for t in outgoing),
+                   tuple(map(float, grid.lo)), tuple(map(float, grid.hi)),
+                   tuple(map(int, grid.shape)), tuple(map(int, x_range)),
+                   tuple(sorted((tuple(sorted(m)) for m in recoverable), key=_marking_key)),
+                   tuple(sorted(pairs)))
+
+    def canonical(self) -> dict:
+        """Plain data for the unit's key: every field, in a fixed order, plus the format."""
+        fields = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        return {"unit": "table-block", "format": UNIT_FORMAT, **fields}
+
+    def grid(self) -> GridSpec:
+        return GridSpec(self.lo, self.hi, self.shape)
+
+
+@dataclass(frozen=True, eq=False)
+class TableBlock:
+    """A worker's result for one TableUnit (kept in the journal as it arrives)."""
+
+    marking: tuple           # as in the unit
+    transition: str
+    rows: list               # the inequality rows: [{transition, pair, delta, kind, target}]
+    lo: tuple                # grid of the whole table (mm, mm, rad)
+    hi: tuple
+    x_range: tuple           # (i0, i1) of this block
+    arrays: dict             # u, t, feasible, dropped, vmax, smooth of slices i0..i1-1
 
 
 def _table_units(an: Analysis, plan: Plan, shape) -> list:
-    """Work units, plain data only: blocks of x-slices of each policy marking's table."""
-    reach = [sorted(x) for x in recoverable_set(an, plan)]
-    pairs = sorted(set().union(*an.space.markings))
+    """The work units: blocks of x-slices of each policy marking's table."""
+    reach = recoverable_set(an, plan)
+    pairs = set().union(*an.space.markings)
     per_slice = int(shape[1]) * int(shape[2])
     step = max(1, BLOCK_NODES // per_slice)
     units = []
-    for m, tname in sorted(plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0]))):
+    for m, tname in sorted(plan.policy.items(), key=lambda kv: _marking_key(kv[0])):
         g = grid_for(plan.support[m], an.task.region, shape, an.task.initial_uncertainty)
-        outgoing = [(t.name, sorted(t.source), sorted(t.target), t.pair, t.delta)
-                    for t in controlled_transitions(an, plan, m)]
+        outgoing = controlled_transitions(an, plan, m)
         for i0 in range(0, g.shape[0], step):
-            units.append({"task_text": an.task.text, "task_path": an.task.path,
-                          "marking": sorted(m), "transition": tname, "outgoing": outgoing,
-                          "lo": list(g.lo), "hi": list(g.hi), "shape": list(g.shape),
-                          "x_range": [i0, min(i0 + step, g.shape[0])],
-                          "recoverable": reach, "pairs": pairs})
+            units.append(TableUnit.make(an.task, m, tname, outgoing, g,
+                                        (i0, min(i0 + step, g.shape[0])), reach, pairs))
     return units
 
 
@@ -114,22 +172,22 @@ def _model(task_text: str, task_path: str):
     return task, ContactModel(task)
 
 
-def table_unit(unit: dict) -> dict:
-    """Compute one block of one table from plain data (runs in a worker process)."""
-    task, model = _model(unit["task_text"], unit["task_path"])
+def table_unit(unit: TableUnit) -> TableBlock:
+    """Compute one block of one table (runs in a worker process)."""
+    task, model = _model(unit.task_text, unit.task_path)
     transitions = [Transition(n, frozenset(s), frozenset(d), p, int(k))
-                   for n, s, d, p, k in unit["outgoing"]]
+                   for n, s, d, p, k in unit.outgoing]
     net = PetriNet(sorted({p for t in transitions for p in t.source | t.target}), transitions)
-    marking = frozenset(unit["marking"])
-    control = discrete_control(net, marking, net.by_name[unit["transition"]])
-    grid = GridSpec(tuple(unit["lo"]), tuple(unit["hi"]), tuple(unit["shape"]))
+    marking = frozenset(unit.marking)
+    control = discrete_control(net, marking, net.by_name[unit.transition])
+    grid = unit.grid()
     block = compute_block(model, control, grid, task.lever,
-                          recoverable=frozenset(frozenset(x) for x in unit["recoverable"]),
-                          pairs=unit["pairs"], x_range=tuple(unit["x_range"]))
+                          recoverable=frozenset(frozenset(x) for x in unit.recoverable),
+                          pairs=list(unit.pairs), x_range=unit.x_range)
     rows = [{"transition": r.transition, "pair": r.pair, "delta": int(r.delta), "kind": r.kind,
              "target": sorted(r.target)} for r in block.pop("rows")]
-    return {"marking": unit["marking"], "transition": unit["transition"], "rows": rows,
-            "lo": grid.lo, "hi": grid.hi, "x_range": unit["x_range"], "arrays": block}
+    return TableBlock(unit.marking, unit.transition, rows, grid.lo, grid.hi, unit.x_range,
+                      block)
 
 
 def _run_units(units, workers, progress, cluster=None, journal=None) -> list:
@@ -138,19 +196,21 @@ def _run_units(units, workers, progress, cluster=None, journal=None) -> list:
                        progress=report, what="table blocks")
     tables: dict = {}
     for b in blocks:                 # units are in table order, blocks in x order
-        tables.setdefault((tuple(b["marking"]), b["transition"]), []).append(b)
+        tables.setdefault((b.marking, b.transition), []).append(b)
     out = []
     for (m, tname), bs in tables.items():
-        out.append(TableRecord(frozenset(m), tname, bs[0]["rows"], tuple(bs[0]["lo"]),
-                               tuple(bs[0]["hi"]), assemble([b["arrays"] for b in bs])))
+        out.append(TableRecord(frozenset(m), tname, bs[0].rows, tuple(bs[0].lo),
+                               tuple(bs[0].hi), assemble([b.arrays for b in bs])))
     return out
 
 
 # --- accuracy: interpolated vs exact at realizable configurations off the grid -----------
 
-# Below this margin the optimal direction is ill-conditioned (DESIGN.md): the exact command
-# can swing by tens of degrees between neighbouring configurations, and no table (nor the
-# online solver, a millisecond later) reproduces it. Such samples are counted, not averaged.
+# Below this margin t of (20)-(21) the optimal direction is ill-conditioned: with t near 0
+# the rows nearly tight at the optimum change from one configuration to the next, so the
+# exact command can swing by tens of degrees between neighbouring configurations, and no
+# table (nor the online solver, a millisecond later) reproduces it. Such samples are
+# counted, not averaged.
 WELL_CONDITIONED_T = 0.01
 
 

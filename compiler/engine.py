@@ -1,6 +1,7 @@
 """Where work units run, and how nothing is lost: executors, a journal, retries.
 
-A work unit is plain data (a dict) and a module-level function that maps it to plain data
+A work unit is plain data (a dict, or a frozen record with a canonical form such as
+compiler/compile.py's TableUnit) and a module-level function that maps it to plain data
 (compile one block of one table, simulate one trial). `run_units` runs them on
 
   * this process (workers = 1),
@@ -55,17 +56,34 @@ class ClusterError(DecaError):
     """The Dask scheduler could not be reached (one line, exit status 2)."""
 
 
-def unit_key(unit: dict) -> str:
-    """A stable name for a unit: SHA-256 of its canonical JSON (plain data only)."""
-    text = json.dumps(unit, sort_keys=True, separators=(",", ":"), default=_plain)
+def unit_key(unit) -> str:
+    """A stable name for a unit: SHA-256 of its canonical JSON, the same in every process.
+
+    A unit is plain data (a dict), or a record with a `canonical()` method giving plain
+    data (compiler/compile.py's TableUnit). Sets are written sorted by their elements'
+    canonical JSON (a set of sets too: Python's iteration order of a set of strings changes
+    with PYTHONHASHSEED, and a key that did would make every rerun miss the journal)."""
+    plain = unit.canonical() if hasattr(unit, "canonical") else unit
+    text = _canonical_json(plain)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:32]
 
 
-def _plain(value):
-    if isinstance(value, (set, frozenset, tuple)):
-        return sorted(value) if isinstance(value, (set, frozenset)) else list(value)
+def _canonical_json(value) -> str:
+    return json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"))
+
+
+def _canonical(value):
+    """Plain data with every set sorted, every tuple a list, numpy values as Python ones."""
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, (set, frozenset)):
+        return sorted((_canonical(v) for v in value), key=_canonical_json)
+    if value is None or isinstance(value, (str, bool, int, float)):
+        return value
     if hasattr(value, "tolist"):
-        return value.tolist()
+        return _canonical(value.tolist())
     raise TypeError(f"work units must be plain data, got {type(value).__name__}")
 
 

@@ -47,6 +47,10 @@ def test_unit_keys_are_stable_and_content_addressed():
     a = {"x": 1, "table": "t.h5", "config": {"speed": 370.0}}
     assert unit_key(a) == unit_key(dict(reversed(list(a.items()))))
     assert unit_key(a) != unit_key({**a, "x": 2})
+    # a set (also of sets) is keyed as its elements sorted by their canonical JSON, not in
+    # its iteration order (which changes with PYTHONHASHSEED)
+    sets = {"m": {frozenset({"b-5", "c-5"}), frozenset({"a-1"}), frozenset()}}
+    assert unit_key(sets) == unit_key({"m": [["a-1"], ["b-5", "c-5"], []]})
     with pytest.raises(TypeError):
         unit_key({"x": object()})
 
@@ -179,6 +183,65 @@ def test_compare_killed_part_way_resumes_and_matches_an_uninterrupted_run(tmp_pa
     a, b = json.loads(again.stdout)["results"], json.loads(fresh.stdout)["results"]
     for key in ("success_rate", "trials", "median_time_s", "median_peak_force_n", "causes"):
         assert a[0][key] == b[0][key], key
+
+
+_COMPILE_WITH_JOURNAL = """
+import json, sys
+from compiler.compile import compile_task
+from compiler.engine import Journal
+from compiler.task.load import load_task
+seen = []
+compile_task(load_task(sys.argv[1]), grid=(8, 8, 8), journal=Journal(sys.argv[2]),
+             progress=lambda stage, done, total: seen.append((stage, done, total)))
+first = next(s for s in seen if s[0] == "tables")
+print(json.dumps({"resumed": first[1], "total": first[2]}))
+"""
+
+
+def test_unit_keys_do_not_depend_on_the_hash_seed(tmp_path):
+    """A compile's journal is reused by a process with another PYTHONHASHSEED: every table
+    unit (markings, the recoverable set, the pairs) is canonical, so its key is too."""
+    task, journal = str(ROOT / "tasks" / "dual_peg.yaml"), tmp_path / "journal"
+    runs = []
+    for seed in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        out = subprocess.run([sys.executable, "-c", _COMPILE_WITH_JOURNAL, task, str(journal)],
+                             env=env, capture_output=True, text=True, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+        runs.append((json.loads(out.stdout), sorted(p.name for p in journal.glob("*.pkl"))))
+    (first, keys_1), (second, keys_2) = runs
+    assert first["resumed"] == 0 and len(keys_1) == first["total"] > 1
+    assert second == {"resumed": first["total"], "total": first["total"]}   # K = N
+    assert keys_2 == keys_1                     # nothing recomputed under another key
+
+
+def test_table_unit_keys_follow_every_input():
+    """A changed task text, grid box or block gives a new key (the journal never answers
+    for other inputs); building the same unit from differently ordered sets does not."""
+    from compiler.compile import TableUnit
+    from compiler.model.petri import Transition
+    from compiler.tables.grid import GridSpec
+
+    class T:
+        text, path = "task: x", "x.yaml"
+
+    outgoing = [Transition("t1", frozenset({"b-5"}), frozenset({"b-5", "c-5"}), "c-5", 1)]
+    grid = GridSpec((0.0, 0.0, -0.1), (1.0, 2.0, 0.1), (4, 4, 4))
+    reach = [frozenset({"b-5", "c-5"}), frozenset({"b-5"}), frozenset()]
+
+    def unit(task=T, grid=grid, x_range=(0, 2), reach=reach, pairs=("c-5", "b-5")):
+        return TableUnit.make(task, {"b-5"}, "t1", outgoing, grid, x_range, reach, pairs)
+
+    base = unit_key(unit())
+    assert unit_key(unit(reach=list(reversed(reach)), pairs=("b-5", "c-5"))) == base
+    assert unit().recoverable == ((), ("b-5",), ("b-5", "c-5"))
+
+    class Edited(T):
+        text = "task: y"
+
+    assert unit_key(unit(task=Edited)) != base
+    assert unit_key(unit(grid=GridSpec((0.0, 0.0, -0.1), (1.0, 2.5, 0.1), (4, 4, 4)))) != base
+    assert unit_key(unit(x_range=(2, 4))) != base
 
 
 def test_compile_killed_part_way_resumes_to_the_same_table(tmp_path):
