@@ -185,7 +185,7 @@ class WrenchMonitor:
         is the contact wrench to explain (default -w, the quasi-static balance)."""
         model = self.model
         ev = model.evaluate(q[None])
-        h, t, cone, a = ev["h"][0], ev["t"][0], ev["cone"][0], ev["a"][0]
+        h, t, cone, a = ev.h[0], ev.t[0], ev.cone[0], ev.a[0]
         near = ((np.abs(h) <= self.pose_tol) & (t >= -self._tt) & (t <= 1 + self._tt)
                 & (cone >= -1e-2))
         plausible = {model.labels[i] for i in np.flatnonzero(near)}

@@ -507,7 +507,7 @@ def _loose_active(model: ContactModel, q, tol_h, idx=None, gap=None):
     """ContactModel.active with tolerances sized for a simulation: -tol_h <= h <= gap (mm)."""
     gap = tol_h if gap is None else gap
     ev = model.evaluate(np.asarray(q, float)[None], None if idx is None else np.asarray(idx))
-    h, t, cone = ev["h"][0], ev["t"][0], ev["cone"][0]
+    h, t, cone = ev.h[0], ev.t[0], ev.cone[0]
     lengths = np.concatenate([model.w_len, model.f_len])
     L = lengths if idx is None else lengths[np.asarray(idx)]
     tt = tol_h / L

@@ -106,6 +106,6 @@ def test_projection_puts_grid_nodes_on_the_contact_manifold(dual):
             continue
         Q = samples[:20] + rng.normal(scale=[0.5, 0.5, 0.0], size=(min(20, len(samples)), 3))
         P = model.project(m, Q)
-        h = model.evaluate(P, [model.index[p] for p in sorted(m)])["h"]
+        h = model.evaluate(P, [model.index[p] for p in sorted(m)]).h
         assert np.abs(h).max() < 1e-9, sorted(m)
         np.testing.assert_array_equal(P[:, 2], Q[:, 2])     # alpha kept for 1-2 contacts

@@ -1,15 +1,9 @@
 """The contact model of §3: every candidate pair, h(q) of eq. (6), a_i(q) of eq. (10).
 
-A pair is a vertex phi of one body on a surface psi of the other. With q = (x, y, alpha),
-p = (x, y), R = R(alpha), J = [[0, -1], [1, 0]] (so dR/dalpha = J R):
-
-  workpiece vertex v (frame b) on fixture surface (d, n in frame a):
-      h = (p + R v - d) . n                         a = [n_x, n_y, (J R v) . n]
-  fixture vertex w (frame a) on workpiece surface (d, m in frame b):
-      h = (w - p - R d) . (R m)                     a = [-(R m)_x, -(R m)_y, (w - p) . (J R m)]
-
-(the alpha-derivative of the second collapses because (J R d).(R m) + (R d).(J R m) = 0).
-n and m are outward normals, so h > 0 is separation and h = 0 is contact (eq. 7).
+A pair is a vertex phi of one body on a surface psi of the other: a workpiece vertex on a
+fixture surface, or a fixture vertex on a workpiece surface. Their h and a_i are stated
+once, in compiler/model/pairs.py; n and m are outward normals, so h > 0 is separation and
+h = 0 is contact (eq. 7).
 
 A pair is *active* at q when h = 0, the contact point lies on the closed surface segment,
 and the body carrying the vertex lies locally on the outer side of the surface's line (both
@@ -20,12 +14,36 @@ paper's {b-5, 1-e}, not every pair whose h happens to vanish there.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from compiler.model import geometry
+from compiler.model.pairs import J as _J, FixtureVertex, PairGeometry, WorkpieceVertex
 from compiler.task.records import Pair, Task
 
-_J = np.array([[0.0, -1.0], [1.0, 0.0]])
+@dataclass(frozen=True, eq=False)
+class ContactEval:
+    """ContactModel.evaluate: every asked pair (P columns, in the order asked) at N
+    configurations q (mm, mm, rad)."""
+
+    h: np.ndarray        # (N, P) mm: eq. (6), the vertex's signed distance to the surface's
+                         #   line; > 0 apart, 0 in contact
+    a: np.ndarray        # (N, P, 3) eq. (10), dh/dq: 1 (mm/mm) in x and y, mm/rad in alpha
+    t: np.ndarray        # (N, P) 1: where the vertex projects along the surface segment,
+                         #   as a fraction of its length (0..1 on the segment)
+    cone: np.ndarray     # (N, P) 1: the smaller cosine between the vertex's two edges and
+                         #   the surface's outward normal (>= 0: the body lies outside)
+
+    def columns(self, cols) -> "ContactEval":
+        """The same evaluation, pairs (columns) taken in the order `cols`."""
+        return ContactEval(self.h[:, cols], self.a[:, cols], self.t[:, cols],
+                           self.cone[:, cols])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        # the dict this record replaced: compiler/synthesis/controls.py (not the contact
+        # model's to edit) still reads ev["a"] and ev["h"]; new code uses the attributes
+        return getattr(self, name)
 
 
 class ContactModel:
@@ -74,48 +92,25 @@ class ContactModel:
         self.f_m, self.f_len = stack(rows_f, "n", 1), stack(rows_f, "len", 1)[:, 0]
 
     # --- closed-form evaluation -------------------------------------------------------
-    def evaluate(self, q, which=None):
+    def _kinds(self, q, which=None):
+        """The two kinds of pair at configurations q (N, 3), every q with every pair of
+        `which` (both kinds' columns in _split order): (workpiece-vertex, fixture-vertex)."""
+        p, R = q[:, :2], geometry.rotation(q[:, 2])
+        iw, jf = self._split(which)
+        return (WorkpieceVertex(self, iw, R[:, None], p[:, None]),
+                FixtureVertex(self, jf, R[:, None], p[:, None]))
+
+    def evaluate(self, q, which=None) -> "ContactEval":
         """h, a, contact-point fraction t and cone margin for configurations q (N, 3).
 
-        Returns a dict of arrays: h (N, P), a (N, P, 3), t (N, P), cone (N, P).
         `which` restricts to a subset of pair indices (array), in that order.
         """
         q = np.atleast_2d(np.asarray(q, float))
-        p, alpha = q[:, :2], q[:, 2]
-        R = geometry.rotation(alpha)                                  # (N, 2, 2)
-        JR = _J @ R
-        iw, jf = self._split(which)
-        out = {}
-        # workpiece vertex on fixture surface
-        v, d, u, n, L = self.w_v[iw], self.w_d[iw], self.w_u[iw], self.w_n[iw], self.w_len[iw]
-        Rv = np.einsum("nij,pj->npi", R, v)                           # (N, Pw, 2)
-        rel = p[:, None, :] + Rv - d[None]
-        h_w = np.einsum("npi,pi->np", rel, n)
-        t_w = np.einsum("npi,pi->np", rel, u) / L
-        JRv = np.einsum("nij,pj->npi", JR, v)
-        a_w = np.concatenate([np.broadcast_to(n, rel.shape), np.einsum("npi,pi->np", JRv, n)[..., None]], -1)
-        e = np.einsum("nij,pkj->npki", R, self.w_edges[iw])          # (N, Pw, 2, 2)
-        cone_w = np.einsum("npki,pi->npk", e, n).min(-1)
-        # fixture vertex on workpiece surface
-        w, d, u, m, L = self.f_w[jf], self.f_d[jf], self.f_u[jf], self.f_m[jf], self.f_len[jf]
-        Rm = np.einsum("nij,pj->npi", R, m)
-        Rd = np.einsum("nij,pj->npi", R, d)
-        Ru = np.einsum("nij,pj->npi", R, u)
-        wp = w[None] - p[:, None, :]
-        rel = wp - Rd
-        h_f = np.einsum("npi,npi->np", rel, Rm)
-        t_f = np.einsum("npi,npi->np", rel, Ru) / L
-        JRm = np.einsum("nij,pj->npi", JR, m)
-        a_f = np.concatenate([-Rm, np.einsum("npi,npi->np", wp, JRm)[..., None]], -1)
-        cone_f = np.einsum("pki,npi->npk", self.f_edges[jf], Rm).min(-1)
-        out["h"] = np.concatenate([h_w, h_f], 1)
-        out["a"] = np.concatenate([a_w, a_f], 1)
-        out["t"] = np.concatenate([t_w, t_f], 1)
-        out["cone"] = np.concatenate([cone_w, cone_f], 1)
+        parts = [(g.h(), g.a(), g.t(), g.cone()) for g in self._kinds(q, which)]
+        ev = ContactEval(*(np.concatenate([w, f], 1) for w, f in zip(*parts)))
         if which is not None:  # restore the caller's order
-            inv = self._caller_order(which)
-            out = {k: val[:, inv] for k, val in out.items()}
-        return out
+            ev = ev.columns(self._caller_order(which))
+        return ev
 
     def segment_gradients(self, q, which=None):
         """Distance of each pair's vertex to its surface *segment* and its gradient.
@@ -129,40 +124,17 @@ class ContactModel:
         """
         q = np.atleast_2d(np.asarray(q, float))
         ev = self.evaluate(q, which)
-        h, a, t = ev["h"], ev["a"].copy(), ev["t"]
+        h, a, t = ev.h, ev.a.copy(), ev.t
         idx = np.arange(len(self.labels)) if which is None else np.asarray(which)
         out = (t < 0) | (t > 1)
         if not out.any():
             return h, a
         dist = h.copy()
-        p, alpha = q[:, :2], q[:, 2]
-        R = geometry.rotation(alpha)
-        JR = _J @ R
         n_i, k_j = np.nonzero(out)
-        pair = idx[k_j]
+        R = geometry.rotation(q[:, 2])[n_i]
         tc = np.clip(t[n_i, k_j], 0.0, 1.0)
-        w = pair < self.n_w
-        if w.any():
-            i = pair[w]
-            end = self.w_d[i] + tc[w, None] * self.w_len[i, None] * self.w_u[i]
-            Rv = np.einsum("nij,nj->ni", R[n_i[w]], self.w_v[i])
-            r = p[n_i[w]] + Rv - end
-            d = np.linalg.norm(r, axis=1)
-            rh = r / np.maximum(d, 1e-300)[:, None]
-            JRv = np.einsum("nij,nj->ni", JR[n_i[w]], self.w_v[i])
-            dist[n_i[w], k_j[w]] = d
-            a[n_i[w], k_j[w]] = np.concatenate([rh, np.einsum("ni,ni->n", rh, JRv)[:, None]], 1)
-        f = ~w
-        if f.any():
-            j = pair[f] - self.n_w
-            end_b = self.f_d[j] + tc[f, None] * self.f_len[j, None] * self.f_u[j]
-            Re = np.einsum("nij,nj->ni", R[n_i[f]], end_b)
-            r = self.f_w[j] - p[n_i[f]] - Re
-            d = np.linalg.norm(r, axis=1)
-            rh = r / np.maximum(d, 1e-300)[:, None]
-            JRe = np.einsum("nij,nj->ni", JR[n_i[f]], end_b)
-            dist[n_i[f], k_j[f]] = d
-            a[n_i[f], k_j[f]] = np.concatenate([-rh, -np.einsum("ni,ni->n", rh, JRe)[:, None]], 1)
+        for rows, g in PairGeometry.gathered(self, R, q[n_i, :2], idx[k_j]):
+            dist[n_i[rows], k_j[rows]], a[n_i[rows], k_j[rows]] = g.end_distance(tc[rows])
         return dist, a
 
     def project(self, marking, q, iters: int = 8):
@@ -179,7 +151,7 @@ class ContactModel:
         scale = np.array([1.0, 1.0, self.task.lever])
         for _ in range(iters):
             ev = self.evaluate(q, idx)
-            h, a = ev["h"], ev["a"]                              # (N, k), (N, k, 3)
+            h, a = ev.h, ev.a                                    # (N, k), (N, k, 3)
             if np.abs(h).max() < self.tol_h:
                 break
             if xy_only and len(idx) == 1:                         # closed form: a h / |a|^2
@@ -203,26 +175,20 @@ class ContactModel:
         """
         q = np.atleast_2d(np.asarray(q, float))
         qdot = np.atleast_2d(np.asarray(qdot, float))
-        p, pd, ad = q[:, None, :2], qdot[:, None, :2], qdot[:, 2, None, None]
-        R = geometry.rotation(q[:, 2])
-        iw, jf = self._split(which)
+        pd, ad = qdot[:, None, :2], qdot[:, 2, None, None]
+        wv, fv = self._kinds(q, which)
         # workpiece vertex P on a fixed fixture segment: closing = -r_hat . P'
-        v, d, u, n, L = self.w_v[iw], self.w_d[iw], self.w_u[iw], self.w_n[iw], self.w_len[iw]
-        Rv = np.einsum("nij,pj->npi", R, v)
-        P = p + Rv
-        Pd = pd + ad * (Rv @ _J.T)
-        dist_w, rate_w = _segment_closing(P - d, u, n, L, -Pd)
+        dist_w, rate_w = _segment_closing(wv.rel(), wv.u, wv.n, wv.L,
+                                          -(pd + ad * (wv.Rv @ _J.T)))
         # fixed fixture vertex W on a workpiece segment: closing = r_hat . C', C the body
-        # point at the foot of the perpendicular (or the segment's end)
-        w, d, u, m, L = self.f_w[jf], self.f_d[jf], self.f_u[jf], self.f_m[jf], self.f_len[jf]
-        D = p + np.einsum("nij,pj->npi", R, d)
-        U = np.einsum("nij,pj->npi", R, u)
-        M = np.einsum("nij,pj->npi", R, m)
-        rel = w[None] - D
-        s = np.clip(np.einsum("npi,npi->np", rel, U) / L, 0.0, 1.0)
-        C = D + (s * L)[..., None] * U
-        Cd = pd + ad * ((C - p) @ _J.T)
-        dist_f, rate_f = _segment_closing(rel, U, M, L, Cd)
+        # point at the foot of the perpendicular (or the segment's end). Measured from the
+        # world origin (W - D, not fv.rel()) as the tables were compiled: same rounding.
+        p = q[:, None, :2]
+        D = p + fv.point()
+        rel = fv.w - D
+        s = np.clip(np.einsum("...i,...i->...", rel, fv.u) / fv.L, 0.0, 1.0)
+        C = D + (s * fv.L)[..., None] * fv.u
+        dist_f, rate_f = _segment_closing(rel, fv.u, fv.n, fv.L, pd + ad * ((C - p) @ _J.T))
         dist = np.concatenate([dist_w, dist_f], 1)
         rate = np.concatenate([rate_w, rate_f], 1)
         if which is not None:
@@ -246,18 +212,18 @@ class ContactModel:
         return which[which < self.n_w], which[which >= self.n_w] - self.n_w
 
     def h(self, q, which=None):
-        return self.evaluate(q, which)["h"]
+        return self.evaluate(q, which).h
 
     def gradients(self, q, which=None):
         """a_i(q) = dh_i/dq (eq. 10), shape (N, P, 3)."""
-        return self.evaluate(q, which)["a"]
+        return self.evaluate(q, which).a
 
     def active(self, q, which=None, tol_h=None):
         """Boolean (N, P): the pair is in contact at q (see the module docstring)."""
         ev = self.evaluate(q, which)
         tol = self.tol_h if tol_h is None else tol_h
-        return ((np.abs(ev["h"]) <= tol) & (ev["t"] >= -self.tol_t)
-                & (ev["t"] <= 1 + self.tol_t) & (ev["cone"] >= -self.tol_cone))
+        return ((np.abs(ev.h) <= tol) & (ev.t >= -self.tol_t)
+                & (ev.t <= 1 + self.tol_t) & (ev.cone >= -self.tol_cone))
 
     def separation(self, q):
         """Signed workpiece-fixture separation (mm): negative is overlap (N,)."""
@@ -353,29 +319,7 @@ def evaluate_pairs(model: ContactModel, q, idx):
     own pairs. Returns three arrays of shape (N,).
     """
     q = np.atleast_2d(np.asarray(q, float))
-    idx = np.asarray(idx)
-    p, alpha = q[:, :2], q[:, 2]
-    R = geometry.rotation(alpha)
-    h = np.empty(len(q))
-    t = np.empty(len(q))
-    cone = np.empty(len(q))
-    w = idx < model.n_w
-    if w.any():
-        i = idx[w]
-        Rw = R[w]
-        Rv = np.einsum("nij,nj->ni", Rw, model.w_v[i])
-        rel = p[w] + Rv - model.w_d[i]
-        h[w] = np.einsum("ni,ni->n", rel, model.w_n[i])
-        t[w] = np.einsum("ni,ni->n", rel, model.w_u[i]) / model.w_len[i]
-        e = np.einsum("nij,nkj->nki", Rw, model.w_edges[i])
-        cone[w] = np.einsum("nki,ni->nk", e, model.w_n[i]).min(-1)
-    f = ~w
-    if f.any():
-        j = idx[f] - model.n_w
-        Rf = R[f]
-        Rm = np.einsum("nij,nj->ni", Rf, model.f_m[j])
-        rel = model.f_w[j] - p[f] - np.einsum("nij,nj->ni", Rf, model.f_d[j])
-        h[f] = np.einsum("ni,ni->n", rel, Rm)
-        t[f] = np.einsum("ni,ni->n", rel, np.einsum("nij,nj->ni", Rf, model.f_u[j])) / model.f_len[j]
-        cone[f] = np.einsum("nki,ni->nk", model.f_edges[j], Rm).min(-1)
+    h, t, cone = np.empty(len(q)), np.empty(len(q)), np.empty(len(q))
+    for rows, g in PairGeometry.gathered(model, geometry.rotation(q[:, 2]), q[:, :2], idx):
+        h[rows], t[rows], cone[rows] = g.h(), g.t(), g.cone()
     return h, t, cone

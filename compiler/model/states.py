@@ -98,7 +98,7 @@ def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
 
     for step, alpha in enumerate(alphas):
         ev = model.evaluate(np.array([[0.0, 0.0, alpha]]))
-        N, k = ev["a"][0, :, :2], ev["h"][0]
+        N, k = ev.a[0, :, :2], ev.h[0]
         cands = [_singles(model, alpha)]
         # two contacts: N_i p = -k_i, N_j p = -k_j
         det = N[iu, 0] * N[ju, 1] - N[iu, 1] * N[ju, 0]
