@@ -11,6 +11,7 @@ Tolerances (all stated here, used below):
 """
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -308,3 +309,111 @@ def test_guard_sets_aside_the_bottom_face_of_a_sliding_peg():
     assert guarded.t > plain.t                 # the conservative row no longer binds
     i = [r.pair for r in guarded.control.rows].index("1-f")
     assert not np.any(guarded.G[i])            # set aside, not relaxed
+
+
+# --- single-instance backends: scalar exact code and DAQP --------------------------------
+def test_maxmin_one_and_daqp_match_the_batch_solver_on_every_family():
+    """fast.maxmin_one is the batch solver's answer (t to 1e-12, u to 1e-9 where
+    t >= 1e-3, the same feasibility); DAQP's to solver accuracy (t 1e-8, u 1e-5)."""
+    from compiler.synthesis.fast import maxmin_one
+    from compiler.synthesis.qp import maxmin_daqp
+    cases = _instances(np.random.default_rng(5))
+    for label, G in cases:
+        t, u = maxmin_exact(G[None])
+        t1, u1 = maxmin_one([tuple(g) for g in G.tolist()])
+        td, ud = maxmin_daqp(G)
+        assert abs(t1 - t[0]) <= 1e-12, (label, t[0], t1)
+        assert (t1 > 1e-9) == (t[0] > 1e-9) == (td > 1e-9), (label, t[0], t1, td)
+        if t[0] >= T_WELL:
+            np.testing.assert_allclose(u1, u[0], atol=1e-9)
+            np.testing.assert_allclose(ud, u[0], atol=DU)
+            assert abs(td - t[0]) <= DT
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1), m=st.integers(0, 12), rot=st.floats(-1, 1))
+def test_posture_one_and_daqp_match_best_direction(seed, m, rot):
+    """The posture step as the pipeline poses it: rows in a cone around u*, d = t*/2,
+    c = u* + rot e_alpha. posture_one within 1e-9 of best_direction, DAQP within 1e-5."""
+    from compiler.synthesis.fast import posture_one
+    from compiler.synthesis.posture import best_direction
+    from compiler.synthesis.qp import posture_daqp
+    rng = np.random.default_rng(seed)
+    G = _unit(rng.normal(size=(m, 3)) + rng.uniform(0, 2) * _unit(rng.normal(size=3)))
+    t, us = maxmin_exact(G[None]) if m else (np.zeros(1), np.zeros((1, 3)))
+    if t[0] <= T_WELL:
+        return
+    d = 0.5 * t[0]
+    c = us[0] + rot * np.array([0.0, 0.0, 1.0])
+    ref = best_direction(c[None], G[None], np.ones((1, m), bool), np.array([d]))[0]
+    np.testing.assert_allclose(posture_one(c, [tuple(g) for g in G.tolist()], d), ref,
+                               atol=1e-9)
+    np.testing.assert_allclose(posture_daqp(c, G, d), ref, atol=DU)
+
+
+@functools.lru_cache(maxsize=None)
+def _dual_peg():
+    from pathlib import Path
+
+    from compiler.model.analysis import analyse
+    from compiler.synthesis.controls import discrete_control
+    from compiler.task.load import load_task
+    task = load_task(Path(__file__).resolve().parents[1] / "tasks" / "dual_peg.yaml")
+    an = analyse(task)
+    jobs = [(discrete_control(an.net, mk, tr), an.space.samples[mk]) for mk in an.net.markings
+            if len(an.space.samples.get(mk, ())) for tr in an.net.place_enabled(mk)]
+    return task, an, jobs, frozenset(an.graph.nodes)
+
+
+def _dual_peg_case(job, sample, jitter):
+    task, an, jobs, rec = _dual_peg()
+    c, Q = jobs[job % len(jobs)]
+    q = Q[sample % len(Q)] + np.array(jitter) * [2.0, 2.0, np.radians(2.0)]
+    return task, an, c, q, rec
+
+
+dual_peg_cases = dict(job=st.integers(0, 10_000), sample=st.integers(0, 10_000),
+                      jitter=st.tuples(*[st.floats(-1, 1)] * 3),
+                      objective=st.sampled_from(["posture", "maxmin"]))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(**dual_peg_cases)
+def test_single_instance_backends_make_the_tables_decision(job, sample, jitter, objective):
+    """synthesize(solver="exact") (scalar code) and solver="daqp" against the tables' batch
+    path at random configurations near tasks/dual_peg.yaml's state samples: the same
+    relaxation (dropped set), feasibility, guard and objective; u within 1e-9 (exact) and
+    1e-5 where t* > 1e-3 (DAQP)."""
+    from compiler.synthesis.pipeline import synthesize, synthesize_batch
+    task, an, c, q, rec = _dual_peg_case(job, sample, jitter)
+    kw = dict(recoverable=rec, objective=objective, guard=objective == "posture")
+    b = synthesize_batch(an.model, c, q[None], task.lever, **kw)
+    names = tuple(r.transition for r, d in zip(b.rows, b.dropped[0]) if d)
+    ex = synthesize(an.model, c, q, task.lever, solver="exact", **kw)
+    dq = synthesize(an.model, c, q, task.lever, solver="daqp", **kw)
+    for r in (ex, dq):
+        assert r.dropped == names and r.feasible == bool(b.feasible[0])
+    np.testing.assert_allclose(ex.u, b.u[0], atol=1e-9)
+    assert ex.t == pytest.approx(float(b.t[0]), abs=1e-9)
+    if b.t[0] > T_WELL:
+        np.testing.assert_allclose(dq.u, b.u[0], atol=DU)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(**dual_peg_cases)
+def test_single_instance_exact_against_clarabel(job, sample, jitter, objective):
+    """The same configurations through cvxpy + Clarabel (TIGHT for the max-min, Clarabel's
+    defaults for the posture step): same dropped set and feasibility, t within 1e-7, u
+    within 1e-4 where t* > 1e-3 (the posture step's accuracy, ~1e-8 in the objective)."""
+    pytest.importorskip("cvxpy")
+    from compiler.synthesis.pipeline import synthesize
+    task, an, c, q, rec = _dual_peg_case(job, sample, jitter)
+    kw = dict(recoverable=rec, objective=objective, guard=objective == "posture")
+    ex = synthesize(an.model, c, q, task.lever, solver="exact", **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cl = synthesize(an.model, c, q, task.lever, solver="clarabel", **kw)
+    assert cl.dropped == ex.dropped and cl.feasible == ex.feasible
+    assert cl.t == pytest.approx(ex.t, abs=1e-7)
+    if ex.t > T_WELL:
+        np.testing.assert_allclose(cl.u, ex.u, atol=1e-4)

@@ -102,6 +102,12 @@ def normalise_rows(A, signs, lever):
 
 
 def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="segment"):
+    """(A, G): see rows_and_segments."""
+    A, G, _ = rows_and_segments(model, control, Q, lever, orientation=orientation)
+    return A, G
+
+
+def rows_and_segments(model, control: DiscreteControl, Q, lever, *, orientation="segment"):
     """Raw and normalised rows at configurations Q (N, 3) in mm, rad; lever l in mm.
 
     Returns (A, G), both (N, m, 3): A[n, k] = a_k(q_n) (dimensionless in x and y, mm/rad
@@ -117,20 +123,24 @@ def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="segme
     behind the surface's line, beyond the end of the surface segment, has h < 0 without
     overlap -- that is how a corner-on-corner contact such as {b-5, 1-e} is approached (at
     Table 1's pose h(1-e) = -4.57 mm) -- and there (17) points the wrong way.
+
+    The third value is ContactModel.segment_gradients of every row's pair, (dist (N, m),
+    grad (N, m, 3)), when the "segment" rows needed it (for the guard to reuse), else None.
     """
     Q = np.atleast_2d(np.asarray(Q, float))
     idx = [model.index[r.pair] for r in control.rows]
     ev = model.evaluate(Q, which=idx)
     A = ev["a"]
     signs = np.array([r.sign for r in control.rows], float)
+    seg = None
     if orientation == "segment":
         apart = np.array([r.pair not in control.marking for r in control.rows])
         if apart.any():
-            _, grad = model.segment_gradients(Q, which=idx)
-            A = np.where(apart[None, :, None], grad, A)
+            seg = model.segment_gradients(Q, which=idx)
+            A = np.where(apart[None, :, None], seg[1], A)
         G = normalise_rows(A, signs, lever)
     elif orientation == "paper":
         G = normalise_rows(A, signs, lever)
     else:
         raise ValueError(f"unknown orientation {orientation!r} (use 'segment' or 'paper')")
-    return A, G
+    return A, G, seg

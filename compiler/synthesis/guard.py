@@ -25,9 +25,10 @@ GUARD_SLACK = 0.05
 GUARD_PASSES = 2
 
 
-def not_first(model, control, Q, lever, u):
+def not_first(model, control, Q, lever, u, seg=None):
     """(N, m) bool: disabling gain rows whose contact cannot close before the enabling one,
-    along the commands u (N, 3) at Q (N, 3)."""
+    along the commands u (N, 3) at Q (N, 3). seg: (dist (N, m), grad (N, m, 3)), the
+    segment distances of every row's pair at Q when already computed (same values)."""
     rows = control.rows
     gains = [k for k, r in enumerate(rows) if k > 0 and r.delta > 0]
     out = np.zeros((len(Q), len(rows)), bool)
@@ -37,11 +38,14 @@ def not_first(model, control, Q, lever, u):
     if rows[0].delta < 0:        # a loss happens at once: no gain at a distance comes first
         tau0 = np.zeros(len(Q))
     else:
-        d0, g0 = model.segment_gradients(Q, which=[model.index[rows[0].pair]])
+        d0, g0 = (model.segment_gradients(Q, which=[model.index[rows[0].pair]])
+                  if seg is None else (seg[0][:, :1], seg[1][:, :1]))
         rate0 = -np.einsum("ni,ni->n", g0[:, 0], qdot)
         tau0 = np.where(rate0 > 0, d0[:, 0] / np.maximum(rate0, TINY), np.inf)
-    idx = [model.index[rows[k].pair] for k in gains]
-    dk, gk = model.segment_gradients(Q, which=idx)
+    if seg is None:
+        dk, gk = model.segment_gradients(Q, which=[model.index[rows[k].pair] for k in gains])
+    else:
+        dk, gk = seg[0][:, gains], seg[1][:, gains]
     rate = -np.einsum("nki,ni->nk", gk, qdot)
     tau = np.where(rate > 0, np.maximum(dk, 0.0) / np.maximum(rate, TINY), np.inf)
     late = (tau >= (1 - GUARD_SLACK) * tau0[:, None]) & np.isfinite(tau0)[:, None] & (dk > 0)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from compiler.synthesis.controls import ENABLING, DiscreteControl, row_vectors, w_inverse
+from compiler.synthesis.controls import ENABLING, DiscreteControl, rows_and_segments, w_inverse
 from compiler.synthesis.tolerances import INWARD_ZERO, PROJ_ZERO, RANK_SV, TINY
 
 PRESS = 0.1
@@ -64,17 +64,18 @@ def tangent(model, control, Q, lever):
 
 
 def keep_rows(model, control, Q, lever, orientation):
-    """(kc, A, G, inward, P): the control without the kept contacts' loss rows, its raw rows
-    A (N, m, 3), its unit rows G projected onto the tangent space P and renormalised (a row
-    with no tangent component is a zero row), the inward preload direction."""
+    """(kc, A, G, inward, P, seg): the control without the kept contacts' loss rows, its raw
+    rows A (N, m, 3), its unit rows G projected onto the tangent space P and renormalised (a
+    row with no tangent component is a zero row), the inward preload direction, and the
+    rows' segment distances (controls.rows_and_segments)."""
     kc = keeping_contacts(control)
-    A, G = row_vectors(model, kc, Q, lever, orientation=orientation)
+    A, G, seg = rows_and_segments(model, kc, Q, lever, orientation=orientation)
     P, inward = tangent(model, control, Q, lever)
     if P is not None:
         G = np.einsum("nij,nmj->nmi", P, G)
         norm = np.linalg.norm(G, axis=-1, keepdims=True)
         G = np.where(norm > PROJ_ZERO, G / np.maximum(norm, TINY), 0.0)
-    return kc, A, G, inward, P
+    return kc, A, G, inward, P, seg
 
 
 # The preload: v = u + press * inward (only where a command exists), rescaled to unit

@@ -10,6 +10,9 @@ pipeline -- the max-min with its relaxation, and the posture step:
 
   ExactBatch   maxmin_exact + relax_batch + best_direction, vectorised over the batch (the
                tables' solver, numpy only);
+  ExactOne     the same exact answers for one instance in scalar code (fast.py): what
+               synthesize(solver="exact") runs;
+  Daqp         DAQP QPs for both steps (qp.py), solver="daqp";
   Clarabel     cvxpy + Clarabel per instance (reference.py), the paper-style online baseline.
 
 Steps (each in its module, the maths with the code):
@@ -35,9 +38,11 @@ from typing import NamedTuple
 import numpy as np
 
 from compiler.synthesis.controls import DiscreteControl, row_vectors, w_inverse
+from compiler.synthesis.fast import ExactOne
 from compiler.synthesis.guard import GUARD_PASSES, not_first
 from compiler.synthesis.keep import PRESS, add_press, keep_rows
 from compiler.synthesis.maxmin import maxmin_exact
+from compiler.synthesis.qp import Daqp
 from compiler.synthesis.posture import best_direction, posture_problem, posture_target
 from compiler.synthesis.reference import TIGHT, clarabel_maxmin, clarabel_posture
 from compiler.synthesis.relax import prepare, relax_batch, relax_one
@@ -107,13 +112,20 @@ class Clarabel:
                          for n in range(len(G))]).reshape(len(G), 3)
 
 
+EXACT_ONE = ExactOne()
+DAQP = Daqp()
+SOLVERS = ("exact", "daqp", "clarabel")
+
+
 def backend(solver: str, clarabel_settings: dict | None = None):
-    """The backend object of a solver name."""
+    """The single-instance backend of a solver name (synthesize, solve_rows)."""
     if solver == "exact":
-        return ExactBatch
+        return EXACT_ONE
+    if solver == "daqp":
+        return DAQP
     if solver == "clarabel":
         return Clarabel(clarabel_settings)
-    raise ValueError(f"unknown solver {solver!r} (use 'exact' or 'clarabel')")
+    raise ValueError(f"unknown solver {solver!r} (use {', '.join(repr(s) for s in SOLVERS)})")
 
 
 # --- the pipeline ------------------------------------------------------------------------
@@ -157,10 +169,10 @@ def run(model, control: DiscreteControl, Q, lever, bk, recoverable=frozenset(), 
     Q = np.atleast_2d(np.asarray(Q, float))
     if contacts == "rows":                    # (17)-(20) as written
         A, G = row_vectors(model, control, Q, lever, orientation=orientation)
-        kc, inward, P = control, None, None
+        kc, inward, P, seg = control, None, None, None
         guard, objective = False, "maxmin"
     elif contacts == "keep":
-        kc, A, G, inward, P = keep_rows(model, control, Q, lever, orientation)
+        kc, A, G, inward, P, seg = keep_rows(model, control, Q, lever, orientation)
     else:
         raise ValueError(f"contacts must be 'keep' or 'rows', got {contacts!r}")
     seconds = 0.0
@@ -170,7 +182,7 @@ def run(model, control: DiscreteControl, Q, lever, bk, recoverable=frozenset(), 
     if guard:                                 # rows set aside accumulate over the passes
         aside = np.zeros(G.shape[:2], bool)
         for _ in range(GUARD_PASSES):
-            late = not_first(model, kc, Q, lever, u) & ~aside
+            late = not_first(model, kc, Q, lever, u, seg) & ~aside
             if not late.any():
                 break
             aside |= late
@@ -221,9 +233,10 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
                objective="posture", guard=True) -> VelocityResult:
     """The optimal command at one configuration q (mm, mm, rad); lever l in mm.
 
-    solver "exact" (the min-norm enumeration) or "clarabel" (cvxpy + Clarabel, at the TIGHT
-    settings unless clarabel_settings is given): the same pipeline, relaxation, guard and
-    objective as synthesize_batch, only the backend differs. `seconds` is the time spent in
+    solver "exact" (the exact solvers in scalar code, fast.py: the batch path's answer),
+    "daqp" (qp.py) or "clarabel" (cvxpy + Clarabel, at the TIGHT settings unless
+    clarabel_settings is given): the same pipeline, relaxation, guard and objective as
+    synthesize_batch, only the backend differs. For a controller's loop see online(). `seconds` is the time spent in
     the solver calls (max-min, relaxation, guard re-solves, posture step).
     """
     bk = backend(solver, clarabel_settings)
@@ -231,6 +244,26 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
             orientation=orientation, contacts=contacts, press=press, objective=objective,
             guard=guard)
     return _result(o, 0, lever, bk.name)
+
+
+def online(model, lever, solver="exact", recoverable=frozenset(), tol=TOL, *,
+           max_rows: int | None = None, **options):
+    """decide(control, q) -> VelocityResult: synthesize with everything but the decision's
+    own data bound once -- the backend (for "clarabel" every cvxpy problem up to max_rows
+    rows canonicalised now, not in the loop), recoverable, tol, options. What an online
+    controller calls at every decision."""
+    bk = backend(solver, options.pop("clarabel_settings", None))
+    if solver == "clarabel" and max_rows:
+        from compiler.synthesis.reference import warm_up_clarabel
+        warm_up_clarabel(max_rows)
+    recoverable = frozenset(recoverable)
+
+    def decide(control: DiscreteControl, q) -> VelocityResult:
+        o = run(model, control, np.asarray(q, float).reshape(1, 3), lever, bk, recoverable,
+                tol, **options)
+        return _result(o, 0, lever, bk.name)
+
+    return decide
 
 
 def _result(o: Outcome, n: int, lever, solver: str) -> VelocityResult:

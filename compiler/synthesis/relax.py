@@ -177,8 +177,8 @@ def relax_one(solve, G, valid, nonrec, tol):
 
     solve(G (k, 3)) -> (t, u) is any max-min solver; G (m, 3), valid and nonrec (m,) bool.
     Returns (t, u, D): D the tuple of dropped row indices (empty, t = 0 when nothing works).
-    Ties in the key (non-recoverable count, -t) go to the first drop set in
-    itertools.combinations order, as in relax_batch.
+    The key is relax_batch's, to the bit: non-recoverable count - t / 4 (t <= 1, so counts
+    dominate), ties to the first drop set in itertools.combinations order.
     """
     m = len(G)
     for k in range(1, m):
@@ -188,7 +188,7 @@ def relax_one(solve, G, valid, nonrec, tol):
             keep[list(D)] = False
             t, u = solve(G[keep])
             if t > tol:
-                key = (int(nonrec[list(D)].sum()), -t)
+                key = int(nonrec[list(D)].sum()) - t / 4.0
                 if best is None or key < best[0]:
                     best = (key, t, u, D)
         if best is not None:
