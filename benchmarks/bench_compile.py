@@ -7,28 +7,32 @@ Reports, measured in one run (medians of repeats; the machines are shared and no
   - one table lookup (numpy, the executor's tick) against one online decision with the
     exact solver and with cvxpy + Clarabel at the same configurations.
 
-    python benchmarks/bench_compile.py [--json] [--repeats N]
+    python benchmarks/bench_compile.py [--json] [--repeats N]     (from the repository root,
+                                                                  deca installed)
+
+--json prints one JSON object on stdout; its "ratios" are measured against a baseline of
+the same run: 2 workers against 1, the exact tables stage against cvxpy + Clarabel on the
+same nodes, a lookup against either online decision, the exact online decision against
+Clarabel's.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from compiler.compile import compile_task, control_for, table_of, write_result
+from compiler.synthesis.controls import row_vectors
+from compiler.synthesis.pipeline import synthesize
+from compiler.synthesis.reference import ClarabelMaxMin
+from compiler.task.load import load_task
 
-from compiler.compile import compile_task, control_for, table_of, write_result  # noqa: E402
-from compiler.synthesis.controls import row_vectors  # noqa: E402
-from compiler.synthesis.pipeline import synthesize  # noqa: E402
-from compiler.synthesis.reference import ClarabelMaxMin  # noqa: E402
-from compiler.task.load import load_task  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def main():
@@ -92,6 +96,13 @@ def main():
         "online_exact_us": 1e6 * statistics.median(online_exact),
         "online_clarabel_us": 1e6 * statistics.median(online_clarabel),
         "lookup_vs_online_clarabel": statistics.median(online_clarabel) / statistics.median(exact_lookup),
+        "ratios": {
+            "compile_workers_2_vs_1": med[2] / med[1],
+            "tables_exact_vs_clarabel_estimate": result.seconds["tables"] / (per_node * nodes),
+            "lookup_vs_online_exact": statistics.median(exact_lookup) / statistics.median(online_exact),
+            "lookup_vs_online_clarabel": statistics.median(exact_lookup) / statistics.median(online_clarabel),
+            "online_exact_vs_clarabel": statistics.median(online_exact) / statistics.median(online_clarabel),
+        },
         "targets": {"compile_s<=30": med[2] <= 30, "stretch<=10": med[2] <= 10,
                     "median_deg<=1": result.accuracy["overall"]["median"] <= 1,
                     "p95_deg<=5": result.accuracy["overall"]["p95"] <= 5},

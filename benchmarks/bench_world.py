@@ -6,7 +6,9 @@ Cases (1 kHz control ticks: step(1e-3) then sense(), as an executor would run it
   free     dual peg in free space, robot at 100 mm/s
   sliding  single peg flat on surface 5 ({b-5, c-5}), 2 N wrist preload, sliding at 50 mm/s
 Each case also reports the cost with World.truth() every tick (what `deca monitor` adds).
-Medians over repeats.
+Medians over repeats. Run from the repository root with deca installed; --json prints one
+JSON object on stdout, with "ratios": each case's rate with truth() against the same case
+without it (the baseline measured in the same run), and sliding against free.
 """
 from __future__ import annotations
 
@@ -17,10 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from compiler.task.load import load_task  # noqa: E402
-from runtime.world import World  # noqa: E402
+from compiler.task.load import load_task
+from runtime.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -68,6 +68,10 @@ def main(argv=None):
             key = name + ("+truth" if truth else "")
             out["cases"][key] = {"sim_s_per_wall_s": round(statistics.median(rates), 3),
                                  "min": round(min(rates), 3), "max": round(max(rates), 3)}
+    rate = {k: v["sim_s_per_wall_s"] for k, v in out["cases"].items()}
+    out["ratios"] = {"free+truth_vs_free": round(rate["free+truth"] / rate["free"], 3),
+                     "sliding+truth_vs_sliding": round(rate["sliding+truth"] / rate["sliding"], 3),
+                     "sliding_vs_free": round(rate["sliding"] / rate["free"], 3)}
     if args.json:
         json.dump(out, sys.stdout, indent=2)
         print()
