@@ -5,23 +5,35 @@ Trials run in parallel (runtime/sweep.py) on local processes or a Dask cluster
 controllers see the same initial errors. Finished trials are kept in .deca/compare-KEY/
 until the report is written: an interrupted comparison continues when run again.
 
+Decision times: each controller's `decide` is timed on the observations of one reference
+insertion (the table controller at the middle speed and angle), and every trial replays
+that profile by seed (runtime/latency.py): the same command line, seed and profile give
+the same trials on an idle or a loaded machine. --latency-profile REPORT replays the
+profiles of an earlier report; --latency S fixes the compute time instead.
+
 JSON shape:
   {"task": str, "table": str, "seed": int, "trials": int (per controller, speed and angle),
    "workers": int, "cluster": str | null, "controllers": [str], "speeds": [str],
    "speeds_mm_s": [float],
    "angles": [str] | null (null: drawn from the task's uncertainty), "monitor": str,
-   "cpu_scale": float, "latency_s": float | null (null: measured), "t_max_s": float | null,
+   "noise_n": N, "robot": {"servo_rate_hz", "latency_s", "accel_m_s2"},
+   "cpu_scale": float, "latency_s": float | null (null: the profiles), "t_max_s": s | null,
+   "latency_profile": {controller: {"n", "median", "p99", "max", "samples_us": [...]}},
    "results": [{"controller", "speed": "150cm/s", "speed_mm_s", "trials", "successes",
-                "success_rate", "median_time_s" (successful trials; null if none),
-                "median_peak_force_n", "latency_us": {"median", "p95"},
-                "compute_us": {"median", "p95"}, "unwanted" (mean), "recoveries" (mean),
-                "causes": {cause: count}}, ...],
+                "success_rate", "wilson95": [lo, hi], "median_time_s" (successful
+                trials; null if none), "median_peak_force_n",
+                "latency_us": {"median", "p99", "max"} (compute time as applied),
+                "compute_us": {"median", "p99", "max"} (wall time in the trials),
+                "unwanted" (mean), "recoveries" (mean), "causes": {cause: count}}, ...],
+   "max_speed_90": {controller: {"speed", "speed_mm_s"} | null},  highest tested speed up
+                  to which every tested speed succeeds in >= 90 % of trials
    "speed_at_90": {controller: {"speed", "speed_mm_s"} | null},  first tested speed with
                   success below 90 %; null: never below within the tested speeds
    "seconds": float, "plot": str | null}
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -31,7 +43,8 @@ from compiler.errors import DecaError
 from . import jobs
 from .cli import emit_json
 from .outputs import FIGURE, check_output
-from .cmd_run import CONTROLLERS, MONITORS, _check_positive, angle_arg, load, speed_arg
+from .cmd_run import (CONTROLLERS, MONITORS, add_loop_arguments, angle_arg, check_positive,
+                      latency_args, load, profiles_for, robot_args, speed_arg)
 from .progress import bar
 
 HELP = "compare the table-driven and online controllers: success rate against speed"
@@ -44,7 +57,7 @@ def add_arguments(p):
     p.add_argument("--angles", help="comma-separated initial relative angles with units, e.g. "
                    "20deg,30deg,45deg (default: drawn from the task's initial uncertainty)")
     p.add_argument("--controllers", default=",".join(CONTROLLERS),
-                   help="comma-separated, from table, online, online-exact "
+                   help=f"comma-separated, from {', '.join(CONTROLLERS)} "
                    "(default: %(default)s)")
     p.add_argument("--trials", type=int, default=10, metavar="N",
                    help="trials per controller, speed and angle (default: %(default)s)")
@@ -54,11 +67,9 @@ def add_arguments(p):
                    help="trial k uses seed + k for every controller and speed (default: 0)")
     p.add_argument("--monitor", choices=MONITORS, default="contact",
                    help="contact-state monitor for every controller (default: %(default)s)")
-    p.add_argument("--cpu-scale", type=float, default=1.0, metavar="X",
-                   help="multiply each measured decision time by X, the same for every "
-                   "controller (default 1)")
-    p.add_argument("--latency", type=float, metavar="S",
-                   help="fixed latency per decision in s instead of the measured one")
+    p.add_argument("--noise", type=float, default=0.0, metavar="N",
+                   help="wrench sensor noise, N std (wrench monitor and compliance; default 0)")
+    add_loop_arguments(p)
     p.add_argument("--t-max", type=float, metavar="S",
                    help="simulated time budget per trial in s (default: 1 s + 600 mm / speed)")
     jobs.add_arguments(p, "trials")
@@ -87,17 +98,28 @@ def run(args) -> int:
         raise DecaError("--trials must be at least 1")
     if args.workers is not None and args.workers < 1:
         raise DecaError("--workers must be at least 1")
-    _check_positive(args.cpu_scale, "--cpu-scale")
-    _check_positive(args.latency, "--latency", allow_zero=True)
-    _check_positive(args.t_max, "--t-max")
+    check_positive(args.cpu_scale, "--cpu-scale")
+    check_positive(args.t_max, "--t-max")
+    check_positive(args.noise, "--noise", allow_zero=True)
+    robot = robot_args(args)
+    fixed, given = latency_args(args)
     if args.plot:
         check_output(args.plot, FIGURE, "--plot")       # before any work (deca/outputs.py)
     tables, task = load(args.table)                # refuse a bad table before any work
     workers = args.workers or os.cpu_count() or 1
 
+    from runtime.run import LatencyConfig, MonitorConfig, RunConfig
     from runtime.sweep import summarise, sweep
-    base = {"monitor": args.monitor, "cpu_scale": args.cpu_scale, "latency": args.latency,
-            "t_max": args.t_max}
+    base = RunConfig(monitor=MonitorConfig(kind=args.monitor, noise=args.noise), robot=robot,
+                     latency=LatencyConfig(fixed=fixed, cpu_scale=args.cpu_scale),
+                     t_max=args.t_max, seed=args.seed)
+    # every controller's decision time measured once, on the observations of one reference
+    # insertion at the middle speed and angle, then replayed by seed in its trials
+    mid = dataclasses.replace(base, speed=sorted(v for _, v in speeds)[len(speeds) // 2],
+                              angle=None if not angles else
+                              sorted(a for _, a in angles)[len(angles) // 2])
+    profiles = {} if fixed is not None else profiles_for(tables, controllers, mid, given,
+                                                         args.json)
     speed_text = {v: s for s, v in speeds}
     total = len(controllers) * len(speeds) * len(angles or [None]) * args.trials
     t0 = time.perf_counter()
@@ -122,8 +144,9 @@ def run(args) -> int:
     try:
         trials = sweep(args.table, controllers, [v for _, v in speeds],
                        [a for _, a in angles] if angles else (None,), args.trials, args.seed,
-                       workers, progress_and_note, base, cluster=args.cluster,
-                       journal=journal, table_sha=sha)
+                       base=base, profiles=profiles, workers=workers,
+                       progress=progress_and_note, cluster=args.cluster, journal=journal,
+                       table_sha=sha)
     finally:
         pbar.close()
     summary = summarise(trials)
@@ -132,16 +155,22 @@ def run(args) -> int:
     results = [{"controller": r["controller"], "speed": r["speed"],
                 **{k: v for k, v in r.items() if k not in ("controller", "speed")}}
                for r in summary["results"]]
-    at90 = {c: (None if v is None else {"speed": speed_text.get(v, f"{v:g}mm/s"),
-                                        "speed_mm_s": v})
-            for c, v in summary["speed_at_90"].items()}
+    def named(v):
+        return None if v is None else {"speed": speed_text.get(v, f"{v:g}mm/s"),
+                                       "speed_mm_s": v}
+    at90 = {c: named(v) for c, v in summary["speed_at_90"].items()}
+    reach90 = {c: named(v) for c, v in summary["max_speed_90"].items()}
     report = {
         "task": task.name, "table": str(args.table), "seed": args.seed, "trials": args.trials,
         "workers": workers, "cluster": args.cluster, "controllers": controllers, "speeds": [s for s, _ in speeds],
         "speeds_mm_s": [v for _, v in speeds],
         "angles": [a for a, _ in angles] if angles else None, "monitor": args.monitor,
-        "cpu_scale": args.cpu_scale, "latency_s": args.latency, "t_max_s": args.t_max,
-        "results": results, "speed_at_90": at90,
+        "noise_n": args.noise,
+        "robot": {"servo_rate_hz": robot.servo_rate, "latency_s": robot.latency,
+                  "accel_m_s2": robot.accel * 1e-3},
+        "cpu_scale": args.cpu_scale, "latency_s": fixed, "t_max_s": args.t_max,
+        "latency_profile": {k: p.to_json() for k, p in profiles.items()},
+        "results": results, "max_speed_90": reach90, "speed_at_90": at90,
         "seconds": round(time.perf_counter() - t0, 3), "plot": args.plot,
     }
     if args.plot:
@@ -165,22 +194,29 @@ def _f(x, fmt):
 
 def _print_text(r) -> None:
     angles = ", ".join(r["angles"]) if r["angles"] else "drawn from the task's uncertainty"
-    lat = "measured" if r["latency_s"] is None else f"fixed {r['latency_s']:g} s"
+    lat = ("replayed from each controller's profile" if r["latency_s"] is None
+           else f"fixed {r['latency_s']:g} s")
     print(f"{r['task']}: {r['trials']} trials per controller, speed and angle (angles: {angles}); "
           f"seed {r['seed']}, monitor {r['monitor']}, cpu-scale {r['cpu_scale']:g}, latency "
-          f"{lat}; {r['workers']} workers, {r['seconds']:.1f} s")
+          f"{lat}; robot {r['robot']['latency_s'] * 1e3:g} ms interface, "
+          f"{r['robot']['servo_rate_hz']:g} Hz servo; {r['workers']} workers, "
+          f"{r['seconds']:.1f} s")
+    for c, p in r["latency_profile"].items():
+        print(f"  decision time of {c}: median {p['median']:.1f} us, p99 {p['p99']:.1f} us, "
+              f"max {p['max']:.1f} us ({p['n']} decisions timed)")
     print(f"\n  {'controller':<13} {'speed':>9} {'success':>8} {'n':>4} {'time ms':>8} "
-          f"{'peak N':>7} {'lat med us':>10} {'p95 us':>8} {'unwanted':>8} {'recov':>6}  causes")
+          f"{'peak N':>7} {'lat med us':>10} {'p99 us':>8} {'unwanted':>8} {'recov':>6}  causes")
     for e in r["results"]:
         causes = ", ".join(f"{k} {v}" for k, v in e["causes"].items())
         t = None if e["median_time_s"] is None else e["median_time_s"] * 1e3
         print(f"  {e['controller']:<13} {e['speed']:>9} {e['success_rate']:>8.0%} "
               f"{e['trials']:>4} {_f(t, '.0f'):>8} {_f(e['median_peak_force_n'], '.1f'):>7} "
-              f"{_f(e['latency_us']['median'], '.1f'):>10} {_f(e['latency_us']['p95'], '.1f'):>8} "
+              f"{_f(e['latency_us']['median'], '.1f'):>10} {_f(e['latency_us']['p99'], '.1f'):>8} "
               f"{e['unwanted']:>8.2f} {e['recoveries']:>6.2f}  {causes}")
     print()
     for c, v in r["speed_at_90"].items():
-        print(f"  {c}: success below 90 % from "
-              f"{v['speed'] if v else '- (never, at the tested speeds)'}")
+        up = r["max_speed_90"].get(c)
+        print(f"  {c}: >= 90 % success up to {up['speed'] if up else '- (not at the lowest)'}; "
+              f"below 90 % from {v['speed'] if v else '- (never, at the tested speeds)'}")
     if r["plot"]:
         print(f"wrote {r['plot']}")

@@ -44,7 +44,7 @@ def add_arguments(p):
 def evaluate(task, an, speed, noise=0.0, pose_noise=0.0, rate=300.0, seed=0,
              control_dt=1e-3, inertia=True) -> dict:
     """One scripted run at `speed` mm/s with both monitors; their scores."""
-    from runtime.monitor import ContactMonitor, WrenchMonitor, recognition_metrics
+    from runtime.monitor import ContactMonitor, WrenchMonitor, WrenchMonitorConfig, recognition_metrics
     from runtime.outcome import Judge
     from runtime.scripts import insertion_script, run_script
     from runtime.world import World
@@ -53,9 +53,10 @@ def evaluate(task, an, speed, noise=0.0, pose_noise=0.0, rate=300.0, seed=0,
     world.reset()
     initial = world.truth()
     monitors = [ContactMonitor(initial),
-                WrenchMonitor(an.model, an.net, task.friction, task.lever, rate=rate,
-                              noise=noise, pose_noise=pose_noise, seed=seed, initial=initial,
-                              inertia=inertia, extra_markings=an.space.markings)]
+                WrenchMonitor(an.model, an.net, WrenchMonitorConfig(
+                    task.friction, task.lever, rate=rate, noise=noise, pose_noise=pose_noise,
+                    seed=seed, inertia=inertia), initial=initial,
+                    extra_markings=an.space.markings)]
     seen = {m.name: [] for m in monitors}
 
     def tick(s, truth):

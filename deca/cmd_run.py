@@ -1,17 +1,23 @@
 """deca run TABLE --speed 150cm/s: one simulated insertion with a controller and a monitor.
 
 JSON shape (times in s, forces in N, q in the task file's units):
-  {"task": str, "table": str, "controller": str, "monitor": str, "seed": int,
+  {"task": str, "table": str, "controller": str, "monitor": str, "noise_n": N, "seed": int,
    "speed": "150cm/s", "speed_mm_s": float, "angle": str | null, "offset": [dx, dy] | null,
-   "cpu_scale": float, "latency_s": float | null,
+   "position_error": [dx, dy] | null,
+   "robot": {"servo_rate_hz", "latency_s" (interface delay), "accel_m_s2"},
+   "cpu_scale": float, "latency_s": float | null (fixed compute time per decision),
+   "latency_mode": "fixed" | "replayed" | "measured",
+   "latency_profile": {controller: {"n", "median", "p99", "max", "samples_us": [...]}},
+                      the decision-time profile replayed (us); pass the report to
+                      --latency-profile to replay it exactly; {} with --latency
    "success": bool, "cause": str, "detail": str, "time_s": float, "peak_force_n": float,
    "q0": [x, y, alpha],
    "trace": [{"t": s, "marking": [pair, ...]}, ...],       recognised contact-state changes
    "true_trace": [{"t": s, "marking": [...]}, ...],         true contact-state changes
    "trajectory": [[pair, ...], ...],                        the optimal event trajectory
    "decisions": int,
-   "latency_us": {"median", "p95"},   per decision, as applied in the simulation
-   "compute_us": {"median", "p95"},   per decision, measured wall time
+   "latency_us": {"median", "p99", "max"},  per decision, compute time as applied (us)
+   "compute_us": {"median", "p99", "max"},  per decision, wall time in this run (us)
    "events": {name: count}, "unwanted": int, "recoveries": int,
    "faults": {"dropout": P, "delay_s": s, "misread": P, "q_noise_mm": mm,
               "counts": {"dropout": int, "delay": int, "misread": int, "q_noise": int}},
@@ -26,17 +32,17 @@ Exit status: 0 the insertion succeeded, 1 it failed (the outcome is printed as u
 from __future__ import annotations
 
 import math
-import re
+import sys
 
 from compiler.errors import DecaError
 from compiler.task.records import marking_label, marking_list
-from compiler.task.units import TIME_S, parse_angle, parse_length, parse_speed
+from compiler.task.units import parse_angle, parse_length, parse_speed, parse_time
 
 from .cli import emit_json
 from .outputs import FIGURE, check_output
 
 HELP = "simulate one insertion with the table-driven or an online controller"
-CONTROLLERS = ("table", "online", "online-exact")
+CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance")
 MONITORS = ("contact", "wrench")
 EXIT_FAILED = 1       # exit status of a run whose insertion failed (0: success, 2: bad input)
 
@@ -46,7 +52,9 @@ def add_arguments(p):
     p.add_argument("--controller", choices=CONTROLLERS, default="table",
                    help="table: the compiled tables; online: cvxpy + Clarabel at every "
                    "decision (the paper's way); online-exact: the exact solver at every "
-                   "decision (default: %(default)s)")
+                   "decision; online-daqp: the DAQP embedded QP solver at every decision; "
+                   "compliance: an accommodation law on the wrist wrench, no net "
+                   "(default: %(default)s)")
     p.add_argument("--speed", required=True,
                    help="commanded speed with a unit, e.g. 37cm/s, 1.5m/s")
     p.add_argument("--angle", help="initial relative angle with a unit, e.g. 30deg "
@@ -67,12 +75,7 @@ def add_arguments(p):
                    "the wrist wrench at --rate (default: %(default)s)")
     p.add_argument("--noise", type=float, default=0.0, metavar="N",
                    help="wrench sensor noise, N std (wrench monitor; default 0)")
-    p.add_argument("--cpu-scale", type=float, default=1.0, metavar="X",
-                   help="multiply each measured decision time by X (slower controller "
-                   "hardware; default 1)")
-    p.add_argument("--latency", type=float, metavar="S",
-                   help="fixed latency per decision in s instead of the measured one "
-                   "(reproducible runs)")
+    add_loop_arguments(p)
     p.add_argument("--t-max", type=float, metavar="S",
                    help="simulated time budget in s (default: 1 s + 600 mm / speed)")
     p.add_argument("--dropout", metavar="P", default="0",
@@ -91,6 +94,29 @@ def add_arguments(p):
     p.add_argument("--plot", metavar="FILE", help="write the force profile (.png, .svg, .pdf)")
     p.add_argument("--gif", metavar="FILE", help="write an animation of the insertion (.gif)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def add_loop_arguments(p):
+    """The control loop's timing: decision time, robot interface and servo (run, compare)."""
+    p.add_argument("--cpu-scale", type=float, default=1.0, metavar="X",
+                   help="multiply every decision time by X (slower controller hardware; "
+                   "default 1)")
+    p.add_argument("--latency", metavar="S",
+                   help="fixed compute time per decision, in s or with a unit (3.3ms), "
+                   "instead of the controller's measured profile")
+    p.add_argument("--latency-profile", metavar="REPORT",
+                   help="replay the decision-time profile of an earlier `deca run` or "
+                   "`deca compare --json` report (default: measure it now, on the "
+                   "observations of a reference insertion)")
+    p.add_argument("--robot-latency", metavar="S", default="0.002",
+                   help="robot interface delay from a sent command to the servo, in s or "
+                   "with a unit (default 0.002: one cycle of a 500 Hz streaming interface)")
+    p.add_argument("--servo-rate", type=float, default=1000.0, metavar="HZ",
+                   help="rate at which the robot's velocity servo takes the latest "
+                   "command (default 1000)")
+    p.add_argument("--robot-accel", type=float, default=200.0, metavar="M_S2",
+                   help="robot acceleration limit in m/s^2 of ||(x'', y'', l a'')|| "
+                   "(default 200)")
 
 
 def speed_arg(text, option="--speed") -> float:
@@ -146,15 +172,12 @@ def probability_arg(text, option) -> float:
     return v
 
 
-_TIME = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*$")
-
-
 def time_arg(text, option) -> float:
     """'0.005', '0.005s', '5ms' -> s (a bare number is in s, as for --latency); >= 0."""
-    m = _TIME.match(text)
-    if not m or (m.group(2) and m.group(2) not in TIME_S):
-        raise DecaError(f"{option} {text}: give a time in s, or with a unit (s, ms)")
-    v = float(m.group(1)) * TIME_S.get(m.group(2) or "s")
+    try:
+        v = parse_time(text)
+    except ValueError:
+        raise DecaError(f"{option} {text}: give a time in s, or with a unit (s, ms)") from None
     if not math.isfinite(v) or v < 0:
         raise DecaError(f"{option} {text}: must be >= 0")
     return v
@@ -168,7 +191,7 @@ def length_arg(text, task, option) -> float:
     return v
 
 
-def _check_positive(value, option, allow_zero=False):
+def check_positive(value, option, allow_zero=False):
     if value is None:
         return
     if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
@@ -187,13 +210,52 @@ def place_order(tables) -> list:
     return tables.file.net.pairs
 
 
+def robot_args(args):
+    """RobotConfig from --robot-latency, --servo-rate, --robot-accel."""
+    from runtime.robot import RobotConfig
+    check_positive(args.servo_rate, "--servo-rate")
+    check_positive(args.robot_accel, "--robot-accel")
+    return RobotConfig(servo_rate=args.servo_rate, accel=args.robot_accel * 1e3,
+                       latency=time_arg(args.robot_latency, "--robot-latency"))
+
+
+def latency_args(args):
+    """(fixed s | None, {controller: LatencyProfile} | None) from --latency and
+    --latency-profile (not both)."""
+    fixed = time_arg(args.latency, "--latency") if args.latency is not None else None
+    if fixed is not None and args.latency_profile:
+        raise DecaError("--latency and --latency-profile: give one of them")
+    profiles = None
+    if args.latency_profile:
+        from runtime.latency import load_profiles
+        try:
+            profiles = load_profiles(args.latency_profile)
+        except ValueError as exc:
+            raise DecaError(f"--latency-profile {exc}") from None
+    return fixed, profiles
+
+
+def profiles_for(tables, names, cfg, given, quiet):
+    """The decision-time profile of each controller: from the report given, else measured
+    now (runtime/run.py measure_profiles)."""
+    if given is not None:
+        missing = [n for n in names if n not in given]
+        if missing:
+            raise DecaError(f"--latency-profile has no profile for {', '.join(missing)} "
+                            f"(it has {', '.join(sorted(given))})")
+        return {n: given[n] for n in names}
+    from runtime.run import measure_profiles
+    if not quiet:
+        print(f"measuring decision times of {', '.join(names)} ...", file=sys.stderr)
+    return measure_profiles(tables, names, cfg)
+
+
 def run(args) -> int:
     speed = speed_arg(args.speed)
     angle = angle_arg(args.angle) if args.angle is not None else None
-    _check_positive(args.cpu_scale, "--cpu-scale")
-    _check_positive(args.latency, "--latency", allow_zero=True)
-    _check_positive(args.t_max, "--t-max")
-    _check_positive(args.noise, "--noise", allow_zero=True)
+    check_positive(args.cpu_scale, "--cpu-scale")
+    check_positive(args.t_max, "--t-max")
+    check_positive(args.noise, "--noise", allow_zero=True)
     if args.plot:
         check_output(args.plot, FIGURE, "--plot")       # before any work (deca/outputs.py)
     if args.gif:
@@ -201,27 +263,36 @@ def run(args) -> int:
     dropout = probability_arg(args.dropout, "--dropout")
     misread = probability_arg(args.misread, "--misread")
     sensor_delay = time_arg(args.sensor_delay, "--sensor-delay")
+    robot = robot_args(args)
+    fixed, given = latency_args(args)
     tables, task = load(args.table)
     q_noise = length_arg(args.q_noise, task, "--q-noise")
     offset = offset_arg(args.offset, task) if args.offset is not None else None
     perr = (offset_arg(args.position_error, task, "--position-error")
             if args.position_error is not None else None)
 
+    import dataclasses
+
     from runtime.faults import SensorFaults
-    from runtime.run import RunConfig, latency_summary, run_insertion
+    from runtime.run import LatencyConfig, MonitorConfig, RunConfig, run_insertion
     faults = SensorFaults(dropout=dropout, delay=sensor_delay, misread=misread,
                           q_noise=q_noise)
     cfg = RunConfig(controller=args.controller, speed=speed, angle=angle, offset=offset,
-                    position_error=perr,
-                    seed=args.seed, monitor=args.monitor, noise=args.noise,
-                    cpu_scale=args.cpu_scale, latency=args.latency, t_max=args.t_max,
-                    record=True, faults=faults if faults.active else None)
+                    position_error=perr, seed=args.seed,
+                    monitor=MonitorConfig(kind=args.monitor, noise=args.noise),
+                    robot=robot, latency=LatencyConfig(fixed=fixed, cpu_scale=args.cpu_scale),
+                    t_max=args.t_max, record=True, faults=faults if faults.active else None)
     try:
+        profiles = ({} if fixed is not None else
+                    profiles_for(tables, [args.controller], cfg, given, args.json))
+        if profiles:
+            cfg = dataclasses.replace(cfg, latency=dataclasses.replace(
+                cfg.latency, profile=profiles[args.controller].samples_us))
         result = run_insertion(tables, cfg)
     except ValueError as exc:          # e.g. the initial pose overlaps the fixture
         raise DecaError(str(exc)) from None
     order = place_order(tables)
-    report = run_report(result, task, tables, cfg, args, latency_summary, order)
+    report = run_report(result, task, tables, cfg, args, order, profiles)
     if args.plot:
         from runtime.figures import force_profile
         force_profile(result, task, args.plot, trajectory=tables.trajectory, order=order)
@@ -239,16 +310,21 @@ def _trace(trace, order):
     return [{"t": round(float(t), 6), "marking": marking_list(m, order)} for t, m in trace]
 
 
-def run_report(result, task, tables, cfg, args, latency_summary, order) -> dict:
+def run_report(result, task, tables, cfg, args, order, profiles) -> dict:
+    from runtime.run import latency_summary
     return {
         "task": task.name, "table": str(args.table), "controller": cfg.controller,
-        "monitor": cfg.monitor, "seed": cfg.seed,
+        "monitor": cfg.monitor.kind, "noise_n": cfg.monitor.noise, "seed": cfg.seed,
         "speed": args.speed.strip(), "speed_mm_s": cfg.speed,
         "angle": args.angle, "offset": (list(task.units.q_from_internal((*cfg.offset, 0.0))[:2])
                                         if cfg.offset is not None else None),
         "position_error": (list(task.units.q_from_internal((*cfg.position_error, 0.0))[:2])
                            if cfg.position_error is not None else None),
-        "cpu_scale": cfg.cpu_scale, "latency_s": cfg.latency,
+        "robot": {"servo_rate_hz": cfg.robot.servo_rate, "latency_s": cfg.robot.latency,
+                  "accel_m_s2": cfg.robot.accel * 1e-3},
+        "cpu_scale": cfg.latency.cpu_scale, "latency_s": cfg.latency.fixed,
+        "latency_mode": result.latency_mode,
+        "latency_profile": {k: p.to_json() for k, p in profiles.items()},
         "success": bool(result.success), "cause": result.cause, "detail": result.detail,
         "time_s": float(result.time_s), "peak_force_n": float(result.peak_force_n),
         "q0": task.q_out(result.q0),
@@ -273,7 +349,8 @@ def _faults(cfg, result) -> dict:
 
 
 def _us(d):
-    return "-" if d["median"] is None else f"median {d['median']:.1f} us, p95 {d['p95']:.1f} us"
+    return ("-" if d["median"] is None else
+            f"median {d['median']:.1f} us, p99 {d['p99']:.1f} us, max {d['max']:.1f} us")
 
 
 def _print_text(r, task) -> None:
@@ -292,8 +369,11 @@ def _print_text(r, task) -> None:
         print(f"  {e['t'] * 1e3:8.1f} ms  {marking_label(frozenset(e['marking'])):<28} {tag}")
     true = " -> ".join(marking_label(frozenset(e["marking"])) for e in r["true_trace"])
     print(f"true states: {true}")
-    print(f"decisions: {r['decisions']}; latency applied {_us(r['latency_us'])}; "
-          f"compute {_us(r['compute_us'])} (cpu-scale {r['cpu_scale']:g})")
+    rb = r["robot"]
+    print(f"decisions: {r['decisions']}; decision time applied ({r['latency_mode']}) "
+          f"{_us(r['latency_us'])}; wall time in this run {_us(r['compute_us'])} "
+          f"(cpu-scale {r['cpu_scale']:g}); robot: {rb['servo_rate_hz']:g} Hz servo, "
+          f"{rb['latency_s'] * 1e3:g} ms interface delay, {rb['accel_m_s2']:g} m/s^2")
     ev = ", ".join(f"{k} {v}" for k, v in sorted(r["events"].items())) or "none"
     print(f"events: {ev}; unwanted transitions {r['unwanted']}, recoveries {r['recoveries']}")
     f = r["faults"]

@@ -1,14 +1,26 @@
-"""Controllers: the table-driven executor and the paper's online solver.
+"""The controllers that act on the Petri net: one decision rule, two sources of commands.
 
 Every decision: the monitor's contact state and the sensed configuration -> the policy's
 next transition (on the optimal trajectory, or the contingency recovery after an unwanted
-transition) -> a unit command u = W qdot -> scaled to the commanded speed
-||(x', y', l alpha')|| -> the robot.
+transition) -> a unit command u = W qdot from a *command source* -> scaled to the
+commanded speed ||(x', y', l alpha')||, or to the approach-speed cap when lower -> the robot.
 
-TableController needs numpy only (the interpolating tables of a table file). The online
-controllers solve the max-min problem at the current q every decision, with cvxpy +
-Clarabel as the paper did (with a simplex method) or with the exact solver, so a
-comparison shows what is due to the table and what to the solver.
+NetController is that rule. It does not know where commands come from:
+  TableSource   interpolates the compiled tables (numpy only: runtime/tableset.py);
+  OnlineSource  solves the max-min problem at q now (runtime/online.py: exact, DAQP or
+                cvxpy + Clarabel), as the paper did.
+So a comparison between them shows what is due to the tables and nothing else.
+
+Latency. The loop tells the controller its delay (`lead`, s: its own decision time, the
+robot interface's delay and half a servo cycle). A command computed from the sample at t
+acts from t + lead on; until then the command in force carries the part on. The rule takes
+the command's direction at q, and its speed as the lower of the approach-speed caps at q
+and at q + qdot_last * lead (qdot_last: the command in force), so the cap accounts for the
+distance covered during the delay. Looking the *direction* up at the predicted
+configuration was measured and rejected: on the dual peg at 37 and 150 cm/s with 7.3 ms of
+delay it inserted in 5 of 18 trials along the sensed part velocity and 13 of 18 along the
+command (against 17 of 18 without prediction and 18 of 18 with the cap-only rule): the
+prediction crosses state boundaries the q-indexed tables resolve better at q itself.
 
 Defined behaviour off the map, each counted in `events`:
   seat            the goal's contacts are made (extra wall contacts allowed) but the part is
@@ -23,20 +35,19 @@ Defined behaviour off the map, each counted in `events`:
   unknown_state   any other marking outside the policy (not in the net, or a dead end):
                   back off along the reverse of the last command for `backoff` s, then
                   hold still.
-  no_command      the table has no feasible node near q (or the solver none): back off.
-  outside_grid    q outside the table's grid: the edge value is used (clamped), counted.
+  no_command      the source has no command at q (no feasible table node nearby, or the
+                  solver none): back off.
+  outside_grid    q outside the marking's table grid: the table's edge value is used
+                  (clamped); the online source solves at q itself. Counted.
   slowed          the command followed at the approach-speed cap, below the commanded
-                  speed (compiler/synthesis/approach.py): a contact is near and closing.
+                  speed (compiler/synthesis/approach.py).
   lost_contact    no contact after a contact was made (a bounce, or the part dropped off
                   an edge into the hole): the command of the state the plan is in, at the
                   current q: the last contact state if its planned transition is a gain
                   (its command presses toward its contacts, the preload), or the target of
-                  its planned loss (that loss has happened). The table's nodes hold the
-                  command of their projection onto the state's manifold, so q off it is
-                  covered. Without such a state (the task started in contact and lost
-                  it at once): keep the last command for up to `regain` s, then hold still.
-                  Before any contact, a start outside the null table's grid uses its edge
-                  value (outside_grid).
+                  its planned loss (that loss has happened). Outside that state's grid, or
+                  without such a state (the task started in contact and lost it at once):
+                  keep the last command for up to `regain` s, then hold still.
 """
 from __future__ import annotations
 
@@ -46,52 +57,96 @@ import numpy as np
 
 from .tableset import stand_in
 
-
-@dataclass(frozen=True)
-class Decision:
-    qdot: tuple          # robot velocity command (mm/s, mm/s, rad/s)
-    transition: str | None
-    mode: str            # interp | nearest | goal | backoff | hold | solver
-
-
 SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
 
 
-@dataclass
-class _Base:
-    speed: float                      # mm/s: ||(x', y', l alpha')|| of the command
-    lever: float                      # mm: l of eq. (21)
-    goal: frozenset
-    goal_pose: tuple = (0.0, 0.0, 0.0)      # mm, mm, rad
-    goal_tolerance: tuple | None = None     # None: stop on the goal's contacts alone
-    backoff: float = 0.02             # s of reversing after an unknown state
-    regain: float = 0.05              # s of keeping the last command after losing contact
-    events: dict = field(default_factory=dict)
+@dataclass(frozen=True)
+class Observation:
+    """What a controller sees at one decision (all in frame a, as the monitor and the
+    sensors report it: possibly faulty, possibly biased by a calibration error)."""
 
-    def __post_init__(self):
-        self._last = np.zeros(3)      # last command actually sent (mm/s, mm/s, rad/s)
-        self._backoff_until = -1.0
-        self._reverse = np.zeros(3)
-        self._lost_since = None
-        self._kept = np.zeros(3)
-        self._backing = False
-        self._touched = False         # any contact seen yet (no contact before it is the
-        #                               approach, after it a loss)
-        self._last_contact = None     # the last marking with contact that had a command
-        self._seating = False         # moving to the goal pose in the goal's contacts
+    marking: frozenset        # recognised contact state
+    q: tuple                  # (x mm, y mm, alpha rad)
+    t: float = 0.0            # s, the controller's clock
+    qdot: tuple = (0.0, 0.0, 0.0)   # sensed part velocity (mm/s, mm/s, rad/s)
+    wrench: tuple = (0.0, 0.0, 0.0)  # wrist wrench on the part (N, N, N mm)
 
-    def _regain(self, t) -> Decision:
-        self._count("lost_contact")
-        if self._lost_since is None:
-            self._lost_since, self._kept = t, self._last.copy()
-        if t - self._lost_since <= self.regain:
-            return self._send(self._kept, None, "regain")
-        return self._send(np.zeros(3), None, "hold")
+
+@dataclass(frozen=True)
+class Decision:
+    qdot: tuple               # robot velocity command (mm/s, mm/s, rad/s)
+    transition: str | None    # the net transition the command is for (None off the net)
+    mode: str                 # interp | nearest | solver | seat | goal | backoff | hold |
+    #                           regain | subset | comply
+
+
+@dataclass(frozen=True)
+class Command:
+    """A source's answer for (marking, transition) at q."""
+
+    u: np.ndarray             # (3,) unit command in u-space (x', y', l alpha')
+    vmax: float               # mm/s: approach-speed cap at q (inf: none)
+    mode: str                 # interp | nearest | solver
+    clamped: bool = False     # q was outside the marking's table grid
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The compiled plan both sources act on (read from the table file)."""
+
+    policy: dict              # marking -> transition name
+    targets: dict             # transition name -> marking it leads to
+    cost_to_go: dict          # marking -> planner cost-to-go
+    goal: frozenset           # the goal marking
+    goal_pose: tuple          # (mm, mm, rad)
+    goal_tolerance: tuple | None  # (mm, mm, rad) half-widths; None: contacts alone
+    lever: float              # mm: l of eq. (21)
+
+    @classmethod
+    def of(cls, tables) -> "Plan":
+        return cls(dict(tables.policy), dict(tables.targets), dict(tables.cost_to_go),
+                   tables.goal, tables.goal_pose, tables.goal_tolerance, tables.lever)
+
+
+class TableSource:
+    """Commands interpolated from the compiled tables (numpy only)."""
+
+    name = "table"
+
+    def __init__(self, tables):
+        self.tables = tables
+
+    def covers(self, marking) -> bool:
+        return marking in self.tables.entries
+
+    def command(self, marking, transition, q) -> Command | None:
+        look = self.tables.entries[marking].table.lookup(q)
+        if look.mode == "none":
+            return None
+        return Command(look.u, look.vmax, look.mode, look.clamped)
+
+
+class _Stopping:
+    """The goal rule shared by every controller: stop at the goal pose, seat into it."""
+
+    def _init_stopping(self, speed, lever, goal, goal_pose, goal_tolerance):
+        self.speed = float(speed)             # mm/s: ||(x', y', l alpha')|| of the command
+        self.lever = float(lever)
+        self.goal = frozenset(goal)
+        self.goal_pose = tuple(goal_pose)
+        self.goal_tolerance = goal_tolerance
+        self.events: dict = {}
+        self._seating = False
+        self._last = np.zeros(3)              # last command sent (mm/s, mm/s, rad/s)
 
     def _count(self, what):
         self.events[what] = self.events.get(what, 0) + 1
 
-    def _at_goal(self, marking, q, t) -> Decision | None:
+    def _send(self, qdot, transition, mode) -> Decision:
+        self._last = np.asarray(qdot, float)
+        return Decision(tuple(float(v) for v in qdot), transition, mode)
+
+    def _at_goal(self, marking, q) -> Decision | None:
         """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
         contact lost while seating (the peg leaves the wall inside the clearance) goes on
         seating."""
@@ -109,19 +164,92 @@ class _Base:
         err = np.clip(q, goal - half, goal + half) - q
         self._count("seat")
         self._seating = True
-        w = np.array([1.0, 1.0, self.lever])
-        dist = float(np.linalg.norm(err * w))          # mm, in u = W q
+        dist = float(np.linalg.norm(err * np.array([1.0, 1.0, self.lever])))   # mm, in u
         speed = min(self.speed, dist / SEAT_TIME)
         return self._send(err / dist * speed, None, "seat")
 
+
+class NetController(_Stopping):
+    """The discrete-event executor: the one decision rule for every command source."""
+
+    def __init__(self, plan: Plan, source, speed: float, backoff: float = 0.02,
+                 regain: float = 0.05, lead: float = 0.0):
+        self._init_stopping(speed, plan.lever, plan.goal, plan.goal_pose, plan.goal_tolerance)
+        self.plan, self.source = plan, source
+        self.name = source.name
+        self.backoff = backoff            # s of reversing after an unknown state
+        self.regain = regain              # s of keeping the last command after losing contact
+        self.lead = float(lead)           # s: the loop's delay, see the module docstring
+        self._backoff_until = -1.0
+        self._reverse = np.zeros(3)
+        self._backing = False
+        self._lost_since = None
+        self._kept = np.zeros(3)
+        self._touched = False             # any contact seen yet (no contact before it is the
+        #                                   approach, after it a loss)
+        self._last_contact = None         # the last marking with contact that had a command
+
+    def expected(self, marking):
+        """The marking the controller is steering toward from `marking` (None off-plan)."""
+        tname = self.plan.policy.get(marking)
+        return None if tname is None else self.plan.targets.get(tname)
+
+    def decide(self, obs: Observation) -> Decision:
+        marking, q = obs.marking, np.asarray(obs.q, float)
+        done = self._at_goal(marking, q)
+        if done is not None:
+            return done
+        self._touched = self._touched or bool(marking)
+        mode = None
+        if marking and marking not in self.plan.policy:
+            sub = stand_in(marking, self.plan.cost_to_go)
+            if sub is not None:
+                self._count("subset_state")
+                marking, mode = sub, "subset"
+        if not marking and self._touched and self._last_contact is not None:
+            self._count("lost_contact")
+            marking, mode = self._last_contact, "regain"
+        tname = self.plan.policy.get(marking)
+        if tname is None or not self.source.covers(marking):
+            return self._regain(obs.t) if not marking else self._back_off(obs.t, "unknown_state")
+        if marking and mode != "regain":
+            self._last_contact = marking
+            target = self.plan.targets.get(tname, frozenset())
+            if target < marking and target in self.plan.policy:
+                self._last_contact = target          # a planned loss: stand in its target
+        cmd = self.source.command(marking, tname, q)
+        if self.lead > 0.0 and cmd is not None:
+            # the delay: the command in force carries the part on for `lead` s before this
+            # one acts; cap the speed for where that leaves it too
+            ahead = self.source.command(marking, tname, q + self._last * self.lead)
+            if ahead is not None and ahead.vmax < cmd.vmax:
+                cmd = Command(cmd.u, ahead.vmax, cmd.mode, cmd.clamped)
+        if cmd is not None and cmd.clamped:
+            if not marking and self._touched:
+                return self._regain(obs.t)
+            self._count("outside_grid")
+        if cmd is None or not np.any(cmd.u):
+            return self._back_off(obs.t, "no_command")
+        if cmd.mode == "nearest":
+            self._count("nearest_node")
+        return self._send(self._scale(cmd.u, cmd.vmax), tname, mode or cmd.mode)
+
     def _scale(self, u, vmax=np.inf) -> np.ndarray:
-        """u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap at q
-        when that is lower (compiler/synthesis/approach.py; counted as `slowed`)."""
+        """u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap when
+        that is lower (counted as `slowed`)."""
         speed = self.speed
         if vmax < speed:
             speed = vmax
             self._count("slowed")
         return np.array([u[0], u[1], u[2] / self.lever]) * speed
+
+    def _regain(self, t) -> Decision:
+        self._count("lost_contact")
+        if self._lost_since is None:
+            self._lost_since, self._kept = t, self._last.copy()
+        if t - self._lost_since <= self.regain:
+            return self._send(self._kept, None, "regain")
+        return self._send(np.zeros(3), None, "hold")
 
     def _back_off(self, t, why) -> Decision:
         self._count(why)
@@ -138,115 +266,9 @@ class _Base:
             self._lost_since = None
         if mode not in ("backoff", "hold"):
             self._backing = False
-        self._last = np.asarray(qdot, float)
-        return Decision(tuple(float(v) for v in qdot), transition, mode)
+        return super()._send(qdot, transition, mode)
 
 
-class TableController(_Base):
+def table_controller(tables, speed: float, **kw) -> NetController:
     """The table-driven executor (numpy only)."""
-
-    name = "table"
-
-    def __init__(self, tables, speed: float, backoff: float = 0.02):
-        super().__init__(speed, tables.lever, tables.goal, tables.goal_pose,
-                         tables.goal_tolerance, backoff)
-        self.tables = tables
-
-    def decide(self, marking, q, t: float = 0.0) -> Decision:
-        done = self._at_goal(marking, q, t)
-        if done is not None:
-            return done
-        self._touched = self._touched or bool(marking)
-        mode = None
-        if marking and marking not in self.tables.entries:
-            sub = stand_in(marking, self.tables.cost_to_go)
-            if sub is not None:
-                self._count("subset_state")
-                marking, mode = sub, "subset"
-        if not marking and self._touched and self._last_contact is not None:
-            self._count("lost_contact")
-            marking, mode = self._last_contact, "regain"
-        entry = self.tables.entries.get(marking)
-        if entry is None:
-            return self._regain(t) if not marking else self._back_off(t, "unknown_state")
-        if marking and mode != "regain":
-            self._last_contact = marking
-            target = entry.target
-            if target < marking and target in self.tables.entries:
-                self._last_contact = target          # a planned loss: stand in its target
-        look = entry.table.lookup(q)
-        if look.clamped:
-            if not marking and self._touched:
-                return self._regain(t)
-            self._count("outside_grid")
-        if look.mode == "none":
-            return self._back_off(t, "no_command")
-        if look.mode == "nearest":
-            self._count("nearest_node")
-        return self._send(self._scale(look.u, look.vmax), entry.transition, mode or look.mode)
-
-
-class OnlineController(_Base):
-    """The paper's way: build and solve the max-min problem at the current q, every decision."""
-
-    def __init__(self, task, model, net, policy: dict, speed: float, solver: str = "clarabel",
-                 recoverable=frozenset(), null_box=None, backoff: float = 0.02, pairs=None,
-                 costs=None):
-        super().__init__(speed, task.lever, task.goal_marking, task.goal_pose,
-                         task.goal_tolerance, backoff)
-        from compiler.synthesis.controls import discrete_control  # the online baseline needs the solver
-        from compiler.synthesis.approach import speed_cap
-        from compiler.synthesis.solve import synthesize
-        self._speed_cap = speed_cap
-        self._pairs = pairs
-        self._control_of = discrete_control
-        self._synthesize = synthesize
-        self.model, self.net, self.policy = model, net, policy
-        self.solver = solver
-        self.name = "online" if solver == "clarabel" else "online-exact"
-        self.recoverable = frozenset(recoverable)
-        self.null_box = null_box          # (lo, hi) of the null table's grid: same rule
-        self.costs = dict(costs or {})    # marking -> cost-to-go, for stand_in
-        if solver == "clarabel":          # build every cvxpy problem before the run starts
-            from compiler.synthesis.solve import warm_up_clarabel
-            rows = [len(net.place_enabled(m)) for m in policy]
-            warm_up_clarabel(max(rows, default=1))
-        self._controls: dict = {}
-
-    def decide(self, marking, q, t: float = 0.0) -> Decision:
-        done = self._at_goal(marking, q, t)
-        if done is not None:
-            return done
-        self._touched = self._touched or bool(marking)
-        if marking and marking not in self.policy and self.costs:
-            sub = stand_in(marking, self.costs)
-            if sub is not None:
-                self._count("subset_state")
-                marking = sub
-        regain = not marking and self._touched and self._last_contact is not None
-        if regain:
-            self._count("lost_contact")
-            marking = self._last_contact
-        tname = self.policy.get(marking)
-        if tname is None:
-            return self._regain(t) if not marking else self._back_off(t, "unknown_state")
-        if marking and not regain:               # the same rule as TableController
-            target = self.net.by_name[tname].target
-            self._last_contact = target if target < marking and target in self.policy else marking
-        if not marking and self.null_box is not None:
-            lo, hi = self.null_box
-            if np.any(np.asarray(q) < lo) or np.any(np.asarray(q) > hi):
-                return self._regain(t)
-        control = self._controls.get(marking)
-        if control is None:
-            control = self._controls[marking] = self._control_of(
-                self.net, marking, self.net.by_name[tname])
-        res = self._synthesize(self.model, control, np.asarray(q, float), self.lever,
-                               solver=self.solver, recoverable=self.recoverable)
-        if not np.any(res.u):
-            return self._back_off(t, "no_command")
-        task = self.model.task
-        vmax = float(self._speed_cap(self.model, marking, np.asarray(q, float)[None],
-                                     res.qdot[None], task.touch_speed, task.brake_time,
-                                     self._pairs)[0])
-        return self._send(self._scale(res.u, vmax), tname, "solver")
+    return NetController(Plan.of(tables), TableSource(tables), speed, **kw)

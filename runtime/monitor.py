@@ -40,6 +40,8 @@ WrenchMonitor   recognition from the wrist wrench and the estimated pose, in the
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 try:
@@ -98,28 +100,44 @@ def _nnls_numpy(G, c, tol=1e-12):
     return x, float(np.linalg.norm(G @ x - c))
 
 
+@dataclass(frozen=True)
+class WrenchMonitorConfig:
+    """Settings of the wrench monitor (the task gives friction and lever)."""
+
+    friction: float                  # Coulomb coefficient of the task
+    lever: float                     # mm: l of eq. (21), weights the moment (N mm / l)
+    rate: float = 300.0              # Hz: samples per second (the paper's 300 Hz)
+    noise: float = 0.0               # N: std of the wrench sensor noise per axis
+    pose_noise: float = 0.0          # mm: std of the pose estimate's noise
+    seed: int = 0                    # seeds both noises
+    pose_tol: float = 0.1            # mm: a pair within this of contact is plausible
+    penalty: float = 0.1             # score added per contact pair (prefers fewer)
+    jump_penalty: float = 0.3        # score added for a marking not adjacent in the net
+    confirm: int = 1                 # consecutive samples needed to change state
+    inertia: bool = True             # subtract the part's own inertial force
+
+
 class WrenchMonitor:
     """Contact state from the wrist wrench and the estimated pose (see the module docstring)."""
 
     name = "wrench"
 
-    def __init__(self, model, net, friction: float, lever: float, rate: float = 300.0,
-                 noise: float = 0.0, pose_noise: float = 0.0, seed: int = 0,
-                 initial=frozenset(), pose_tol: float = 0.1, penalty: float = 0.1,
-                 jump_penalty: float = 0.3, confirm: int = 1, inertia: bool = True,
+    def __init__(self, model, net, config: "WrenchMonitorConfig", initial=frozenset(),
                  extra_markings=()):
-        if rate <= 0:
-            raise ValueError(f"rate must be positive, got {rate} Hz")
+        c = config
+        if c.rate <= 0:
+            raise ValueError(f"rate must be positive, got {c.rate} Hz")
+        self.config = c
         self.model, self.net = model, net
-        self.mu, self.lever = float(friction), float(lever)
-        self.rate, self.noise, self.pose_noise = float(rate), float(noise), float(pose_noise)
-        self.seed = seed
+        self.mu, self.lever = float(c.friction), float(c.lever)
+        self.rate, self.noise, self.pose_noise = float(c.rate), float(c.noise), float(c.pose_noise)
+        self.seed = c.seed
         self.initial = frozenset(initial)
-        self.pose_tol = pose_tol + 3.0 * pose_noise
-        self.penalty = penalty + 2.0 * noise
-        self.jump_penalty = jump_penalty + 3.0 * noise
-        self.confirm = max(1, int(confirm))
-        self.inertia = bool(inertia)
+        self.pose_tol = c.pose_tol + 3.0 * c.pose_noise
+        self.penalty = c.penalty + 2.0 * c.noise
+        self.jump_penalty = c.jump_penalty + 3.0 * c.noise
+        self.confirm = max(1, int(c.confirm))
+        self.inertia = bool(c.inertia)
         from .world import mass_properties
         task = model.task
         self._m = task.mass

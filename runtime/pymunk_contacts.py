@@ -6,8 +6,8 @@ tangential impulses (chipmunk's jnAcc, jtAcc). pymunk 7's public Arbiter API giv
 points (`contact_point_set`: point_a, point_b, distance) and only the arbiter's summed
 `total_impulse`, so the split of a flush contact's force between its two corners is not
 public. Reading the struct is also cheaper: measured on the dual peg in contact, the
-public `contact_point_set` + `shapes` path costs about 6 us per arbiter, the struct read
-about 1.5 us, and a run makes ~1e5 arbiter reads per simulated second.
+public `contact_point_set` + `shapes` + `total_impulse` path costs 5.5 us per arbiter
+(median), the struct read 1.3 us, and a run makes ~1e5 arbiter reads per simulated second.
 
 tests/test_world.py::test_private_contact_adapter checks, at every arbiter of a sliding
 contact, that the points read here equal the public `contact_point_set` and that the

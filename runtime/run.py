@@ -1,53 +1,90 @@
-"""One insertion: a table file, a controller, a monitor and the pymunk world, with latency.
+"""One insertion: a table file, a controller, a monitor, the robot and the pymunk world.
 
-The loop, per decision (at least one control tick apart):
-  sense -> monitor -> policy -> command, timed on the wall clock (or a fixed latency, for
-  reproducible tests); the command reaches the robot only after that time multiplied by
-  cpu_scale has passed in the simulation, the old command acting meanwhile; the next
-  decision starts one tick later or when the computation ends, whichever is later. A
-  slow controller therefore acts late and less often, as the paper's did at 75 cm/s.
-The robot's command is rate-limited (accel, mm/s^2) so that a velocity step does not
-reach the part through the wrist's damper as an impulse.
+Time runs in the simulation, with three clocks:
+  the controller   a decision starts from the sample at t; it takes its compute time c
+                   (fixed, replayed from a latency profile, or measured: runtime/latency.py)
+                   and sends its command at t + c; the next decision starts at
+                   t + max(tick, c) -- a slow controller decides less often and later;
+  the interface    the command reaches the servo robot_latency later (runtime/robot.py);
+  the servo        at servo_rate it takes the latest arrived command as its target and
+                   the robot's velocity ramps toward it at its acceleration limit in every
+                   physics substep, whatever the controller does.
+The Judge sees the truth (true pose, true contacts) after every servo cycle.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from compiler.task.load import parse_task
-
-from .executor import OnlineController, TableController
+from .compliance import ComplianceController
+from .executor import Observation, Plan, TableSource, NetController
 from .faults import FaultySensor, SensorFaults
-from .monitor import ContactMonitor, WrenchMonitor
+from .latency import DecisionClock, LatencyProfile
+from .monitor import ContactMonitor, WrenchMonitor, WrenchMonitorConfig
 from .outcome import Judge
+from .robot import RobotConfig, Interface
 from .tableset import TableSet
 from .world import World
+
+CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance")
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    kind: str = "contact"             # contact | wrench
+    noise: float = 0.0                # N, wrist wrench sensor noise (std per axis; N mm / l
+    #                                   for the moment). The compliance controller sees it too.
+    rate: float = 300.0               # Hz, wrench monitor sampling (the paper's 300 Hz)
+
+
+@dataclass(frozen=True)
+class LatencyConfig:
+    fixed: float | None = None        # s per decision; None: the profile, else measured
+    profile: tuple | None = None      # measured decision times (us) to replay by seed
+    cpu_scale: float = 1.0            # multiplies the compute time (slower hardware)
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    controller: str = "table"        # table | online | online-exact
+    controller: str = "table"        # one of CONTROLLERS
     speed: float = 370.0             # mm/s, ||(x', y', l alpha')|| of the command
     angle: float | None = None       # rad: initial alpha (the paper's relative angle)
     offset: tuple | None = None      # (dx, dy) mm added to the initial position
     position_error: tuple | None = None  # (dx, dy) mm added to the q the controller sees:
     #                                   robot-to-fixture calibration error (the paper's
     #                                   position error of Fig. 15); the world is unchanged
-    seed: int = 0                    # draws the initial error when angle/offset are not given
-    monitor: str = "contact"         # contact | wrench
-    noise: float = 0.0               # N, wrench sensor noise (wrench monitor)
-    rate: float = 300.0              # Hz, wrench monitor sampling (the paper's 300 Hz)
+    seed: int = 0                    # draws the initial error, noise, faults, latency replay
     tick: float = 1e-3               # s, shortest control period
-    cpu_scale: float = 1.0           # multiplies measured compute time (slower hardware)
-    latency: float | None = None     # s per decision, fixed (tests); None: measured
-    accel: float = 2.0e5             # mm/s^2, robot command rate limit
+    predict: bool = True             # net controllers act for q at the command's landing
     t_max: float | None = None       # s; None: 1 s + 600 mm / speed
     record: bool = True              # keep the per-tick trace (for plots)
+    monitor: MonitorConfig = MonitorConfig()
+    robot: RobotConfig = RobotConfig()
+    latency: LatencyConfig = LatencyConfig()
     faults: SensorFaults | None = None  # sensor faults between the plant and the monitor /
     #                                   controller (runtime/faults.py); the Judge sees the truth
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "RunConfig":
+        d = dict(d)
+        for key, kind in (("monitor", MonitorConfig), ("robot", RobotConfig),
+                          ("latency", LatencyConfig), ("faults", SensorFaults)):
+            if isinstance(d.get(key), dict):
+                d[key] = kind(**d[key])
+        lat = d.get("latency")
+        if lat is not None and lat.profile is not None:
+            d["latency"] = dataclasses.replace(lat, profile=tuple(lat.profile))
+        for key in ("offset", "position_error"):
+            if d.get(key) is not None:
+                d[key] = tuple(d[key])
+        return cls(**d)
 
 
 @dataclass
@@ -59,24 +96,42 @@ class RunResult:
     q0: tuple                        # initial pose (mm, mm, rad)
     trace: list                      # [(t, marking)] recognised contact-state changes
     true_trace: list                 # [(t, marking)] true contact-state changes
-    latency_s: list                  # per decision, as applied (s of simulated delay)
+    latency_s: list                  # per decision, compute time as applied (s, simulated)
     compute_s: list                  # per decision, measured wall time (s)
     events: dict
     unwanted: int                    # changes of state the controller did not ask for
     recoveries: int                  # unwanted changes after which a planned one followed
     detail: str
+    latency_mode: str = "measured"   # fixed | replayed | measured
     samples: dict = field(default_factory=dict)   # t, wrench, q per tick (when recorded)
+    observations: list = field(default_factory=list)  # per decision (when recorded)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What every part of a run is built from (the table file, read once)."""
+
+    tables: TableSet
+    task: object                     # compiler.task.records.Task
+    analysis: object                 # compiler.model.analysis.Analysis
+    net: object                      # compiler.model.petri.PetriNet, as compiled
 
 
 @functools.lru_cache(maxsize=4)
 def _analysis(task_text: str, path: str):
     from compiler.model.analysis import analyse
+    from compiler.task.load import parse_task
     return analyse(parse_task(task_text, path))
 
 
 def compiled_net(tf):
-    """The Petri net as compiled into the table file (what both controllers act on)."""
+    """The Petri net as compiled into the table file (what every net controller acts on)."""
     return tf.net.petri()
+
+
+def setup_of(tables: TableSet) -> Setup:
+    task = tables.task
+    return Setup(tables, task, _analysis(task.text, task.path), compiled_net(tables.file))
 
 
 def initial_pose(task, model, cfg: RunConfig) -> tuple:
@@ -89,135 +144,198 @@ def initial_pose(task, model, cfg: RunConfig) -> tuple:
     q[:2] = q[:2] + np.asarray(cfg.offset, float) if cfg.offset is not None else draw[:2]
     q[2] = cfg.angle if cfg.angle is not None else draw[2]
     start = model.marking_at(task.initial_pose)
-    if start:                        # Newton steps on the initial contacts, in x-y only
-        idx = [model.index[p] for p in sorted(start)]
-        for _ in range(8):
-            ev = model.evaluate(q[None], idx)
-            h, a = ev["h"][0], ev["a"][0, :, :2]
-            q[:2] -= np.linalg.lstsq(a, h, rcond=None)[0]
+    if start:                        # onto the initial contacts, at the drawn angle
+        q = model.project(start, q[None])[0]
     return tuple(float(v) for v in q)
 
 
-def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None) -> RunResult:
+def loop_delay(cfg: RunConfig, clock: DecisionClock) -> float:
+    """s from a sample to its command's effect: compute + interface + half a servo cycle."""
+    return clock.expected() + cfg.robot.latency + 0.5 / cfg.robot.servo_rate
+
+
+def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
+    """The controller `name` for this run (see CONTROLLERS)."""
+    tables, task = setup.tables, setup.task
+    if name == "compliance":
+        from .world import WristParams
+        return ComplianceController(tables, task, cfg.speed, WristParams().stiffness,
+                                    cfg.tick + lead)
+    if name == "table":
+        source = TableSource(tables)
+    elif name.startswith("online"):
+        from .online import SOLVERS, OnlineSource
+        if name not in SOLVERS:
+            raise ValueError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
+        an = setup.analysis
+        source = OnlineSource(tables, task, an.model, setup.net, SOLVERS[name],
+                              pairs=sorted(set().union(*an.space.markings)),
+                              recoverable=frozenset(an.graph.nodes))
+    else:
+        raise ValueError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
+    return NetController(Plan.of(tables), source, cfg.speed,
+                         lead=lead if cfg.predict else 0.0)
+
+
+def build_monitor(setup: Setup, cfg: RunConfig, model, start):
+    m = cfg.monitor
+    if m.kind == "contact":
+        return ContactMonitor(initial=start)
+    if m.kind == "wrench":
+        task, an = setup.task, setup.analysis
+        return WrenchMonitor(model, setup.net, WrenchMonitorConfig(
+            friction=task.friction, lever=task.lever, rate=m.rate, noise=m.noise,
+            seed=cfg.seed), initial=start, extra_markings=an.space.markings)
+    raise ValueError(f"unknown monitor '{m.kind}' (contact, wrench)")
+
+
+def build_sensor(setup: Setup, cfg: RunConfig):
+    faults = cfg.faults
+    if faults is None or not faults.active:
+        return None
+    return FaultySensor(faults, cfg.seed, lever=setup.task.lever,
+                        markings=[frozenset(), *map(frozenset, setup.analysis.space.markings)])
+
+
+def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None,
+                  controller=None) -> RunResult:
+    """One insertion. controller: an object with decide(Observation) -> Decision,
+    expected(marking) and events, used instead of cfg.controller (tests, benchmarks)."""
     tables = (table_path_or_set if isinstance(table_path_or_set, TableSet)
               else TableSet.load(table_path_or_set))
-    tf = tables.file
-    task = parse_task(tf.task_text, tf.meta["task_name"] + ".yaml")
+    cfg.robot.check()
+    setup = setup_of(tables)
+    task = setup.task
     world = world or World(task, seed=cfg.seed)
     model = world.model
     q0 = initial_pose(task, model, cfg)
     if float(model.separation(np.array([q0]))[0]) < -0.01:
         raise ValueError(f"initial pose {task.q_out(q0)} overlaps the fixture")
     world.reset(q0)
-    an = _analysis(tf.task_text, task.path)
-    net = compiled_net(tf)
-    policy = {frozenset(p["from"]): p["transition"] for p in tf.plan["policy"]}
-    if cfg.controller == "table":
-        ctl = TableController(tables, cfg.speed)
-    elif cfg.controller in ("online", "online-exact"):
-        null_entry = tables.entries.get(frozenset())
-        box = (null_entry.table.lo, null_entry.table.hi) if null_entry else None
-        reach = frozenset(an.graph.nodes)
-        ctl = OnlineController(task, model, net, policy, cfg.speed,
-                               solver="clarabel" if cfg.controller == "online" else "exact",
-                               recoverable=reach, null_box=box,
-                               pairs=sorted(set().union(*an.space.markings)),
-                               costs=tables.cost_to_go)
-    else:
-        raise ValueError(f"unknown controller '{cfg.controller}' (table, online, online-exact)")
+    world.servo_accel = cfg.robot.accel
+    lat = cfg.latency
+    clock = DecisionClock(lat.fixed, None if lat.profile is None else LatencyProfile(
+        tuple(lat.profile)), lat.cpu_scale, cfg.seed, cfg.controller)
+    ctl = controller or build_controller(cfg.controller, setup, cfg, loop_delay(cfg, clock))
     start = world.truth()
-    if cfg.monitor == "contact":
-        monitor = ContactMonitor(initial=start)
-    elif cfg.monitor == "wrench":
-        monitor = WrenchMonitor(model, net, task.friction, task.lever, rate=cfg.rate,
-                                noise=cfg.noise, seed=cfg.seed, initial=start,
-                                extra_markings=an.space.markings)
-    else:
-        raise ValueError(f"unknown monitor '{cfg.monitor}' (contact, wrench)")
-    judge = Judge(task, an)
+    monitor = build_monitor(setup, cfg, model, start)
+    sensor = build_sensor(setup, cfg)
     t_max = cfg.t_max if cfg.t_max is not None else 1.0 + 600.0 / cfg.speed
+    return _Loop(setup, cfg, world, ctl, monitor, sensor, clock, t_max).run(q0, start)
 
-    bias = np.zeros(3) if cfg.position_error is None else np.array([*cfg.position_error, 0.0])
 
-    def believed(q):
-        return np.asarray(q, float) + bias
+class _Loop:
+    """The three clocks of the module docstring, stepped in simulated time."""
 
-    faults = cfg.faults
-    if isinstance(faults, dict):                  # e.g. a RunConfig passed as plain data
-        faults = SensorFaults(**faults)
-    sensor = None
-    if faults is not None and faults.active:
-        sensor = FaultySensor(faults, cfg.seed, lever=task.lever,
-                              markings=[frozenset(), *map(frozenset, an.space.markings)])
+    def __init__(self, setup, cfg, world, ctl, monitor, sensor, clock, t_max):
+        self.setup, self.cfg, self.world, self.ctl = setup, cfg, world, ctl
+        self.monitor, self.sensor, self.clock, self.t_max = monitor, sensor, clock, t_max
+        self.judge = Judge(setup.task, setup.analysis)
+        self.interface = Interface(cfg.robot.latency)
+        bias = cfg.position_error
+        self.bias = np.zeros(3) if bias is None else np.array([*bias, 0.0])
+        self.noise = cfg.monitor.noise
+        self.rng = np.random.default_rng([int(cfg.seed) & 0xFFFFFFFF, 7])  # wrench noise
+        self.noise_w = np.array([1.0, 1.0, setup.task.lever])
 
-    trace, true_trace = [(0.0, start)], [(0.0, start)]
-    latency, compute = [], []
-    samples = {"t": [], "wrench": [], "q": [], "marking": [], "truth": []}
-    unwanted = recoveries = 0
-    expected, pending_recovery = None, False
-    cmd = np.zeros(3)
-    outcome = None
-    s = world.sense()
-    while outcome is None:
-        # the monitor and the controller see the faulty sample sf (on the controller's own
-        # clock, s.t); s stays the truth for the traces and the Judge
-        sf = s if sensor is None else sensor.filter_sample(s)
-        t0 = time.perf_counter()
-        marking = monitor.update(sf)
-        if sensor is not None:
-            marking = sensor.filter_marking(marking)
-        decision = ctl.decide(marking, believed(sf.q), s.t)
-        wall = time.perf_counter() - t0
-        compute.append(wall)
-        delay = cfg.latency if cfg.latency is not None else wall * cfg.cpu_scale
-        latency.append(delay)
-        if marking != trace[-1][1]:
-            if expected is not None and marking != expected:
-                unwanted += 1
-                pending_recovery = True
-            elif pending_recovery and marking == expected:
-                recoveries += 1
-                pending_recovery = False
-            trace.append((s.t, marking))
-        expected = ctl.tables.entries[marking].target if (
-            isinstance(ctl, TableController) and marking in ctl.tables.entries) else (
-            net.by_name[policy[marking]].target if marking in policy else None)
-        period = max(cfg.tick, delay)
-        if delay >= 0.5 * world.dt:           # the old command acts until the new one lands
-            world.step(delay)
-        target = np.asarray(decision.qdot, float)
-        # rate-limit the robot command (accel in mm/s^2, rotation scaled by the lever)
-        w = np.array([1.0, 1.0, task.lever])
-        step_max = cfg.accel * max(period - delay, world.dt)
-        diff = (target - cmd) * w
-        norm = float(np.linalg.norm(diff))
-        cmd = target if norm <= step_max else cmd + diff / norm * step_max / w
-        world.command(tuple(cmd))
-        world.step(max(period - delay, world.dt))
+    def run(self, q0, start) -> RunResult:
+        cfg, world, ctl = self.cfg, self.world, self.ctl
+        trace, true_trace = [(0.0, start)], [(0.0, start)]
+        latency, compute, observations = [], [], []
+        samples = {"t": [], "wrench": [], "q": [], "marking": [], "truth": [], "robot_qdot": []}
+        unwanted = recoveries = 0
+        expected, pending_recovery = None, False
+        servo_dt = 1.0 / cfg.robot.servo_rate
+        t_decide = t_servo = 0.0
+        outcome = None
         s = world.sense()
-        truth = world.truth()
-        if truth != true_trace[-1][1]:
-            true_trace.append((s.t, truth))
-        if cfg.record:
-            samples["t"].append(s.t)
-            samples["wrench"].append(s.wrench)
-            samples["q"].append(s.q)
-            samples["marking"].append(marking)
-            samples["truth"].append(truth)
-        outcome = judge.update(s, truth)
-        if outcome is None and s.t >= t_max:
-            outcome = judge.finish(s, truth)
-    return RunResult(outcome.success, outcome.cause, outcome.t, world.peak_force, q0, trace,
-                     true_trace, latency, compute,
-                     {**ctl.events, **(sensor.events() if sensor is not None else {})},
-                     unwanted, recoveries,
-                     outcome.detail, samples if cfg.record else {})
+        while outcome is None:
+            if world.t >= t_decide - 1e-12:
+                # the monitor and the controller see the faulty sample sf (on the
+                # controller's own clock, sf.t); s stays the truth for traces and the Judge
+                sf = s if self.sensor is None else self.sensor.filter_sample(s)
+                t0 = time.perf_counter()
+                marking = self.monitor.update(sf)
+                if self.sensor is not None:
+                    marking = self.sensor.filter_marking(marking)
+                wrench = sf.wrench
+                if self.noise > 0:
+                    wrench = tuple(np.asarray(wrench) + self.rng.normal(0.0, self.noise, 3)
+                                   * self.noise_w)
+                obs = Observation(marking, tuple(np.asarray(sf.q, float) + self.bias), sf.t,
+                                  sf.qdot, wrench)
+                decision = ctl.decide(obs)
+                wall = time.perf_counter() - t0
+                delay = self.clock.next(wall)
+                compute.append(wall)
+                latency.append(delay)
+                if cfg.record:
+                    observations.append(obs)
+                self.interface.send(world.t + delay, decision.qdot)
+                t_decide = world.t + max(cfg.tick, delay)
+                if marking != trace[-1][1]:
+                    if expected is not None and marking != expected:
+                        unwanted += 1
+                        pending_recovery = True
+                    elif pending_recovery and marking == expected:
+                        recoveries += 1
+                        pending_recovery = False
+                    trace.append((s.t, marking))
+                expected = ctl.expected(marking)
+            if world.t >= t_servo - 1e-12:
+                target = self.interface.latest_arrived(world.t)
+                if target is not None:
+                    world.command(target)
+                t_servo += servo_dt
+            world.step(max(min(t_decide, t_servo) - world.t, world.dt))
+            s = world.sense()
+            truth = world.truth()
+            if truth != true_trace[-1][1]:
+                true_trace.append((s.t, truth))
+            if cfg.record:
+                samples["t"].append(s.t)
+                samples["wrench"].append(s.wrench)
+                samples["q"].append(s.q)
+                samples["marking"].append(trace[-1][1])
+                samples["truth"].append(truth)
+                samples["robot_qdot"].append(world.robot_velocity)
+            outcome = self.judge.update(s, truth)
+            if outcome is None and s.t >= self.t_max:
+                outcome = self.judge.finish(s, truth)
+        events = {**ctl.events, **(self.sensor.events() if self.sensor is not None else {})}
+        return RunResult(outcome.success, outcome.cause, outcome.t, world.peak_force, q0,
+                         trace, true_trace, latency, compute, events, unwanted, recoveries,
+                         outcome.detail, self.clock.mode, samples if cfg.record else {},
+                         observations)
 
 
 def latency_summary(values_s) -> dict:
+    """{median, p99, max} in microseconds of per-decision times given in seconds."""
     v = np.asarray(values_s, float) * 1e6
     if not len(v):
-        return {"median": None, "p95": None}
-    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
+        return {"median": None, "p99": None, "max": None}
+    return {"median": float(np.median(v)), "p99": float(np.percentile(v, 99)),
+            "max": float(v.max())}
 
 
+def reference_observations(tables: TableSet, cfg: RunConfig) -> list:
+    """The observations of one insertion by the table controller at zero compute time
+    (cfg's speed, pose, seed and monitor): the inputs every controller's decision time is
+    measured on."""
+    ref = dataclasses.replace(cfg, controller="table", latency=LatencyConfig(fixed=0.0),
+                              record=True, faults=None)
+    return run_insertion(tables, ref).observations
+
+
+def measure_profiles(tables: TableSet, names, cfg: RunConfig, repeats: int = 3,
+                     observations=None) -> dict:
+    """{controller: LatencyProfile}: each controller's `decide` timed on the same recorded
+    observations (runtime/latency.py), a fresh controller per name."""
+    from .latency import time_decisions
+    obs = observations if observations is not None else reference_observations(tables, cfg)
+    setup = setup_of(tables)
+    out = {}
+    for name in names:
+        ctl = build_controller(name, setup, cfg, lead=cfg.robot.latency)
+        out[name] = time_decisions(ctl, obs, repeats)
+    return out

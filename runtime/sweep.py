@@ -12,11 +12,14 @@ summarise(trials) -> {"results": [one entry per (controller, speed)], "speed_at_
   success_rate     successes / trials
   median_time_s    median insertion time of the successful trials (None if none)
   median_peak_force_n  median peak contact force over all trials
-  latency_us       {median, p95} of the applied per-decision latency, pooled over all
-                   decisions of the cell's trials; compute_us the same for the measured
-                   wall time
+  latency_us       {median, p99, max} of the applied per-decision compute time (us),
+                   pooled over all decisions of the cell's trials; compute_us the same
+                   for the wall time measured in the trial itself
+  wilson95         [lo, hi]: Wilson score 95 % interval of the success rate
   unwanted, recoveries  means per trial
   causes           {cause: count}
+  max_speed_90     per controller: the highest tested speed (mm/s) up to which every
+                   tested speed succeeds in >= 90 % of trials (None: not even the lowest)
   speed_at_90      per controller: the lowest tested speed (mm/s) whose success rate is
                    below 0.9, None if it never falls below
 """
@@ -40,31 +43,38 @@ def _tables(path: str):
     return TableSet.load(path)
 
 
-def work_units(table, controllers, speeds, angles=(None,), trials=1, seed=0, base=None) -> list:
-    """Plain-data work units: one per (controller, speed, angle, k); seed + k in every cell."""
-    base = dict(base or {})
-    base["record"] = False
+def work_units(table, controllers, speeds, angles=(None,), trials=1, seed=0, base=None,
+               profiles=None) -> list:
+    """Plain-data work units: one per (controller, speed, angle, k); seed + k in every cell.
+
+    base: a RunConfig whose other fields every trial shares; profiles: {controller:
+    LatencyProfile} replayed in that controller's trials (unless base fixes the latency)."""
+    base = dataclasses.replace(base or RunConfig(), record=False)
+    profiles = profiles or {}
     units = []
     for ctl in controllers:
+        cfg_c = base
+        if base.latency.fixed is None and ctl in profiles:
+            cfg_c = dataclasses.replace(base, latency=dataclasses.replace(
+                base.latency, profile=tuple(profiles[ctl].samples_us)))
         for v in speeds:
             for a in (angles or (None,)):
                 for k in range(trials):
-                    cfg = {**base, "controller": ctl, "speed": float(v),
-                           "angle": None if a is None else float(a), "seed": int(seed) + k}
-                    units.append({"table": str(table), "config": cfg, "trial": k})
+                    cfg = dataclasses.replace(cfg_c, controller=ctl, speed=float(v),
+                                              angle=None if a is None else float(a),
+                                              seed=int(seed) + k)
+                    units.append({"table": str(table), "config": cfg.to_dict(), "trial": k})
     return units
 
 
 def run_trial(unit: dict) -> dict:
     """One insertion from plain data; a small plain dict back (an exception is a failure
     with cause 'error', so one bad trial does not end a sweep)."""
-    cfg = dict(unit["config"])
-    if cfg.get("offset") is not None:
-        cfg["offset"] = tuple(cfg["offset"])
-    out = {"controller": cfg["controller"], "speed_mm_s": cfg["speed"], "angle": cfg["angle"],
-           "trial": unit["trial"], "seed": cfg["seed"]}
+    cfg = RunConfig.from_dict(unit["config"])
+    out = {"controller": cfg.controller, "speed_mm_s": cfg.speed, "angle": cfg.angle,
+           "trial": unit["trial"], "seed": cfg.seed}
     try:
-        r = run_insertion(_tables(unit["table"]), RunConfig(**cfg))
+        r = run_insertion(_tables(unit["table"]), cfg)
     except Exception as exc:          # noqa: BLE001 - reported as the trial's cause
         return {**out, "success": False, "cause": "error", "detail": f"{type(exc).__name__}: {exc}",
                 "time_s": None, "peak_force_n": None, "q0": None, "trace": [],
@@ -79,23 +89,20 @@ def run_trial(unit: dict) -> dict:
             "unwanted": int(r.unwanted), "recoveries": int(r.recoveries)}
 
 
-def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, workers=None,
-          progress=None, base=None, cluster=None, journal=None, table_sha=None) -> list:
+def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, *, base=None,
+          profiles=None, workers=None, progress=None, cluster=None, journal=None,
+          table_sha=None) -> list:
     """Run every trial; results in work-unit order whatever ran where.
 
-    base: further RunConfig fields as a dict (monitor, cpu_scale, latency, t_max, ...).
-    progress: called as progress(done, total) after each trial, and once at the start with
-    the trials found in the journal. cluster: a Dask scheduler address or Client (the
-    table file must be readable at the same path on every worker: a shared filesystem).
-    journal: a compiler.engine.Journal; finished trials are kept there, and a run with the
-    same journal only runs the missing ones. table_sha: the table file's content hash, part
-    of every trial's journal key, so a recompiled table never reuses old trials.
+    base, profiles: see work_units. progress: called as progress(done, total) after each
+    trial, and once at the start with the trials found in the journal. cluster: a Dask
+    scheduler address or Client (the table file must be readable at the same path on every
+    worker: a shared filesystem). journal: a compiler.engine.Journal; finished trials are
+    kept there, and a run with the same journal only runs the missing ones. table_sha: the
+    table file's content hash, part of every trial's journal key, so a recompiled table
+    never reuses old trials.
     """
-    if base:
-        unknown = set(base) - {f.name for f in dataclasses.fields(RunConfig)}
-        if unknown:
-            raise ValueError(f"unknown RunConfig fields: {', '.join(sorted(unknown))}")
-    units = work_units(table, controllers, speeds, angles, trials, seed, base)
+    units = work_units(table, controllers, speeds, angles, trials, seed, base, profiles)
     if table_sha is not None:
         for u in units:
             u["table_sha256"] = table_sha
@@ -103,6 +110,17 @@ def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, workers=
     report = (lambda done, total, resumed: progress(done, total)) if progress else None
     return run_units(run_trial, units, workers=workers, cluster=cluster, journal=journal,
                      progress=report, what="trials")
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple:
+    """Wilson score interval for k successes in n trials (95 % by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (float(max(0.0, c - h)), float(min(1.0, c + h)))
 
 
 def _median(values):
@@ -123,7 +141,7 @@ def summarise(trials, threshold=THRESHOLD) -> dict:
             causes[t["cause"]] = causes.get(t["cause"], 0) + 1
         results.append({
             "controller": ctl, "speed_mm_s": v, "trials": n, "successes": len(ok),
-            "success_rate": len(ok) / n,
+            "success_rate": len(ok) / n, "wilson95": list(wilson(len(ok), n)),
             "median_time_s": _median(t["time_s"] for t in ok),
             "median_peak_force_n": _median(t["peak_force_n"] for t in ts),
             "latency_us": latency_summary([x for t in ts for x in t.get("latency_s", ())]),
@@ -132,14 +150,19 @@ def summarise(trials, threshold=THRESHOLD) -> dict:
             "recoveries": float(np.mean([t["recoveries"] for t in ts])),
             "causes": dict(sorted(causes.items())),
         })
-    speed_at = {}
-    for r in results:
-        speed_at.setdefault(r["controller"], None)
-        if speed_at[r["controller"]] is None and r["success_rate"] < threshold:
-            speed_at[r["controller"]] = r["speed_mm_s"]
-    return {"results": results, "speed_at_90": speed_at}
+    speed_at, reach = {}, {}
+    for r in results:               # in order of speed within each controller
+        c = r["controller"]
+        speed_at.setdefault(c, None)
+        reach.setdefault(c, None)
+        if speed_at[c] is None:
+            if r["success_rate"] < threshold:
+                speed_at[c] = r["speed_mm_s"]
+            else:
+                reach[c] = r["speed_mm_s"]
+    return {"results": results, "speed_at_90": speed_at, "max_speed_90": reach}
 
 
 def _order(controller):
-    known = ("table", "online", "online-exact")
+    known = ("table", "online-exact", "online-daqp", "online", "compliance")
     return (known.index(controller) if controller in known else len(known), controller)

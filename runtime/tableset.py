@@ -43,6 +43,8 @@ class TableSet:
         self.trajectory = tuple(frozenset(m) for m in tf.plan["trajectory"])
         self.known = frozenset(tf.net.reachable)
         targets = {p["transition"]: frozenset(p["to"]) for p in tf.plan["policy"]}
+        self.targets = targets                              # transition name -> marking
+        self.policy = {frozenset(p["from"]): p["transition"] for p in tf.plan["policy"]}
         self.entries = {}
         for rec in tf.tables:
             self.entries[rec.marking] = Entry(
@@ -51,6 +53,7 @@ class TableSet:
         self.lever = float(tf.meta["lever_mm"])
         self.cost_to_go = {frozenset(p["from"]): float(p["cost_to_go"]) for p in tf.plan["policy"]}
         task = tf.task()                                   # numpy, yaml, pydantic: no solver
+        self.task = task                                   # compiler.task.records.Task
         self.goal_pose = tuple(task.goal_pose)             # mm, mm, rad
         self.goal_tolerance = tuple(task.goal_tolerance)
 

@@ -45,8 +45,10 @@ def test_run_json_shape_and_plot(table, tmp_path, capsys):
         assert all(isinstance(p, str) for p in e["marking"])
     ts = [e["t"] for e in r["trace"]]
     assert ts == sorted(ts) and ts[-1] <= 0.06 + 1e-3
-    assert r["latency_us"] == {"median": 0.0, "p95": 0.0}             # fixed at 0 s
-    assert r["compute_us"]["median"] > 0 and r["compute_us"]["p95"] >= r["compute_us"]["median"]
+    assert r["latency_us"] == {"median": 0.0, "p99": 0.0, "max": 0.0}  # fixed at 0 s
+    assert r["compute_us"]["median"] > 0 and r["compute_us"]["p99"] >= r["compute_us"]["median"]
+    assert r["latency_mode"] == "fixed" and r["latency_profile"] == {}
+    assert r["robot"] == {"servo_rate_hz": 1000.0, "latency_s": 0.002, "accel_m_s2": 200.0}
     assert r["decisions"] > 0
     assert plot.stat().st_size > 10_000
 
@@ -67,7 +69,7 @@ def test_run_text(table, capsys):
     assert main(["run", table, "--speed", "64cm/s", "--angle", "30deg", *FAST]) == 1  # timeout
     out = capsys.readouterr().out
     assert "outcome: FAILED (timeout)" in out
-    assert "recognised contact states:" in out and "latency" in out
+    assert "recognised contact states:" in out and "decision time" in out
 
 
 @pytest.mark.parametrize("json_flag", [(), ("--json",)])
@@ -91,11 +93,11 @@ def test_animation_written(table, tmp_path):
 
     from compiler.task.load import parse_task
     from runtime.figures import MAX_FRAMES, animation
-    from runtime.run import RunConfig, run_insertion
+    from runtime.run import LatencyConfig, RunConfig, run_insertion
     from runtime.tableset import TableSet
     ts = TableSet.load(table)
     task = parse_task(ts.file.task_text, "dual_peg.yaml")
-    res = run_insertion(ts, RunConfig(speed=370.0, angle=0.5, latency=0.0, t_max=0.03))
+    res = run_insertion(ts, RunConfig(speed=370.0, angle=0.5, latency=LatencyConfig(fixed=0.0), t_max=0.03))
     gif = tmp_path / "run.gif"
     animation(res, task, gif)
     assert gif.stat().st_size > 1000
@@ -149,6 +151,33 @@ def test_compare_json_shape_and_plot(table, tmp_path, capsys):
     assert set(r["speed_at_90"]) == {"table", "online-exact"}
     assert r["angles"] == ["30deg"] and r["speeds_mm_s"] == pytest.approx([370.0, 1500.0])
     assert plot.stat().st_size > 10_000
+
+
+def test_compare_replays_its_latency_profile(table, tmp_path, capsys, monkeypatch):
+    """Measured decision times go into the report as profiles; the same command line with
+    --latency-profile of that report gives the same per-trial outcomes (no wall clock)."""
+    monkeypatch.chdir(tmp_path)                 # the trial journal goes to ./.deca
+    argv = ("compare", table, "--speeds", "37cm/s,150cm/s", "--angles", "30deg",
+            "--controllers", "table,online-exact,compliance", "--trials", "2",
+            "--workers", "1", "--t-max", "0.15", "--fresh")
+    first = _json(capsys, *argv)
+    prof = first["latency_profile"]
+    assert set(prof) == {"table", "online-exact", "compliance"}
+    for p in prof.values():
+        assert p["n"] == len(p["samples_us"]) > 0
+        assert 0 < p["median"] <= p["p99"] <= p["max"]
+    saved = tmp_path / "first.json"
+    saved.write_text(json.dumps(first))
+    again = _json(capsys, *argv, "--latency-profile", str(saved))
+    assert again["latency_profile"] == prof
+    keys = ("controller", "speed", "successes", "median_time_s", "median_peak_force_n",
+            "latency_us", "causes")
+    assert [{k: e[k] for k in keys} for e in again["results"]] == \
+        [{k: e[k] for k in keys} for e in first["results"]]
+    for e in first["results"]:
+        assert set(e["latency_us"]) == {"median", "p99", "max"}
+        lo, hi = e["wilson95"]
+        assert lo <= e["success_rate"] <= hi
 
 
 @pytest.mark.parametrize("extra, message", [

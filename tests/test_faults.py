@@ -13,7 +13,7 @@ import pytest
 from deca.cli import main
 from runtime.faults import FaultySensor, SensorFaults
 from runtime.outcome import Judge
-from runtime.run import RunConfig, run_insertion
+from runtime.run import LatencyConfig, RunConfig, run_insertion
 from runtime.tableset import TableSet
 from runtime.world import Sensed
 
@@ -161,7 +161,7 @@ def tables(dual_table_32):
 
 def _run(tables, faults, speed, seed=0, **kw):
     return run_insertion(tables, RunConfig(speed=speed, angle=np.radians(30.0), seed=seed,
-                                           latency=TABLE_LATENCY, faults=faults, **kw))
+                                           latency=LatencyConfig(fixed=TABLE_LATENCY), faults=faults, **kw))
 
 
 @pytest.mark.parametrize("speed", [370.0, 1500.0], ids=["37cm/s", "150cm/s"])
@@ -208,7 +208,7 @@ def test_the_judge_sees_the_true_state(tables, monkeypatch):
     monkeypatch.setattr(run_mod, "Judge", Recording)
     f = SensorFaults(delay=0.005, misread=0.2, q_noise=0.5)
     r = run_insertion(tables, RunConfig(speed=370.0, angle=np.radians(30.0), seed=0,
-                                        latency=TABLE_LATENCY, faults=f), world=world)
+                                        latency=LatencyConfig(fixed=TABLE_LATENCY), faults=f), world=world)
     assert seen and all(seen)
     assert r.samples["marking"] != r.samples["truth"]         # the controller was misled
     assert r.events["fault_misread"] > 0

@@ -1,5 +1,5 @@
 """Physical scenarios on the dual peg (the paper's §5 task): insertions that must succeed
-with the compiled tables, and ones that must fail when the controller is too slow.
+with the compiled tables, and ones that must fail when the loop is too slow.
 
 Fixed latencies keep the runs reproducible; `deca compare` measures them instead."""
 from __future__ import annotations
@@ -7,11 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.run import RunConfig, run_insertion
+from runtime.robot import RobotConfig
+from runtime.run import LatencyConfig, RunConfig, run_insertion
 from runtime.tableset import TableSet
 
 TABLE_LATENCY = 2e-5        # s: one simulation step, about what a table decision takes
-SLOW_LATENCY = 0.01         # s: an online solve on hardware 5-10x slower than this one
+SLOW_LATENCY = 0.03         # s: a 30 Hz controller
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +24,7 @@ def tables(dual_table_32):
 @pytest.mark.parametrize("angle", [20.0, 30.0, 45.0], ids=["20deg", "30deg", "45deg"])
 def test_table_driven_insertion_succeeds(tables, speed, angle):
     r = run_insertion(tables, RunConfig(speed=speed, angle=np.radians(angle), seed=0,
-                                        latency=TABLE_LATENCY, record=False))
+                                        latency=LatencyConfig(fixed=TABLE_LATENCY), record=False))
     assert r.success, (r.cause, r.detail, [sorted(m) for _, m in r.trace])
     assert r.peak_force_n < 100.0                        # the task's damage limit, N
     assert r.true_trace[-1][1] >= {"a-11", "b-11"}        # seated on hole 1's bottom
@@ -31,10 +32,24 @@ def test_table_driven_insertion_succeeds(tables, speed, angle):
 
 
 @pytest.mark.parametrize("angle", [20.0, 30.0, 45.0], ids=["20deg", "30deg", "45deg"])
-def test_a_controller_ten_ms_late_does_not_insert_at_150cm_s(tables, angle):
+def test_the_tables_tolerate_a_real_interface_delay_at_150cm_s(tables, angle):
+    """3.3 ms of compute (one sample at the paper's 300 Hz) plus a 4 ms robot interface
+    (a 250 Hz streaming interface): the delay-aware speed cap keeps the impacts in check."""
     r = run_insertion(tables, RunConfig(speed=1500.0, angle=np.radians(angle), seed=0,
-                                        latency=SLOW_LATENCY, record=False))
-    assert not r.success and r.cause in ("dead_end", "damage", "jam", "left_workspace")
+                                        latency=LatencyConfig(fixed=0.0033),
+                                        robot=RobotConfig(latency=0.004), record=False))
+    assert r.success, (r.cause, r.detail)
+    assert r.peak_force_n < 100.0
+
+
+@pytest.mark.parametrize("angle", [20.0, 30.0, 45.0], ids=["20deg", "30deg", "45deg"])
+def test_a_30_hz_controller_does_not_insert_at_150cm_s(tables, angle):
+    """30 ms per decision and a 4 ms interface: 34 ms in which the part closes on the
+    fixture at up to the commanded speed before a command can change -- it hits too hard."""
+    r = run_insertion(tables, RunConfig(speed=1500.0, angle=np.radians(angle), seed=0,
+                                        latency=LatencyConfig(fixed=SLOW_LATENCY),
+                                        robot=RobotConfig(latency=0.004), record=False))
+    assert not r.success and r.cause == "damage"
 
 
 def test_the_approach_speed_cap_slows_only_near_contact(tables):
@@ -44,5 +59,5 @@ def test_the_approach_speed_cap_slows_only_near_contact(tables):
     far = null.lookup(np.array(null.lo) + 0.5 * (np.array(null.hi) - np.array(null.lo)))
     assert far.vmax > 370.0                               # mm/s: not slowed at 37 cm/s
     r = run_insertion(tables, RunConfig(speed=1500.0, angle=np.radians(30.0), seed=0,
-                                        latency=TABLE_LATENCY, record=False))
+                                        latency=LatencyConfig(fixed=TABLE_LATENCY), record=False))
     assert r.events.get("slowed", 0) > 0

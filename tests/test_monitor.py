@@ -9,7 +9,7 @@ import pytest
 from compiler.model.analysis import analyse
 from compiler.task.load import load_task
 from deca.cli import main
-from runtime.monitor import (ContactMonitor, WrenchMonitor, _nnls_numpy, nnls,
+from runtime.monitor import (ContactMonitor, WrenchMonitor, WrenchMonitorConfig, _nnls_numpy, nnls,
                              recognition_metrics)
 from runtime.world import World
 
@@ -29,7 +29,10 @@ def _pressed(task, q0, q_robot, seconds=0.2):
 
 def _monitor(an, **kw):
     task = an.task
-    return WrenchMonitor(an.model, an.net, task.friction, task.lever, **kw)
+    initial = kw.pop("initial", frozenset())
+    extra = kw.pop("extra_markings", ())
+    return WrenchMonitor(an.model, an.net, WrenchMonitorConfig(task.friction, task.lever, **kw),
+                         initial=initial, extra_markings=extra)
 
 
 @pytest.mark.parametrize("case", ["free", "b-5", "flush"])
@@ -123,7 +126,7 @@ def test_inertia_compensation_explains_free_flight_wrench():
     task = load_task("tasks/dual_peg.yaml")
     an_ = analyse(task)
     world = World(task, seed=0)
-    m = WrenchMonitor(an_.model, an_.net, task.friction, task.lever)
+    m = WrenchMonitor(an_.model, an_.net, WrenchMonitorConfig(task.friction, task.lever))
     scale = np.array([1.0, 1.0, 1.0 / task.lever])
     prev, worst, biggest = None, 0.0, 0.0
     for k in range(40):

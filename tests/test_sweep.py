@@ -5,10 +5,12 @@ from pathlib import Path
 
 import pytest
 
-from runtime.sweep import run_trial, summarise, sweep, work_units
+from runtime.latency import LatencyProfile
+from runtime.run import LatencyConfig, MonitorConfig, RunConfig
+from runtime.sweep import run_trial, summarise, sweep, wilson, work_units
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = {"latency": 0.0005, "t_max": 0.05}         # fixed latency: deterministic trials
+BASE = RunConfig(latency=LatencyConfig(fixed=0.0005), t_max=0.05)   # deterministic trials
 
 
 @pytest.fixture(scope="module")
@@ -41,10 +43,12 @@ def test_seeds_are_paired(table):
 
 
 def test_work_units_are_plain_data():
-    units = work_units("t.h5", ["table"], [100.0], [0.5, None], 2, 5, {"monitor": "wrench"})
+    units = work_units("t.h5", ["table"], [100.0], [0.5, None], 2, 5,
+                       RunConfig(monitor=MonitorConfig(kind="wrench")))
     assert [u["config"]["seed"] for u in units] == [5, 6, 5, 6]
-    assert all(u["config"]["record"] is False and u["config"]["monitor"] == "wrench"
+    assert all(u["config"]["record"] is False and u["config"]["monitor"]["kind"] == "wrench"
                for u in units)
+    assert RunConfig.from_dict(units[0]["config"]).monitor == MonitorConfig(kind="wrench")
     assert [u["config"]["angle"] for u in units] == [0.5, 0.5, None, None]
 
 
@@ -54,9 +58,23 @@ def test_a_failing_trial_is_reported_not_raised(table):
     assert out["success"] is False and out["cause"] == "error" and "nonsense" in out["detail"]
 
 
-def test_unknown_run_config_field(table):
-    with pytest.raises(ValueError, match="unknown RunConfig fields: colour"):
-        sweep(table, ["table"], [100.0], trials=1, workers=1, base={"colour": 1})
+def test_replayed_profiles_give_identical_trials(table):
+    """A controller's decision times drawn from a profile by seed: the same profile and
+    seeds give the same trials (wall-clock load does not enter), another profile others."""
+    base = RunConfig(t_max=0.05)
+    slow = {"table": LatencyProfile((900.0, 1500.0, 4000.0))}
+    a = sweep(table, ["table"], [370.0], [None], 2, 3, workers=1, base=base, profiles=slow)
+    b = sweep(table, ["table"], [370.0], [None], 2, 3, workers=2, base=base, profiles=slow)
+    assert _deterministic(a) == _deterministic(b)
+    assert {x for t in a for x in t["latency_s"]} <= {0.0009, 0.0015, 0.004}
+
+
+def test_wilson_interval():
+    """Wilson 95 % interval: 0/30 -> [0, 0.114], 30/30 -> [0.886, 1], 15/30 symmetric."""
+    assert wilson(0, 30) == pytest.approx((0.0, 0.1135), abs=1e-3)
+    assert wilson(30, 30) == pytest.approx((0.8865, 1.0), abs=1e-3)
+    lo, hi = wilson(15, 30)
+    assert lo == pytest.approx(1 - hi, abs=1e-12)
 
 
 def _trial(ctl, v, ok, t=0.5, lat=(1e-5, 2e-5), unwanted=0, recoveries=0):
@@ -85,9 +103,11 @@ def test_summarise_hand_made():
     assert rows["online", 640.0]["median_time_s"] is None            # no success
     assert rows["online", 370.0]["recoveries"] == pytest.approx(1.0, abs=1e-12)
     assert rows["online", 370.0]["latency_us"] == {"median": pytest.approx(1000.0),
-                                                   "p95": pytest.approx(1000.0)}
+                                                   "p99": pytest.approx(1000.0),
+                                                   "max": pytest.approx(1000.0)}
     # 0.9 is not below 90 %; the first speed below is 1500 (the later 100 % does not undo it)
     assert s["speed_at_90"] == {"table": 1500.0, "online": 640.0}
+    assert s["max_speed_90"] == {"table": 640.0, "online": 370.0}
     assert summarise([_trial("x", 1.0, True)])["speed_at_90"] == {"x": None}
 
 

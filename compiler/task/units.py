@@ -76,3 +76,17 @@ def parse_length(text: str) -> float:
     if not m or m.group(2) not in LENGTH_MM:
         raise ValueError(f"length '{text}' needs a unit, e.g. 0.5mm")
     return float(m.group(1)) * LENGTH_MM[m.group(2)]
+
+
+_NUMBER_OR_QUANTITY = re.compile(
+    r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*$")
+
+
+def parse_time(text: str) -> float:
+    """'0.004', '0.004s', '4ms' -> s. A bare number is in seconds (the command line's
+    latencies have always been given so)."""
+    m = _NUMBER_OR_QUANTITY.match(text)
+    if not m or (m.group(2) and m.group(2) not in TIME_S):
+        raise ValueError(f"time '{text}' is not a number of seconds nor a time with a unit "
+                         f"(s, ms)")
+    return float(m.group(1)) * TIME_S.get(m.group(2) or "s")

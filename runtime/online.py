@@ -1,0 +1,65 @@
+"""The online command source: the max-min problem solved at the current q, every decision.
+
+The paper's way (it solved its problem with a simplex method while the robot moved). Three
+solvers, all making the same decision as the compiled tables -- the same discrete control,
+relaxation, kept contacts, posture step, time-to-event guard and approach-speed cap:
+  exact     the exact min-norm enumeration of compiler/synthesis (single-instance path);
+  daqp      an embedded-control QP solver (DAQP) for every optimisation step;
+  clarabel  cvxpy + Clarabel, as a user of a modelling language would build it.
+Which configuration is outside the region is judged on the same grid boxes as the tables'
+(so `outside_grid` and the lost-contact rule mean the same in both sources).
+
+This module imports the compiler's solver (and, for clarabel, cvxpy) when a source is built:
+the table path (runtime/executor.py, runtime/tableset.py) never imports it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .executor import Command
+
+SOLVERS = {"online": "clarabel", "online-exact": "exact", "online-daqp": "daqp"}
+
+
+class OnlineSource:
+    """Commands solved at q now; `name` is the controller's name in reports."""
+
+    def __init__(self, tables, task, model, net, solver: str, pairs=None, recoverable=()):
+        from compiler.synthesis.approach import speed_cap
+        from compiler.synthesis.controls import discrete_control
+        from compiler.synthesis.pipeline import synthesize
+
+        if solver not in SOLVERS.values():
+            raise ValueError(f"unknown online solver {solver!r} ({', '.join(SOLVERS.values())})")
+        self.name = next(k for k, v in SOLVERS.items() if v == solver)
+        self.solver = solver
+        self.task, self.model, self.net = task, model, net
+        self.recoverable = frozenset(recoverable)
+        self.pairs = pairs
+        self._boxes = {m: (e.table.lo, e.table.hi) for m, e in tables.entries.items()}
+        self._synthesize, self._speed_cap, self._control_of = synthesize, speed_cap, discrete_control
+        self._controls: dict = {}
+        if solver == "clarabel":          # canonicalise every cvxpy problem before the run
+            from compiler.synthesis.reference import warm_up_clarabel
+            rows = [len(net.place_enabled(m)) for m in tables.policy]
+            warm_up_clarabel(max(rows, default=1))
+
+    def covers(self, marking) -> bool:
+        return marking in self._boxes
+
+    def command(self, marking, transition, q) -> Command | None:
+        q = np.asarray(q, float)
+        lo, hi = self._boxes[marking]
+        clamped = bool(np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9))
+        control = self._controls.get((marking, transition))
+        if control is None:
+            control = self._controls[marking, transition] = self._control_of(
+                self.net, marking, self.net.by_name[transition])
+        res = self._synthesize(self.model, control, q, self.task.lever, solver=self.solver,
+                               recoverable=self.recoverable)
+        if not np.any(res.u):
+            return None
+        vmax = float(self._speed_cap(self.model, marking, q[None], res.qdot[None],
+                                     self.task.touch_speed, self.task.brake_time,
+                                     self.pairs)[0])
+        return Command(np.asarray(res.u, float), vmax, "solver", clamped)
