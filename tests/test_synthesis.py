@@ -417,3 +417,20 @@ def test_single_instance_exact_against_clarabel(job, sample, jitter, objective):
     assert cl.t == pytest.approx(ex.t, abs=1e-7)
     if ex.t > T_WELL:
         np.testing.assert_allclose(cl.u, ex.u, atol=1e-4)
+
+
+def test_scalar_relaxation_with_conflicts_matches_the_batch():
+    """relax.relax_one with fast.maxmin_one's conflicts (the scalar conflict filter) picks
+    relax_batch's drop set, to the same t, on mostly infeasible m = 6 and m = 8 instances."""
+    rng = np.random.default_rng(12)
+    for m in (6, 8):
+        c = _control([("te", "A")] + [(f"t{k}", f"M{k}") for k in range(1, m)])
+        G = _unit(rng.normal(size=(200, m, 3)))
+        G[:30, 2] = -G[:30, 0]                                   # antipodal conflicts
+        rec = frozenset([frozenset(["M2"]), frozenset(["M5"])])
+        b = synthesize_from_rows(c, G, 1.0, recoverable=rec)
+        for n in range(len(G)):
+            r = solve_rows(c, G[n], G[n], 1.0, "exact", recoverable=rec)
+            assert r.dropped == tuple(f"t{k}" for k in range(1, m) if b.dropped[n, k]), n
+            assert r.t == pytest.approx(float(b.t[n]), abs=1e-12)
+            np.testing.assert_allclose(r.u, b.u[n], atol=1e-9)

@@ -159,22 +159,28 @@ def _direction(P, S):
 def maxmin_one(P):
     """(t, u) of max t s.t. g . u >= t, ||u|| <= 1 for the rows P (list of unit 3-tuples),
     exactly the batch solver's answer (maxmin_exact on one instance when uncertified)."""
+    return maxmin_one_conflict(P)[:2]
+
+
+def maxmin_one_conflict(P):
+    """maxmin_one and, when t* = 0 is certified by Wolfe's corral (the origin within
+    WOLFE_ZERO of its hull), the corral's row indices: a conflict for relax.relax_one."""
     if not P:
-        return 0.0, np.zeros(3)
+        return 0.0, np.zeros(3), None
     res = _wolfe(P)
     if res is not None:
         x, S = res
         if _dot(x, x) <= WOLFE_ZERO * WOLFE_ZERO:
-            return 0.0, np.zeros(3)
+            return 0.0, np.zeros(3), tuple(S)
         if len(S) <= 3:
             du = _direction(P, S)
             if du is not None:
                 u, own = du
                 margin = min(_dot(g, u) for g in P)
                 if own * own > NEAR_ZERO and own * (margin - own) >= -EPS_OPT:
-                    return max(margin, 0.0), np.array(u)
+                    return max(margin, 0.0), np.array(u), None
     t, u = maxmin_exact(np.array(P)[None])
-    return float(t[0]), u[0]
+    return float(t[0]), u[0], None
 
 
 # --- the posture step ------------------------------------------------------------------
@@ -268,8 +274,8 @@ class ExactOne:
         P = _rows(G, np.ones(len(G), bool))
         if P is None:
             t, u = maxmin_exact(G[None])
-            return float(t[0]), u[0]
-        return maxmin_one(P)
+            return float(t[0]), u[0], None
+        return maxmin_one_conflict(P)
 
     def solve(self, G, valid):
         t, u = np.zeros(len(G)), np.zeros((len(G), 3))

@@ -34,8 +34,13 @@ Relaxation and guard are the pipeline's (relax.relax_one over the drop sets, gua
 the backend makes the tables' decisions up to solver accuracy (tests/test_synthesis.py:
 u within 1e-5 of the exact solver where t* > 1e-3).
 
-Measured per solve on the dual peg's instances: see docs/synthesis.md ("Online backends")
-and `python benchmarks/bench_synthesis.py` (section "online").
+Measured (benchmarks/bench_synthesis.py, section "online"; 322 feasible max-min instances
+of the dual peg's rows, m = 1..12; 2 shared cores under load, December 2026), per solve,
+median / p99 in us: DAQP 16.2 / 73; the exact scalar solver (fast.maxmin_one) 17.5 / 74;
+Clarabel's Python API without cvxpy (same QP, built per solve) 174 / 4,418; OSQP (set up
+once per m, A updated, eps 1e-9) 716 / 5,179 and |dt| up to 5e-3; cvxpy + Clarabel (DPP
+re-solve) 2,252 / 14,444. Per decision (max-min, relaxation, posture): DAQP 105 / 4,229,
+exact 69 / 4,030, cvxpy + Clarabel 4,714 / 570,369. See docs/synthesis.md.
 """
 from __future__ import annotations
 
@@ -43,7 +48,7 @@ import math
 
 import numpy as np
 
-from compiler.synthesis.fast import maxmin_one
+from compiler.synthesis.fast import maxmin_one_conflict
 from compiler.synthesis.relax import relax_one
 
 INF = 1e30            # DAQP's "no upper bound"
@@ -62,17 +67,22 @@ def _daqp():
 
 def maxmin_daqp(G):
     """(t, u) of max t s.t. G u >= t, ||u|| <= 1 for rows G (k, 3) through DAQP."""
+    return maxmin_daqp_conflict(G)[:2]
+
+
+def maxmin_daqp_conflict(G):
+    """maxmin_daqp and, for a confirmed t* = 0, the exact solver's conflict (relax_one)."""
     k = len(G)
     if not k:
-        return 0.0, np.zeros(3)
+        return 0.0, np.zeros(3), None
     x, _, flag, _ = _daqp().solve(np.eye(3), np.zeros(3), np.ascontiguousarray(G, float),
                                    np.full(k, INF), np.ones(k), primal_tol=PRIMAL_TOL)
     if flag != 1:                       # -1: infeasible -- or t* below ~3e-6 (see above)
-        return maxmin_one([tuple(g) for g in np.asarray(G, float).tolist()])
+        return maxmin_one_conflict([tuple(g) for g in np.asarray(G, float).tolist()])
     n = math.sqrt(float(x @ x))
     if not n > 0 or not math.isfinite(n):
-        return 0.0, np.zeros(3)
-    return 1.0 / n, x / n
+        return 0.0, np.zeros(3), None
+    return 1.0 / n, x / n, None
 
 
 def _closed_form(G, active, c, d):
@@ -137,10 +147,6 @@ class Daqp:
 
     name = "daqp"
 
-    @staticmethod
-    def _one(G):
-        return maxmin_daqp(G)
-
     def solve(self, G, valid):
         t, u = np.zeros(len(G)), np.zeros((len(G), 3))
         for n in range(len(G)):
@@ -152,7 +158,7 @@ class Daqp:
         t, u = np.zeros(len(G)), np.zeros((len(G), 3))
         dropped = np.zeros(G.shape[:2], bool)
         for n in range(len(G)):
-            t[n], u[n], D = relax_one(maxmin_daqp, G[n], valid[n], nonrec[n], tol)
+            t[n], u[n], D = relax_one(maxmin_daqp_conflict, G[n], valid[n], nonrec[n], tol)
             dropped[n, list(D)] = True
         return t, u, dropped
 

@@ -175,18 +175,33 @@ def relax_batch(G, valid, nonrec, tol):
 def relax_one(solve, G, valid, nonrec, tol):
     """The same rule for one instance, every sub-problem solved by `solve`.
 
-    solve(G (k, 3)) -> (t, u) is any max-min solver; G (m, 3), valid and nonrec (m,) bool.
+    solve(G (k, 3)) -> (t, u) or (t, u, C) is any max-min solver; C, when not None, is a
+    conflict: indices of rows of its argument whose hull holds the origin to within far
+    less than tol (fast.maxmin_one's certificate). A drop set that keeps every row of a
+    known conflict is infeasible and is skipped without solving -- the scalar counterpart
+    of relax_batch's conflict filter. G (m, 3); valid and nonrec (m,) bool.
     Returns (t, u, D): D the tuple of dropped row indices (empty, t = 0 when nothing works).
     The key is relax_batch's, to the bit: non-recoverable count - t / 4 (t <= 1, so counts
     dominate), ties to the first drop set in itertools.combinations order.
     """
     m = len(G)
+    conflicts = []
+
+    def run(keep):
+        res = solve(G[keep])
+        if len(res) > 2 and res[2] is not None:
+            conflicts.append(frozenset(np.flatnonzero(keep)[list(res[2])].tolist()))
+        return res[0], res[1]
+
+    run(valid)                                   # the full set's conflict, if any
     for k in range(1, m):
         best = None
         for D in itertools.combinations(range(1, m), k):
+            if any(c.isdisjoint(D) for c in conflicts):
+                continue
             keep = valid.copy()
             keep[list(D)] = False
-            t, u = solve(G[keep])
+            t, u = run(keep)
             if t > tol:
                 key = int(nonrec[list(D)].sum()) - t / 4.0
                 if best is None or key < best[0]:
