@@ -33,7 +33,7 @@ def state_names(trajectory=()) -> dict:
 
 
 def _label(marking, names, order=None) -> str:
-    lab = marking_label(marking, order).strip("{}")
+    lab = marking_label(marking, order)          # the one spelling: {a-10, 2-e}, null
     return f"{names[marking]}: {lab}" if marking in names else lab
 
 
