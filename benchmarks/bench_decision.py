@@ -1,89 +1,46 @@
-"""One control decision: table-driven executor vs online cvxpy + Clarabel vs online exact.
+"""One control decision: every controller on the same replayed decisions.
 
     python benchmarks/bench_decision.py [TABLE.h5] [--speed 64cm/s] [--repeats 5] [--json]
 
-A table-driven insertion of the dual peg (30 deg, seed 0) is simulated once and every
-decision's input (recognised marking, sensed q, time) recorded. The same inputs are then
-replayed through each controller's `decide` (monitor and policy included, as in the run
-loop), each decision timed on the wall clock; repeated `--repeats` times, medians reported.
-Identical inputs make the ratio the cost of the decision alone, not of a different
-trajectory. The claim to check (issue 6): the table decision takes at most 1/100 of the
-online cvxpy + Clarabel one. The machine is shared: read the medians, not the tails.
+A table-driven insertion of the dual peg (30 deg, seed 0, zero compute time) is simulated
+once and every decision's observation (recognised marking, sensed q and velocity, wrench,
+time) recorded (runtime/run.py reference_observations). The same observations are then
+replayed through each controller's `decide` -- a fresh controller per pass, one untimed
+warm-up pass first -- and every call timed on the wall clock (runtime/latency.py
+time_decisions): the distribution is the cost of the decision alone, not of a different
+trajectory. The machine is shared and noisy: read the medians; the p99 and max say what a
+real-time budget must cover.
+
+JSON: {"table_file", "speed", "decisions", "repeats",
+       "decision_us": {controller: {"n", "median", "p99", "max"}},
+       "ratio_to_table": {controller: its median / the table's median},
+       "fastest_online": controller, "table_speedup_vs_fastest_online": float}
 Without TABLE the task file's tables are compiled first (~20 s).
 """
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
+from compiler.task.units import parse_speed
+from runtime.run import CONTROLLERS, RunConfig, measure_profiles, reference_observations
+from runtime.tableset import TableSet
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from compiler.task.units import parse_speed  # noqa: E402
-from runtime.executor import OnlineController, TableController  # noqa: E402
-from runtime.run import RunConfig, _analysis, compiled_net, run_insertion  # noqa: E402
-from runtime.tableset import TableSet  # noqa: E402
-
-
-def record_inputs(tables, speed):
-    """(marking, q, t) of every decision of one table-driven insertion."""
-    inputs = []
-    original = TableController.decide
-
-    def spy(self, marking, q, t=0.0):
-        inputs.append((marking, tuple(q), t))
-        return original(self, marking, q, t)
-
-    TableController.decide = spy
-    try:
-        result = run_insertion(tables, RunConfig(speed=speed, angle=np.radians(30.0), seed=0,
-                                                 latency=2e-5, record=False))
-    finally:
-        TableController.decide = original
-    return inputs, result
-
-
-def controllers(tables, speed):
-    from compiler.task.load import parse_task
-    tf = tables.file
-    task = parse_task(tf.task_text, tf.meta["task_name"] + ".yaml")
-    an = _analysis(tf.task_text, task.path)
-    net = compiled_net(tf)
-    policy = {frozenset(p["from"]): p["transition"] for p in tf.plan["policy"]}
-    null = tables.entries[frozenset()].table
-    kw = dict(recoverable=frozenset(an.graph.nodes), null_box=(null.lo, null.hi),
-              pairs=sorted(set().union(*an.space.markings)), costs=tables.cost_to_go)
-    return {
-        "table": lambda: TableController(tables, speed),
-        "online": lambda: OnlineController(task, an.model, net, policy, speed, "clarabel", **kw),
-        "online-exact": lambda: OnlineController(task, an.model, net, policy, speed, "exact", **kw),
-    }
-
-
-def replay(make, inputs):
-    ctl = make()
-    times = np.empty(len(inputs))
-    for k, (marking, q, t) in enumerate(inputs):
-        t0 = time.perf_counter()
-        ctl.decide(marking, q, t)
-        times[k] = time.perf_counter() - t0
-    return times
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("table", nargs="?", help="table file (default: compile tasks/dual_peg.yaml)")
     ap.add_argument("--speed", default="64cm/s")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=5, help="timed passes per controller")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    speed = parse_speed(args.speed)
     path = args.table
     if path is None:
         from compiler.compile import compile_task, write_result
@@ -91,27 +48,33 @@ def main(argv=None):
         path = str(Path(tempfile.mkdtemp()) / "dual_peg.h5")
         write_result(path, compile_task(load_task(ROOT / "tasks" / "dual_peg.yaml"), workers=2))
     tables = TableSet.load(path)
-    inputs, result = record_inputs(tables, speed)
-    makers = controllers(tables, speed)
-    med = {name: [] for name in makers}
-    for _ in range(args.repeats):
-        for name, make in makers.items():
-            med[name].append(float(np.median(replay(make, inputs))))
-    out = {"table_file": path, "speed": args.speed, "decisions": len(inputs),
-           "run_success": bool(result.success), "repeats": args.repeats,
-           "median_decision_us": {k: float(np.median(v)) * 1e6 for k, v in med.items()}}
-    m = out["median_decision_us"]
-    out["ratio_table_to_online"] = m["table"] / m["online"]
-    out["ratio_table_to_online_exact"] = m["table"] / m["online-exact"]
+    cfg = RunConfig(speed=parse_speed(args.speed), angle=float(np.radians(30.0)), seed=0)
+    obs = reference_observations(tables, cfg)
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    profiles = measure_profiles(tables, names, cfg, repeats=args.repeats, observations=obs)
+    stats = {name: p.stats() for name, p in profiles.items()}
+    online = [n for n in stats if n.startswith("online")]
+    fastest = min(online, key=lambda n: stats[n]["median"]) if online else None
+    table = stats.get("table", {}).get("median")
+    out = {"table_file": path, "speed": args.speed, "decisions": len(obs),
+           "repeats": args.repeats, "decision_us": stats,
+           "ratio_to_table": ({n: s["median"] / table for n, s in stats.items()}
+                              if table else {}),
+           "fastest_online": fastest,
+           "table_speedup_vs_fastest_online": (stats[fastest]["median"] / table
+                                               if fastest and table else None)}
     if args.json:
         print(json.dumps(out, indent=2))
         return
-    print(f"{len(inputs)} decisions of one table-driven insertion at {args.speed} "
-          f"(success: {result.success}), replayed {args.repeats}x through each controller")
-    for k, v in m.items():
-        print(f"  {k:13s} median {v:9.1f} us")
-    print(f"  table / online (cvxpy + Clarabel) = 1/{1 / out['ratio_table_to_online']:.0f}"
-          f"   table / online-exact = 1/{1 / out['ratio_table_to_online_exact']:.0f}")
+    print(f"{len(obs)} decisions of one table-driven insertion at {args.speed}, replayed "
+          f"{args.repeats}x through each controller (after one warm-up pass)")
+    for k, s in stats.items():
+        ratio = f"  {s['median'] / table:7.1f}x the table" if table else ""
+        print(f"  {k:13s} median {s['median']:9.1f} us  p99 {s['p99']:9.1f} us  "
+              f"max {s['max']:9.1f} us{ratio}")
+    if out["table_speedup_vs_fastest_online"]:
+        print(f"  the table decision is {out['table_speedup_vs_fastest_online']:.1f}x faster "
+              f"than the fastest online one ({fastest}), medians")
 
 
 if __name__ == "__main__":

@@ -152,9 +152,9 @@ def _print_text(r) -> None:
     print(f"contingency policy: a next transition for {len(r['policy'])} contact states; "
           + (f"{dead} dead end{'s' if dead != 1 else ''} (reachable states from which the "
              f"goal cannot be reached)" if dead else "no dead ends"))
-    print(f"\nvelocity tables (feasible: share of grid nodes with a command that enables the "
-          f"transition and disables every other; relaxed: share where some were given up, "
-          f"listed under dropped; see deca compile --help):")
+    print("\nvelocity tables (feasible: share of grid nodes with a command that enables the "
+          "transition and disables every other; relaxed: share where some were given up, "
+          "listed under dropped; see deca compile --help):")
     print(f"  {'from':<28} {'next':<6} {'grid':<10} {'feasible':>8} {'relaxed':>8}  dropped")
     for t in r["tables"]:
         print(f"  {_state(t['from']):<28} {t['transition']:<6} {'x'.join(map(str, t['grid'])):<10} "

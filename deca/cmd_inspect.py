@@ -71,7 +71,7 @@ def _print_text(r, graph_file) -> None:
     print(f"\ngoal {_fmt(r['goal'])}: " + ("reachable" if r["goal_reachable"] else "NOT reachable"))
     dead = r.get("unreachable_goal_from") or []
     if dead:
-        print(f"dead ends (reachable states from which the goal cannot be reached): "
+        print("dead ends (reachable states from which the goal cannot be reached): "
               + ", ".join(_fmt(m) for m in dead))
     listed = r["listed"]
     if listed["places"]:

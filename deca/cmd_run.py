@@ -302,7 +302,7 @@ def run(args) -> int:
     if args.json:
         emit_json(report)
     else:
-        _print_text(report, task)
+        _print_text(report, task, order)
     return 0 if report["success"] else EXIT_FAILED
 
 
@@ -353,7 +353,7 @@ def _us(d):
             f"median {d['median']:.1f} us, p99 {d['p99']:.1f} us, max {d['max']:.1f} us")
 
 
-def _print_text(r, task) -> None:
+def _print_text(r, task, order=None) -> None:
     u = task.units
     q0 = ", ".join(f"{v:.3f}" for v in r["q0"])
     print(f"{r['task']}: {r['controller']} controller, {r['monitor']} monitor, "
@@ -366,8 +366,8 @@ def _print_text(r, task) -> None:
     for e in r["trace"]:
         k = names.get(tuple(e["marking"]))
         tag = f"state {k}" if k is not None else "off-plan"
-        print(f"  {e['t'] * 1e3:8.1f} ms  {marking_label(frozenset(e['marking'])):<28} {tag}")
-    true = " -> ".join(marking_label(frozenset(e["marking"])) for e in r["true_trace"])
+        print(f"  {e['t'] * 1e3:8.1f} ms  {marking_label(frozenset(e['marking']), order):<28} {tag}")
+    true = " -> ".join(marking_label(frozenset(e["marking"]), order) for e in r["true_trace"])
     print(f"true states: {true}")
     rb = r["robot"]
     print(f"decisions: {r['decisions']}; decision time applied ({r['latency_mode']}) "

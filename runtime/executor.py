@@ -51,7 +51,7 @@ Defined behaviour off the map, each counted in `events`:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -124,6 +124,11 @@ class TableSource:
         if look.mode == "none":
             return None
         return Command(look.u, look.vmax, look.mode, look.clamped)
+
+    def cap(self, marking, transition, q, u) -> float:
+        """mm/s: the approach-speed cap at q (the one stored with the command there)."""
+        look = self.tables.entries[marking].table.lookup(q)
+        return float("inf") if look.mode == "none" else look.vmax
 
 
 class _Stopping:
@@ -221,9 +226,9 @@ class NetController(_Stopping):
         if self.lead > 0.0 and cmd is not None:
             # the delay: the command in force carries the part on for `lead` s before this
             # one acts; cap the speed for where that leaves it too
-            ahead = self.source.command(marking, tname, q + self._last * self.lead)
-            if ahead is not None and ahead.vmax < cmd.vmax:
-                cmd = Command(cmd.u, ahead.vmax, cmd.mode, cmd.clamped)
+            vmax = self.source.cap(marking, tname, q + self._last * self.lead, cmd.u)
+            if vmax < cmd.vmax:
+                cmd = Command(cmd.u, vmax, cmd.mode, cmd.clamped)
         if cmd is not None and cmd.clamped:
             if not marking and self._touched:
                 return self._regain(obs.t)

@@ -141,7 +141,6 @@ def force_profile(result, task, path, trajectory=(), order=None, title=None) -> 
     lane.grid(axis="x", alpha=0.3)
     lane.set_xlabel("time [ms]")
     lane.set_xlim(0, t_end * 1.01)
-    goal = frozenset(task.goal_marking)
     if result.success:
         for a in axes:
             a.axvline(result.time_s * 1e3, color="#2ca02c", lw=1.0)

@@ -27,7 +27,7 @@ class OnlineSource:
     def __init__(self, tables, task, model, net, solver: str, pairs=None, recoverable=()):
         from compiler.synthesis.approach import speed_cap
         from compiler.synthesis.controls import discrete_control
-        from compiler.synthesis.pipeline import synthesize
+        from compiler.synthesis.pipeline import online
 
         if solver not in SOLVERS.values():
             raise ValueError(f"unknown online solver {solver!r} ({', '.join(SOLVERS.values())})")
@@ -37,12 +37,13 @@ class OnlineSource:
         self.recoverable = frozenset(recoverable)
         self.pairs = pairs
         self._boxes = {m: (e.table.lo, e.table.hi) for m, e in tables.entries.items()}
-        self._synthesize, self._speed_cap, self._control_of = synthesize, speed_cap, discrete_control
+        self._speed_cap, self._control_of = speed_cap, discrete_control
         self._controls: dict = {}
-        if solver == "clarabel":          # canonicalise every cvxpy problem before the run
-            from compiler.synthesis.reference import warm_up_clarabel
-            rows = [len(net.place_enabled(m)) for m in tables.policy]
-            warm_up_clarabel(max(rows, default=1))
+        # everything but the decision's own data bound once (for clarabel: every cvxpy
+        # problem canonicalised now, not inside the loop)
+        rows = [len(net.place_enabled(m)) for m in tables.policy]
+        self._solve = online(model, task.lever, solver, recoverable=self.recoverable,
+                             max_rows=max(rows, default=1))
 
     def covers(self, marking) -> bool:
         return marking in self._boxes
@@ -55,11 +56,18 @@ class OnlineSource:
         if control is None:
             control = self._controls[marking, transition] = self._control_of(
                 self.net, marking, self.net.by_name[transition])
-        res = self._synthesize(self.model, control, q, self.task.lever, solver=self.solver,
-                               recoverable=self.recoverable)
+        res = self._solve(control, q)
         if not np.any(res.u):
             return None
-        vmax = float(self._speed_cap(self.model, marking, q[None], res.qdot[None],
+        return Command(np.asarray(res.u, float), self._cap(marking, q, res.qdot), "solver",
+                       clamped)
+
+    def cap(self, marking, transition, q, u) -> float:
+        """mm/s: the approach-speed cap at q for the unit command u (no new solve)."""
+        u = np.asarray(u, float)
+        return self._cap(marking, np.asarray(q, float), np.array([u[0], u[1], u[2] / self.task.lever]))
+
+    def _cap(self, marking, q, qdot) -> float:
+        return float(self._speed_cap(self.model, marking, q[None], np.asarray(qdot)[None],
                                      self.task.touch_speed, self.task.brake_time,
                                      self.pairs)[0])
-        return Command(np.asarray(res.u, float), vmax, "solver", clamped)

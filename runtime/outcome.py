@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import networkx as nx
 
+from compiler.task.records import marking_label
+
 
 @dataclass(frozen=True)
 class JudgeParams:
@@ -93,7 +95,7 @@ class Judge:
             self._dead_since = t if self._dead_since is None else self._dead_since
             if t - self._dead_since >= p.dead_dwell:
                 return Outcome(False, "dead_end", t, marking, q,
-                               f"in {sorted(marking)}, from which the goal is unreachable")
+                               f"in {marking_label(marking)}, from which the goal is unreachable")
         else:
             self._dead_since = None
         f = math.hypot(s.wrench[0], s.wrench[1])
@@ -114,4 +116,4 @@ class Judge:
         if self.in_goal(s.q, marking):
             return Outcome(True, "success", s.t, marking, s.q, "goal contacts at the goal pose")
         return Outcome(False, "timeout", s.t, marking, s.q,
-                       f"time up in {sorted(marking) or 'no contact'}")
+                       f"time up in {marking_label(marking) if marking else 'no contact'}")

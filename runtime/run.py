@@ -242,7 +242,8 @@ class _Loop:
         cfg, world, ctl = self.cfg, self.world, self.ctl
         trace, true_trace = [(0.0, start)], [(0.0, start)]
         latency, compute, observations = [], [], []
-        samples = {"t": [], "wrench": [], "q": [], "marking": [], "truth": [], "robot_qdot": []}
+        samples = {"t": [], "wrench": [], "q": [], "marking": [], "truth": [], "robot_qdot": [],
+                   "contact_force": []}
         unwanted = recoveries = 0
         expected, pending_recovery = None, False
         servo_dt = 1.0 / cfg.robot.servo_rate
@@ -299,6 +300,7 @@ class _Loop:
                 samples["marking"].append(trace[-1][1])
                 samples["truth"].append(truth)
                 samples["robot_qdot"].append(world.robot_velocity)
+                samples["contact_force"].append(max(s.contact_forces.values(), default=0.0))
             outcome = self.judge.update(s, truth)
             if outcome is None and s.t >= self.t_max:
                 outcome = self.judge.finish(s, truth)
