@@ -110,8 +110,8 @@ def row_vectors(model, control: DiscreteControl, Q, lever, *, orientation="segme
 def rows_and_segments(model, control: DiscreteControl, Q, lever, *, orientation="segment"):
     """Raw and normalised rows at configurations Q (N, 3) in mm, rad; lever l in mm.
 
-    Returns (A, G), both (N, m, 3): A[n, k] = a_k(q_n) (dimensionless in x and y, mm/rad
-    in alpha), G[n, k] the unit row in u-space; the requirement is G[n, k] . u >= t.
+    Returns (A, G, seg). A, G (N, m, 3): A[n, k] = a_k(q_n) (dimensionless in x and y,
+    mm/rad in alpha), G[n, k] the unit row in u-space; the requirement is G[n, k] . u >= t.
 
     orientation "segment" (the default, used by the compiler and the runtime) uses, for
     pairs not in the current marking, the gradient of the vertex's distance to the surface
@@ -124,23 +124,29 @@ def rows_and_segments(model, control: DiscreteControl, Q, lever, *, orientation=
     overlap -- that is how a corner-on-corner contact such as {b-5, 1-e} is approached (at
     Table 1's pose h(1-e) = -4.57 mm) -- and there (17) points the wrong way.
 
-    The third value is ContactModel.segment_gradients of every row's pair, (dist (N, m),
-    grad (N, m, 3)), when the "segment" rows needed it (for the guard to reuse), else None.
+    seg: with "segment" rows, ContactModel.segment_gradients of the rows' pairs not in the
+    marking, (dist (N, m), grad (N, m, 3)), NaN in the columns of pairs in the marking (the
+    guard reuses it for the gains, all apart); None otherwise. Each pair is evaluated once:
+    a_k for the pairs in the marking, the segment gradient for the others.
     """
     Q = np.atleast_2d(np.asarray(Q, float))
     idx = [model.index[r.pair] for r in control.rows]
-    ev = model.evaluate(Q, which=idx)
-    A = ev["a"]
     signs = np.array([r.sign for r in control.rows], float)
-    seg = None
-    if orientation == "segment":
-        apart = np.array([r.pair not in control.marking for r in control.rows])
-        if apart.any():
-            seg = model.segment_gradients(Q, which=idx)
-            A = np.where(apart[None, :, None], seg[1], A)
-        G = normalise_rows(A, signs, lever)
-    elif orientation == "paper":
-        G = normalise_rows(A, signs, lever)
-    else:
+    if orientation not in ("segment", "paper"):
         raise ValueError(f"unknown orientation {orientation!r} (use 'segment' or 'paper')")
-    return A, G, seg
+    apart = np.array([orientation == "segment" and r.pair not in control.marking
+                      for r in control.rows], bool)
+    if not apart.any():
+        A = model.evaluate(Q, which=idx)["a"]
+        return A, normalise_rows(A, signs, lever), None
+    N, m = len(Q), len(idx)
+    A = np.empty((N, m, 3))
+    inside = np.flatnonzero(~apart)
+    if len(inside):
+        A[:, inside] = model.evaluate(Q, which=[idx[k] for k in inside])["a"]
+    out = np.flatnonzero(apart)
+    dist, grad = model.segment_gradients(Q, which=[idx[k] for k in out])
+    A[:, out] = grad
+    seg = (np.full((N, m), np.nan), np.full((N, m, 3), np.nan))
+    seg[0][:, out], seg[1][:, out] = dist, grad
+    return A, normalise_rows(A, signs, lever), seg
