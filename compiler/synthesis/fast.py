@@ -95,15 +95,15 @@ def _affine(P, S):
 
 def _wolfe(P):
     """(x, S): the min-norm point of conv P and its corral; None if not converged."""
-    n = len(P)
-    k = min(range(n), key=lambda i: _dot(P[i], P[i]))
+    _, k = min((a * a + b * b + c * c, i) for i, (a, b, c) in enumerate(P))
     S, w, x = [k], [1.0], P[k]
     for _ in range(WOLFE_ITERS):
-        xx = _dot(x, x)
+        x0, x1, x2 = x
+        xx = x0 * x0 + x1 * x1 + x2 * x2
         if xx <= WOLFE_ZERO * WOLFE_ZERO:
             return x, S
-        j = min(range(n), key=lambda i: _dot(P[i], x))
-        if xx - _dot(P[j], x) <= WOLFE_EPS or j in S:
+        gx, j = min((a * x0 + b * x1 + c * x2, i) for i, (a, b, c) in enumerate(P))
+        if xx - gx <= WOLFE_EPS or j in S:
             return x, S
         S, w = S + [j], w + [0.0]
         for _ in range(WOLFE_ITERS):
@@ -176,7 +176,8 @@ def maxmin_one_conflict(P):
             du = _direction(P, S)
             if du is not None:
                 u, own = du
-                margin = min(_dot(g, u) for g in P)
+                u0, u1, u2 = u
+                margin = min(a * u0 + b * u1 + c * u2 for a, b, c in P)
                 if own * own > NEAR_ZERO and own * (margin - own) >= -EPS_OPT:
                     return max(margin, 0.0), np.array(u), None
     t, u = maxmin_exact(np.array(P)[None])
