@@ -5,11 +5,11 @@
 A table-driven insertion of the dual peg (30 deg, seed 0, zero compute time) is simulated
 once and every decision's observation (recognised marking, sensed q and velocity, wrench,
 time) recorded (runtime/run.py reference_observations). The same observations are then
-replayed through each controller's `decide` -- a fresh controller per pass, one untimed
-warm-up pass first -- and every call timed on the wall clock (runtime/latency.py
-time_decisions): the distribution is the cost of the decision alone, not of a different
-trajectory. The machine is shared and noisy: read the medians; the p99 and max say what a
-real-time budget must cover.
+replayed through each controller's `decide` -- one untimed warm-up pass, then --repeats
+timed passes, each decision's sample its fastest pass (runtime/latency.py
+time_decisions: the machine's own stalls removed, the decision's cost kept) -- so the
+distribution is the cost of the decision alone, not of a different trajectory. The
+machine is shared and noisy: read the medians; p99 and max are the decision's own tails.
 
 JSON: {"table_file", "speed", "decisions", "repeats",
        "decision_us": {controller: {"n", "median", "p99", "max"}},

@@ -18,7 +18,7 @@ JSON shape:
    "angles": [str] | null (null: drawn from the task's uncertainty), "monitor": str,
    "noise_n": N, "robot": {"servo_rate_hz", "latency_s", "accel_m_s2"},
    "cpu_scale": float, "latency_s": float | null (null: the profiles), "t_max_s": s | null,
-   "latency_profile": {controller: {"n", "median", "p99", "max", "samples_us": [...]}},
+   "latency_profile": {controller: {"n", "median", "p99", "max", "samples_us": [...], "states": [...]}},
    "results": [{"controller", "speed": "150cm/s", "speed_mm_s", "trials", "successes",
                 "success_rate", "wilson95": [lo, hi], "median_time_s" (successful
                 trials; null if none), "median_peak_force_n",

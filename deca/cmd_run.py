@@ -7,7 +7,7 @@ JSON shape (times in s, forces in N, q in the task file's units):
    "robot": {"servo_rate_hz", "latency_s" (interface delay), "accel_m_s2"},
    "cpu_scale": float, "latency_s": float | null (fixed compute time per decision),
    "latency_mode": "fixed" | "replayed" | "measured",
-   "latency_profile": {controller: {"n", "median", "p99", "max", "samples_us": [...]}},
+   "latency_profile": {controller: {"n", "median", "p99", "max", "samples_us": [...], "states": [...]}},
                       the decision-time profile replayed (us); pass the report to
                       --latency-profile to replay it exactly; {} with --latency
    "success": bool, "cause": str, "detail": str, "time_s": float, "peak_force_n": float,
@@ -286,8 +286,9 @@ def run(args) -> int:
         profiles = ({} if fixed is not None else
                     profiles_for(tables, [args.controller], cfg, given, args.json))
         if profiles:
+            prof = profiles[args.controller]
             cfg = dataclasses.replace(cfg, latency=dataclasses.replace(
-                cfg.latency, profile=profiles[args.controller].samples_us))
+                cfg.latency, profile=prof.samples_us, profile_states=prof.states or None))
         result = run_insertion(tables, cfg)
     except ValueError as exc:          # e.g. the initial pose overlaps the fixture
         raise DecaError(str(exc)) from None

@@ -5,7 +5,14 @@ wall clock of each decision delay its command (so that the same command line giv
 outcomes on a busy machine), deca measures each controller's decision time as a
 distribution -- timing its `decide` on the observations of a recorded reference insertion
 -- and every trial then draws its decisions' compute times from that distribution with a
-generator seeded by (trial seed, controller). The profile goes into the `--json` report;
+generator seeded by (trial seed, controller).
+
+The draw is per contact state: a decision in state m takes a time drawn from the samples
+measured in m (all samples when m was never seen). Decision time depends on the state --
+an online solver's relaxation is exponential in the rows of a state, and one dual-peg
+state costs ~100 ms where the median is ~2 ms -- so drawing from the pooled distribution
+would put that tail into states where it never occurs (measured: 30 % of online trials
+drew a 100 ms decision somewhere, mostly during the free approach). The profile goes into the `--json` report;
 `--latency-profile FILE` replays an earlier report's profile exactly, and `--cpu-scale`
 multiplies it (slower controller hardware).
 """
@@ -25,6 +32,7 @@ class LatencyProfile:
     """Measured decision times of one controller."""
 
     samples_us: tuple          # per-decision compute times, microseconds
+    states: tuple = ()         # the contact state of each sample (state_key), or ()
 
     def stats(self) -> dict:
         v = np.asarray(self.samples_us, float)
@@ -32,14 +40,23 @@ class LatencyProfile:
                 "p99": float(np.percentile(v, 99)), "max": float(v.max())}
 
     def to_json(self) -> dict:
-        return {**self.stats(), "samples_us": [float(x) for x in self.samples_us]}
+        return {**self.stats(), "samples_us": [float(x) for x in self.samples_us],
+                "states": list(self.states)}
 
     @classmethod
     def from_json(cls, d) -> "LatencyProfile":
         samples = d["samples_us"] if isinstance(d, dict) else d
+        states = tuple(d.get("states", ())) if isinstance(d, dict) else ()
         if not len(samples) or not all(float(x) >= 0 for x in samples):
             raise ValueError("a latency profile needs at least one non-negative sample")
-        return cls(tuple(float(x) for x in samples))
+        if states and len(states) != len(samples):
+            raise ValueError("a latency profile's states and samples differ in length")
+        return cls(tuple(float(x) for x in samples), tuple(str(k) for k in states))
+
+
+def state_key(marking) -> str:
+    """The contact state as a profile key: its pairs sorted, comma-separated ('' = null)."""
+    return ",".join(sorted(marking))
 
 
 def _stable_key(text: str) -> int:
@@ -54,6 +71,11 @@ class DecisionClock:
                  cpu_scale: float = 1.0, seed: int = 0, controller: str = ""):
         self.fixed, self.profile, self.cpu_scale = fixed, profile, float(cpu_scale)
         self._samples = None if profile is None else np.asarray(profile.samples_us) * 1e-6
+        self._by_state: dict = {}
+        if profile is not None and profile.states:
+            for k, key in enumerate(profile.states):
+                self._by_state.setdefault(key, []).append(k)
+            self._by_state = {key: np.array(ix) for key, ix in self._by_state.items()}
         self._rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, _stable_key(controller)])
         self.mode = "fixed" if fixed is not None else ("replayed" if profile else "measured")
 
@@ -65,27 +87,40 @@ class DecisionClock:
             return float(np.median(self._samples)) * self.cpu_scale
         return 0.0
 
-    def next(self, wall: float) -> float:
+    def next(self, wall: float, marking=frozenset()) -> float:
+        """s of compute for a decision taken in `marking` that took `wall` s here."""
         if self.fixed is not None:
             return float(self.fixed)
         if self._samples is not None:
-            return float(self._samples[self._rng.integers(len(self._samples))]) * self.cpu_scale
+            ix = self._by_state.get(state_key(marking))
+            k = (ix[self._rng.integers(len(ix))] if ix is not None
+                 else self._rng.integers(len(self._samples)))
+            return float(self._samples[k]) * self.cpu_scale
         return wall * self.cpu_scale
 
 
 def time_decisions(controller, observations, repeats: int = 3) -> LatencyProfile:
-    """Time controller.decide on each observation (repeats passes; every call a sample),
-    after one untimed pass: first calls fill caches (cvxpy canonicalisation, lazily built
-    discrete controls) that a real controller would fill before its loop starts."""
+    """Time controller.decide on each observation: one untimed pass first (first calls fill
+    caches -- cvxpy canonicalisation, lazily built discrete controls -- that a real
+    controller fills before its loop starts), then `repeats` timed passes; each
+    observation's sample is its fastest pass.
+
+    The minimum removes what the machine adds, not what the decision costs: on these shared
+    virtual machines a process is descheduled now and then for ~100 ms (seen at random
+    decisions, a different one in every pass, with garbage collection and BLAS threads
+    off), which a real-time controller's dedicated core does not suffer. What the decision
+    itself costs -- a hard relaxation in one state, a fallback -- recurs in every pass and
+    stays in the profile."""
     for obs in observations:
         controller.decide(obs)
-    out = []
+    best = [float("inf")] * len(observations)
     for _ in range(repeats):
-        for obs in observations:
+        for k, obs in enumerate(observations):
             t0 = time.perf_counter()
             controller.decide(obs)
-            out.append(round((time.perf_counter() - t0) * 1e6, 3))   # to the ns: as saved
-    return LatencyProfile(tuple(out))
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return LatencyProfile(tuple(round(b * 1e6, 3) for b in best),      # to the ns: as saved
+                          tuple(state_key(obs.marking) for obs in observations))
 
 
 def load_profiles(path) -> dict:

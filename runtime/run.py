@@ -45,6 +45,7 @@ class MonitorConfig:
 class LatencyConfig:
     fixed: float | None = None        # s per decision; None: the profile, else measured
     profile: tuple | None = None      # measured decision times (us) to replay by seed
+    profile_states: tuple | None = None  # the contact state (latency.state_key) of each
     cpu_scale: float = 1.0            # multiplies the compute time (slower hardware)
 
 
@@ -80,7 +81,9 @@ class RunConfig:
                 d[key] = kind(**d[key])
         lat = d.get("latency")
         if lat is not None and lat.profile is not None:
-            d["latency"] = dataclasses.replace(lat, profile=tuple(lat.profile))
+            d["latency"] = dataclasses.replace(
+                lat, profile=tuple(lat.profile),
+                profile_states=None if lat.profile_states is None else tuple(lat.profile_states))
         for key in ("offset", "position_error"):
             if d.get(key) is not None:
                 d[key] = tuple(d[key])
@@ -215,7 +218,8 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None,
     world.servo_accel = cfg.robot.accel
     lat = cfg.latency
     clock = DecisionClock(lat.fixed, None if lat.profile is None else LatencyProfile(
-        tuple(lat.profile)), lat.cpu_scale, cfg.seed, cfg.controller)
+        tuple(lat.profile), tuple(lat.profile_states or ())), lat.cpu_scale, cfg.seed,
+        cfg.controller)
     ctl = controller or build_controller(cfg.controller, setup, cfg, loop_delay(cfg, clock))
     start = world.truth()
     monitor = build_monitor(setup, cfg, model, start)
@@ -267,7 +271,7 @@ class _Loop:
                                   sf.qdot, wrench)
                 decision = ctl.decide(obs)
                 wall = time.perf_counter() - t0
-                delay = self.clock.next(wall)
+                delay = self.clock.next(wall, marking)
                 compute.append(wall)
                 latency.append(delay)
                 if cfg.record:

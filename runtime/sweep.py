@@ -55,8 +55,10 @@ def work_units(table, controllers, speeds, angles=(None,), trials=1, seed=0, bas
     for ctl in controllers:
         cfg_c = base
         if base.latency.fixed is None and ctl in profiles:
+            prof = profiles[ctl]
             cfg_c = dataclasses.replace(base, latency=dataclasses.replace(
-                base.latency, profile=tuple(profiles[ctl].samples_us)))
+                base.latency, profile=tuple(prof.samples_us),
+                profile_states=tuple(prof.states) or None))
         for v in speeds:
             for a in (angles or (None,)):
                 for k in range(trials):

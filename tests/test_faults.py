@@ -217,9 +217,10 @@ def test_the_judge_sees_the_true_state(tables, monkeypatch):
 # --- the CLI ------------------------------------------------------------------------------
 
 def test_cli_misread_reports_the_fault_counters(dual_table_8, capsys):
-    assert main(["run", dual_table_8, "--speed", "37cm/s", "--angle", "30deg", "--latency",
-                 "0", "--t-max", "0.2", "--misread", "0.05", "--json"]) == 0
+    rc = main(["run", dual_table_8, "--speed", "37cm/s", "--angle", "30deg", "--latency",
+               "0", "--t-max", "0.2", "--misread", "0.05", "--json"])
     r = json.loads(capsys.readouterr().out)
+    assert rc == (0 if r["success"] else 1)          # a short budget: usually a timeout
     assert r["cause"] in CAUSES
     f = r["faults"]
     assert f["misread"] == 0.05 and f["dropout"] == 0.0 and f["delay_s"] == 0.0
@@ -232,8 +233,9 @@ def test_cli_misread_reports_the_fault_counters(dual_table_8, capsys):
 
 def test_cli_fault_units(dual_table_8, capsys):
     def faults(*extra):
-        assert main(["run", dual_table_8, "--speed", "37cm/s", "--angle", "30deg",
-                     "--latency", "0", "--t-max", "0.01", *extra, "--json"]) == 0
+        rc = main(["run", dual_table_8, "--speed", "37cm/s", "--angle", "30deg",
+                   "--latency", "0", "--t-max", "0.01", *extra, "--json"])
+        assert rc == 1                               # 10 ms: a timeout, exit status 1
         return json.loads(capsys.readouterr().out)["faults"]
 
     a = faults("--sensor-delay", "5ms", "--q-noise", "0.05")     # cm: the task's unit
