@@ -12,7 +12,11 @@ inserts the dual peg at 10-1000 cm/s from 20, 30 and 45 deg with seeded position
      paper's 75 cm/s (the paper's 300 Hz, 1990 PC) -- reported with the decision time it
      implies;
   3. every controller again at that scale, replaying the profiles of step 1 (so the only
-     change is the scale).
+     change is the scale);
+  4. the tables' delay tolerance: the table controller with the 300 Hz wrench monitor and
+     0.5 N of sensor noise at 37 and 150 cm/s, for a ladder of robot interface delays --
+     the largest total delay (interface + the table's own compute) at which it keeps
+     >= 95 % success.
 Results: docs/results/compare_cpu1.json, compare_slow.json, scale_search.json,
 docs/img/success_vs_speed.png (both scales) and docs/results/comparison.md (the tables
 pasted into the README and docs/experiments.md). Takes about an hour on 2 cores.
@@ -33,6 +37,8 @@ ANGLES = "20deg,30deg,45deg"
 CONTROLLERS = "table,online-exact,online-daqp,online,compliance"
 SEARCH_SPEEDS = "37cm/s,64cm/s,75cm/s,100cm/s,150cm/s"
 SEARCH_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
+DELAYS_MS = (2, 4, 6, 8, 10, 15, 20)        # robot interface delays for the tolerance ladder
+TOLERANCE_SPEEDS = "37cm/s,150cm/s"
 PAPER_MAX_CM_S = 75.0
 
 
@@ -67,7 +73,36 @@ def scale_search(table, profile_file, trials) -> dict:
     return {"rows": rows, "chosen_scale": chosen}
 
 
-def markdown(cpu1, slow, search) -> str:
+def tolerance(table, trials) -> dict:
+    rows = []
+    for ms in DELAYS_MS:
+        r = compare(table, "--controllers", "table", "--speeds", TOLERANCE_SPEEDS,
+                    "--angles", ANGLES, "--trials", str(trials), "--monitor", "wrench",
+                    "--noise", "0.5", "--robot-latency", f"{ms}ms")
+        med = r["latency_profile"]["table"]["median"] * 1e-3
+        for e in r["results"]:
+            rows.append({"robot_latency_ms": ms, "total_delay_ms": ms + med,
+                         "speed": e["speed"], "successes": e["successes"],
+                         "trials": e["trials"], "wilson95": e["wilson95"],
+                         "median_peak_force_n": e["median_peak_force_n"],
+                         "causes": e["causes"]})
+        print(f"  interface {ms} ms: " + ", ".join(
+            f"{e['speed']} {e['successes']}/{e['trials']}" for e in r["results"]),
+            file=sys.stderr, flush=True)
+    best = {}
+    for sp in TOLERANCE_SPEEDS.split(","):
+        ok = [r for r in rows if r["speed"] == sp]
+        keep = None
+        for r in ok:                                  # in order of delay
+            if r["successes"] >= 0.95 * r["trials"]:
+                keep = r["total_delay_ms"]
+            else:
+                break
+        best[sp] = keep
+    return {"rows": rows, "largest_total_delay_ms_at_95": best}
+
+
+def markdown(cpu1, slow, search, tol=None) -> str:
     def table_of(r):
         lines = ["| controller | " + " | ".join(r["speeds"]) + " | >= 90 % up to |",
                  "|---|" + "---|" * (len(r["speeds"]) + 1)]
@@ -110,7 +145,20 @@ def markdown(cpu1, slow, search) -> str:
                   for r in search["rows"]), "",
         f"At cpu-scale {s:g} the tables reach >= 90 % up to "
         f"{t90 if t90 is not None else '-'} cm/s: "
-        f"{(t90 / PAPER_MAX_CM_S) if t90 else 0:.1f}x the paper's 75 cm/s.", ""])
+        f"{(t90 / PAPER_MAX_CM_S) if t90 else 0:.1f}x the paper's 75 cm/s.", "",
+        *([] if tol is None else [
+            "Delay tolerance of the tables (wrench monitor at 300 Hz, 0.5 N noise; total "
+            "delay = robot interface + the table's median decision time):", "",
+            "| interface delay | speed | success [Wilson 95 %] | median peak force | causes |",
+            "|---|---|---|---|---|",
+            "\n".join(f"| {r['robot_latency_ms']} ms | {r['speed']} | {r['successes']}/"
+                      f"{r['trials']} [{r['wilson95'][0]:.2f}, {r['wilson95'][1]:.2f}] | "
+                      f"{r['median_peak_force_n']:.0f} N | "
+                      + ", ".join(f"{k} {v}" for k, v in r["causes"].items()) + " |"
+                      for r in tol["rows"]), "",
+            "Largest total delay with >= 95 % success: " + ", ".join(
+                f"{sp}: {'-' if v is None else f'{v:.1f} ms'}"
+                for sp, v in tol["largest_total_delay_ms_at_95"].items()) + "."])])
 
 
 def main(argv=None):
@@ -124,6 +172,8 @@ def main(argv=None):
     global SPEEDS, SEARCH_SPEEDS, SEARCH_SCALES, OUT, IMG
     if args.quick:
         SPEEDS, SEARCH_SPEEDS, SEARCH_SCALES = "37cm/s,150cm/s", "37cm/s,150cm/s", (1.0, 8.0)
+        global DELAYS_MS
+        DELAYS_MS = (4, 20)
         args.trials = args.search_trials = 1
         OUT = IMG = Path("/tmp/deca-comparison-quick")
     OUT.mkdir(parents=True, exist_ok=True)
@@ -137,7 +187,9 @@ def main(argv=None):
                    "--latency-profile", str(OUT / "compare_cpu1.json"),
                    "--plot", str(IMG / "success_vs_speed_slow.png"))
     (OUT / "compare_slow.json").write_text(json.dumps(slow, indent=1))
-    md = markdown(cpu1, slow, search)
+    tol = tolerance(args.table, args.trials)
+    (OUT / "delay_tolerance.json").write_text(json.dumps(tol, indent=1))
+    md = markdown(cpu1, slow, search, tol)
     (OUT / "comparison.md").write_text(md)
     print(md)
 
