@@ -63,18 +63,35 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
     # projection onto it, so the field is smooth across the manifold (a node just inside
     # a surface and one just outside would otherwise see different guard decisions)
     Q = model.project(control.marking, nodes)
-    res = synthesize_batch(model, control, Q, lever, recoverable=recoverable)
+    # on a contact manifold of lower dimension many nodes project onto the same q (a
+    # single contact's table: one axis collapses; dual peg 32^3: 950k nodes, 227k distinct
+    # q): solve each distinct q once. Every step is row-wise, so the arrays are the same
+    # bit for bit (tools/same_tables.py)
+    Qu, back = _distinct_rows(Q)
+    res = synthesize_batch(model, control, Qu, lever, recoverable=recoverable)
     task = model.task
-    vmax = np.minimum(speed_cap(model, control.marking, Q, res.qdot, task.touch_speed,
+    vmax = np.minimum(speed_cap(model, control.marking, Qu, res.qdot, task.touch_speed,
                                 task.brake_time, pairs), STORED_CAP)
     shape = (i1 - i0,) + tuple(grid.shape[1:])
     bits = (res.dropped.astype(np.uint32) << np.arange(res.dropped.shape[1], dtype=np.uint32)).sum(1)
-    return {"u": res.u.reshape(shape + (3,)).astype(np.float32),
-            "t": res.t.reshape(shape).astype(np.float32),
-            "feasible": res.feasible.reshape(shape),
-            "dropped": bits.reshape(shape).astype(np.uint32),
-            "vmax": vmax.reshape(shape).astype(np.float32),
+    return {"u": res.u.astype(np.float32)[back].reshape(shape + (3,)),
+            "t": res.t.astype(np.float32)[back].reshape(shape),
+            "feasible": res.feasible[back].reshape(shape),
+            "dropped": bits.astype(np.uint32)[back].reshape(shape),
+            "vmax": vmax.astype(np.float32)[back].reshape(shape),
             "rows": res.rows}
+
+
+def _distinct_rows(Q: np.ndarray):
+    """(distinct rows of Q, in first-occurrence order; for every row of Q, its index among
+    them). Rows are equal when their bytes are (so -0.0 and 0.0 stay apart)."""
+    Q = np.ascontiguousarray(Q, dtype=np.float64)
+    keys = Q.view(np.dtype((np.void, Q.dtype.itemsize * Q.shape[1]))).ravel()
+    _, first, back = np.unique(keys, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")          # first-occurrence order
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return Q[first[order]], rank[back.ravel()]
 
 
 def assemble(blocks) -> dict:
