@@ -14,12 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from compiler.model.analysis import Analysis, analyse
+from compiler.model.analysis import Analysis
+from compiler.model.contact import ContactModel
+from compiler.model.states import enumerate_states
 from compiler.synthesis.controls import discrete_control
 from compiler.tables.interp import Table
 from compiler.task.records import Task, marking_list
-from compiler.model.petri import PetriNet, Transition
-from compiler.plan.planner import Plan, plan as make_plan
+from compiler.model.petri import PetriNet, Transition, build_net
+from compiler.plan.planner import Plan, plan as make_plan, require_plan
+from compiler.model.analysis import require_goal
 from compiler.synthesis.pipeline import synthesize_batch
 from compiler.tables.tablefile import TableRecord, write_table_file
 from compiler.engine import run_units
@@ -47,13 +50,14 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster
     or a Client; compiler/engine.py). journal: an engine.Journal keeping finished blocks,
     so an interrupted compile resumes (engine.Interrupted is raised on Ctrl-C)."""
     seconds = {}
-    t0 = time.perf_counter()
-    an = analyse(task, progress=(lambda d, n: progress("contact states", d, n)) if progress else None)
-    seconds["states"] = time.perf_counter() - t0
+    an = _analyse(task, seconds,
+                  progress=(lambda d, n: progress("contact states", d, n)) if progress else None)
+    require_goal(an)                   # an unreachable goal: one line, exit 2, no work
 
     t0 = time.perf_counter()
     plan = make_plan(an)
-    seconds["planning"] = time.perf_counter() - t0
+    require_plan(an, plan)             # nor a plan that does not reach it
+    seconds["plan"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     shape = tuple(grid) if grid else task.grid
@@ -65,6 +69,22 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster
     accuracy = _accuracy(an, plan, records)
     seconds["accuracy"] = time.perf_counter() - t0
     return CompileResult(task, an, plan, records, accuracy, seconds, shape)
+
+
+def _analyse(task: Task, seconds: dict, progress=None) -> Analysis:
+    """compiler.model.analysis.analyse, timed in two stages: `search` (the contact model
+    and the state search) and `net` (the Petri net, the initial marking, the reachability
+    graph). The same steps in the same order; keep it in step with analyse()."""
+    t0 = time.perf_counter()
+    model = ContactModel(task)
+    space = enumerate_states(model, progress=progress)
+    t1 = time.perf_counter()
+    net = build_net(task, space)
+    initial = model.marking_at(task.initial_pose)
+    graph = net.reachability_graph(initial)
+    t2 = time.perf_counter()
+    seconds["search"], seconds["net"] = t1 - t0, t2 - t1
+    return Analysis(task, model, space, net, initial, graph, t2 - t0)
 
 
 # --- tables as work units ----------------------------------------------------------------
@@ -275,6 +295,8 @@ def summary(errors) -> dict:
 
 
 def write_result(path, result: CompileResult) -> int:
+    """Write the table file; its size in bytes. Adds the `write` stage to result.seconds."""
+    t0 = time.perf_counter()
     an, plan = result.analysis, result.plan
     order = an.order()
     kept = {t.name for m in an.net.markings for t in controlled_transitions(an, plan, m)}
@@ -289,10 +311,12 @@ def write_result(path, result: CompileResult) -> int:
     solver = {"method": "exact min-norm enumeration (Gilbert)", "tol": SOLVER_TOL,
               "relaxation": "fewest disabling rows, recoverable first, then largest margin",
               "jump_deg": JUMP_DEG}
-    stats = {"seconds": result.seconds, "grid": list(result.grid),
+    stats = {"seconds": dict(result.seconds), "grid": list(result.grid),
              "accuracy_deg": result.accuracy["overall"], "search": an.space.stats}
-    return write_table_file(path, task=result.task, net=net, plan=plan_doc,
+    size = write_table_file(path, task=result.task, net=net, plan=plan_doc,
                             tables=result.tables, solver=solver, stats=stats)
+    result.seconds["write"] = time.perf_counter() - t0     # not in the file's own stats
+    return size
 
 
 def plan_json(result: CompileResult) -> dict:

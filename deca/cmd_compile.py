@@ -128,6 +128,8 @@ def compile_report(result, out, size, seconds) -> dict:
         "accuracy_all_samples_deg": result.accuracy["all_samples"],
         "well_conditioned_margin": result.accuracy["well_conditioned_t"],
         "seconds": round(seconds, 3),
+        "stages": {k: round(result.seconds.get(k, 0.0), 3)
+                   for k in ("search", "net", "plan", "tables", "accuracy", "write")},
         "stage_seconds": {k: round(v, 3) for k, v in result.seconds.items()},
         "bytes": int(size),
     }
@@ -143,7 +145,8 @@ def _state(pairs) -> str:
 
 
 def _print_text(r) -> None:
-    print(f"compiled {r['task']} -> {r['file']}  ({r['bytes'] / 1e6:.2f} MB, {r['seconds']:.1f} s)")
+    print(f"compiled {r['task']} -> {r['file']}  ({r['bytes'] / 1e6:.2f} MB, {r['seconds']:.1f} s: "
+          + ", ".join(f"{k} {v:.1f}" for k, v in r["stages"].items()) + ")")
     print(f"contact states: {r['markings']} realizable, {r['reachable']} reachable; "
           f"{r['transitions']} transitions")
     traj = " -> ".join(_state(m) for m in r["trajectory"])
