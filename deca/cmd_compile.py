@@ -6,6 +6,7 @@ from pathlib import Path
 
 from compiler.compile import compile_task, write_result
 from compiler.errors import DecaError
+from compiler.model.analysis import GoalUnreachable
 from compiler.task.records import marking_label, marking_list
 
 from . import jobs
@@ -68,6 +69,7 @@ def run(args) -> int:
         b.n = done
         b.refresh()
 
+    kept_before = partial.exists()
     journal = jobs.journal(partial, args.fresh)
     noted = []
 
@@ -80,6 +82,10 @@ def run(args) -> int:
     try:
         result = compile_task(task, grid=grid, workers=args.workers, progress=progress_and_note,
                               cluster=args.cluster, journal=journal)
+    except GoalUnreachable:            # refused before any table work: leave nothing behind
+        if not kept_before:
+            journal.remove()
+        raise
     finally:
         for b in bars.values():
             b.close()
@@ -132,7 +138,15 @@ def compile_report(result, out, size, seconds) -> dict:
                    for k in ("search", "net", "plan", "tables", "accuracy", "write")},
         "stage_seconds": {k: round(v, 3) for k, v in result.seconds.items()},
         "bytes": int(size),
+        "warnings": table_warnings(tables),
     }
+
+
+def table_warnings(tables) -> list:
+    """One line for each table with no feasible node (compile_report's "warnings")."""
+    return [f"table {_state(t['from'])} -> {_state(t['to'])} ({t['transition']}): no grid "
+            f"node is feasible, every command there is relaxed" for t in tables
+            if t["feasible_fraction"] == 0.0]
 
 
 def _label(m, order):
@@ -163,6 +177,8 @@ def _print_text(r) -> None:
         print(f"  {_state(t['from']):<28} {t['transition']:<6} {'x'.join(map(str, t['grid'])):<10} "
               f"{t['feasible_fraction']:>8.3f} {t['relaxed_fraction']:>8.3f}  "
               f"{', '.join(t['dropped']) or '-'}")
+    for w in r["warnings"]:
+        print(f"warning: {w}")
     a = r["accuracy_deg"]
     if a["n"]:
         print(f"\ninterpolation vs exact at {a['n']} realizable configurations off the grid "

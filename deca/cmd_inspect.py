@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from compiler.errors import DecaError
-from compiler.model.analysis import analyse, inspect_report
+from compiler.model.analysis import analyse, inspect_report, require_goal
 from compiler.task.records import marking_label
 
 from .cli import TABLE_TERMS, TERMS, emit_json, load_task_file
@@ -12,7 +12,9 @@ from .progress import bar, callback
 HELP = ("show a task's contact pairs, transitions and reachable contact states, or verify "
         "and summarise a table file")
 EPILOG = (TERMS + "\ntransitions: tN gains or loses one contact pair (the paper's Table 3).\n"
-          "reachable: contact states the net can reach from the initial state.\n"
+          "reachable: contact states the net can reach from the initial state; a goal that is "
+          "not reachable is an error (exit status 2) naming the reachable states nearest "
+          "the goal pose.\n"
           "--graph: the reachability graph, one box per reachable state (columns: number of "
           "contacts), arrows labelled with transitions, the planned trajectory in bold "
           "(planning takes a few seconds more).\n" + TABLE_TERMS)
@@ -39,6 +41,7 @@ def run(args) -> int:
     task = load_task_file(args.task)
     with bar(1, "contact states", enabled=not args.json) as pbar:
         an = analyse(task, progress=callback(pbar))
+    require_goal(an)              # an unreachable goal: one line, exit 2, nothing written
     report = inspect_report(an)
     if args.graph:
         from compiler.draw import write_graph

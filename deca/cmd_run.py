@@ -203,6 +203,10 @@ def load(table):
     from runtime.tableset import TableSet
     tables = TableSet.load(table)
     task = tables.file.task()
+    if not tables.file.plan.get("policy") or not tables.file.plan.get("trajectory"):
+        raise DecaError(f"{table}: its plan is empty (no trajectory from the initial state "
+                        f"to the goal, no policy): nothing to run; deca compile now refuses "
+                        f"such a task")
     return tables, task
 
 

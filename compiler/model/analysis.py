@@ -9,9 +9,11 @@ import time
 from dataclasses import dataclass
 
 import networkx as nx
+import numpy as np
 
+from compiler.errors import TaskError
 from compiler.model.contact import ContactModel
-from compiler.task.records import Task, marking_list
+from compiler.task.records import Task, marking_label, marking_list
 from compiler.model.petri import PetriNet, build_net
 from compiler.model.states import StateSpace, enumerate_states
 
@@ -43,6 +45,61 @@ def analyse(task: Task, progress=None) -> Analysis:
     initial = model.marking_at(task.initial_pose)
     graph = net.reachability_graph(initial)
     return Analysis(task, model, space, net, initial, graph, time.perf_counter() - t0)
+
+
+class GoalUnreachable(TaskError):
+    """The task's goal cannot be reached from its initial state (exit status 2)."""
+
+
+def nearest_to_goal(an: Analysis, k: int = 3) -> list:
+    """The reachable markings whose configurations come nearest the goal pose:
+    [(marking, distance mm)] nearest first, distance sqrt(dx^2 + dy^2 + (l dalpha)^2) over
+    the marking's samples (l the task's lever)."""
+    goal = np.asarray(an.task.goal_pose, float)
+    w = np.array([1.0, 1.0, an.task.lever])
+    out = []
+    for m in an.graph.nodes:
+        q = an.space.samples.get(m)
+        if q is None or not len(q):
+            continue
+        d = float(np.sqrt((((np.asarray(q) - goal) * w) ** 2).sum(1)).min())
+        out.append((m, d))
+    out.sort(key=lambda md: (md[1], len(md[0]), sorted(md[0])))
+    return out[:k]
+
+
+def label_order(an: Analysis) -> list:
+    """The place order, followed by any other candidate pair (e.g. a goal pair that is no
+    place of the net), so that every marking can be spelt."""
+    order = an.order()
+    known = set(order)
+    return order + [lab for lab in an.model.labels if lab not in known]
+
+
+def goal_refusal(an: Analysis) -> str | None:
+    """Why the goal cannot be reached from the initial state (one line), or None."""
+    task = an.task
+    if task.goal_marking in an.graph:
+        return None
+    order = label_order(an)
+    unit = task.units.length
+    near = ", ".join(f"{marking_label(m, order)} ({d / task.units.mm:.3g} {unit} away)"
+                     for m, d in nearest_to_goal(an))
+    realizable = task.goal_marking in an.space.samples
+    why = ("no sequence of contact transitions joins them" if realizable else
+           "the state search found it nowhere in compile.region")
+    return (f"goal {marking_label(task.goal_marking, order)} is not reachable from the "
+            f"initial state {marking_label(an.initial, order)} ({why}); the reachable "
+            f"states nearest the goal pose: {near or 'none'}")
+
+
+def require_goal(an: Analysis) -> None:
+    """Raise GoalUnreachable (one line, exit status 2) unless the goal is reachable; called
+    by `deca inspect TASK` and `deca compile` before anything is written."""
+    why = goal_refusal(an)
+    if why is not None:
+        raise GoalUnreachable(why, file=an.task.path,
+                              line=an.task.lines.get(("goal", "marking")), key="goal.marking")
 
 
 def inspect_report(an: Analysis) -> dict:

@@ -35,6 +35,7 @@ import numpy as np
 
 from compiler.model.analysis import Analysis
 from compiler.synthesis.controls import discrete_control
+from compiler.task.records import marking_label
 from compiler.plan.guarded import first_contacts, initial_box, sphere_directions
 from compiler.synthesis.pipeline import synthesize_batch
 
@@ -184,6 +185,22 @@ def plan(an: Analysis) -> Plan:
         sup[null] = np.vstack([hits["starts"], hits["configurations"][target]])
     return Plan(traj, names, policy, dict(dist), dead, edges, sup, tuple(hits["configurations"]),
                 hits["configurations"], hits["starts"])
+
+
+def require_plan(an: Analysis, p: Plan) -> None:
+    """Refuse (one line, exit status 2) a plan with no trajectory from the initial state to
+    the goal: called by `deca compile` before any table is computed."""
+    if p.trajectory:
+        return
+    from compiler.model.analysis import GoalUnreachable, label_order, require_goal
+    require_goal(an)                       # the goal is not even in the net's reach
+    order = label_order(an)
+    raise GoalUnreachable(
+        f"no planned trajectory from {marking_label(an.initial, order)} to the goal "
+        f"{marking_label(an.task.goal_marking, order)}: every path to it has a transition "
+        f"that no sampled configuration can cost (from no contact, only the first contacts "
+        f"of guarded moves from the initial box count)", file=an.task.path,
+        line=an.task.lines.get(("goal", "marking")), key="goal.marking")
 
 
 def _key(m):
