@@ -7,7 +7,16 @@ relaxation, kept contacts, posture step, time-to-event guard and approach-speed 
   daqp      an embedded-control QP solver (DAQP) for every optimisation step;
   clarabel  cvxpy + Clarabel, as a user of a modelling language would build it.
 Which configuration is outside the region is judged on the same grid boxes as the tables'
-(so `outside_grid` and the lost-contact rule mean the same in both sources).
+(so `outside_grid` and the lost-contact rule mean the same in both sources), and the
+problem is solved at q's projection onto the state's contact manifold, as every table node
+is (the command of the nearest configuration where the state occurs).
+
+Measured on the dual peg with the same fixed 5.3 ms decision time (the cvxpy controller's
+median here) and a 2 ms interface, 37 and 150 cm/s, 20-45 deg, 4 seeds: the tables inserted
+in 22 of 24 trials, online-exact in 17 of 24 solving at q and 19 of 24 at its projection.
+Taking the approach-speed cap as the minimum over the table cell's corners, as the
+interpolated tables do, gave 17 of 24: the tables' conservative cap is not what separates
+them. The spread between seeds is of the same order as these differences.
 
 This module imports the compiler's solver (and, for clarabel, cvxpy) when a source is built:
 the table path (runtime/executor.py, runtime/tableset.py) never imports it.
@@ -56,10 +65,13 @@ class OnlineSource:
         if control is None:
             control = self._controls[marking, transition] = self._control_of(
                 self.net, marking, self.net.by_name[transition])
-        res = self._solve(control, q)
+        # the command of the nearest configuration where the state occurs, as every table
+        # node holds (compiler/tables/grid.py projects each node onto its state's manifold)
+        qs = self.model.project(marking, q[None])[0] if marking else q
+        res = self._solve(control, qs)
         if not np.any(res.u):
             return None
-        return Command(np.asarray(res.u, float), self._cap(marking, q, res.qdot), "solver",
+        return Command(np.asarray(res.u, float), self._cap(marking, qs, res.qdot), "solver",
                        clamped)
 
     def cap(self, marking, transition, q, u) -> float:
