@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from compiler.synthesis import scalar
 from compiler.synthesis.controls import DiscreteControl, row_vectors, w_inverse
 from compiler.synthesis.fast import ExactOne
 from compiler.synthesis.guard import GUARD_PASSES, not_first
@@ -240,6 +241,10 @@ def synthesize(model, control: DiscreteControl, q, lever, solver="exact",
     the solver calls (max-min, relaxation, guard re-solves, posture step).
     """
     bk = backend(solver, clarabel_settings)
+    if scalar.supports(bk, orientation, contacts):        # the geometry in scalar code too
+        return scalar.run_one(model, control, np.asarray(q, float).reshape(3), lever, bk,
+                              frozenset(recoverable), tol, press=press, objective=objective,
+                              guard=guard)
     o = run(model, control, np.asarray(q, float).reshape(1, 3), lever, bk, recoverable, tol,
             orientation=orientation, contacts=contacts, press=press, objective=objective,
             guard=guard)
@@ -257,6 +262,14 @@ def online(model, lever, solver="exact", recoverable=frozenset(), tol=TOL, *,
         from compiler.synthesis.reference import warm_up_clarabel
         warm_up_clarabel(max_rows)
     recoverable = frozenset(recoverable)
+    if scalar.supports(bk, options.get("orientation", "segment"),
+                       options.get("contacts", "keep")):
+        kw = {k: v for k, v in options.items() if k not in ("orientation", "contacts")}
+
+        def decide_one(control: DiscreteControl, q) -> VelocityResult:
+            return scalar.run_one(model, control, q, lever, bk, recoverable, tol, **kw)
+
+        return decide_one
 
     def decide(control: DiscreteControl, q) -> VelocityResult:
         o = run(model, control, np.asarray(q, float).reshape(1, 3), lever, bk, recoverable,
