@@ -5,9 +5,17 @@ A generalised damper (Whitney's accommodation) on the wrist wrench,
     q_dot = v_nominal + A F,      F = -W   (W: the wrench the wrist exerts on the part,
                                             so F is what the environment pushes back with)
 
-with v_nominal the straight move from q to the goal pose in u = (x, y, l alpha) at the
-commanded speed (slowing within SEAT_TIME of it, like the seat move), and
-A = diag(a, a, a / l^2) in (mm/s per N, mm/s per N, rad/s per N mm).
+with A = diag(a, a, a / l^2) in (mm/s per N, mm/s per N, rad/s per N mm) and v_nominal
+from a guarded-move sequence, as an engineer programs a peg-in-hole without a contact model:
+  align   move to the entry pose -- the goal's position across the insertion axis and its
+          orientation, at the start's position along it -- then
+  insert  move along the insertion axis to the goal pose.
+The insertion axis is the one of x, y along which the goal lies farther from the initial
+pose. Each move is straight in u = (x, y, l alpha) at the commanded speed, slowing within
+SEAT_TIME of its end (like the seat move); `align` ends within ALIGN_TOL of the entry pose.
+A straight move from the start to the goal instead was measured and rejected as a strawman:
+on the dual peg it lands the casing flat on the fixture's top with both legs (a dead end)
+in 4 of 6 trials at 10 and 37 cm/s.
 
 The rule for a (never tuned per trial), from the damage force and the wrist:
   * force budget: at F_ref = ACCOMMODATION_SHARE x damage force the correction cancels the
@@ -26,6 +34,7 @@ import numpy as np
 
 from .executor import SEAT_TIME, Decision, Observation, _Stopping
 
+ALIGN_TOL = 0.5              # mm (and mm / l in angle): the align move has arrived
 ACCOMMODATION_SHARE = 0.5    # of the damage force at which the correction equals the speed
 STABILITY = 0.5              # a k T: per-period decay of the force error (< 1: no overshoot)
 
@@ -50,6 +59,11 @@ class ComplianceController(_Stopping):
         self.lead = 0.0
         self._w = np.array([1.0, 1.0, self.lever])
         self._A = np.array([self.gain, self.gain, self.gain / self.lever ** 2])
+        start, goal = np.asarray(task.initial_pose, float), np.asarray(task.goal_pose, float)
+        axis = 0 if abs(goal[0] - start[0]) > abs(goal[1] - start[1]) else 1
+        self.entry = goal.copy()
+        self.entry[axis] = start[axis]
+        self.phase = "align"
 
     def expected(self, marking):
         return None
@@ -58,9 +72,13 @@ class ComplianceController(_Stopping):
         done = self._at_goal(obs.marking, obs.q)
         if done is not None:
             return done
-        err = np.asarray(self.goal_pose, float) - np.asarray(obs.q, float)
+        q = np.asarray(obs.q, float)
+        if self.phase == "align" and np.linalg.norm((self.entry - q) * self._w) <= ALIGN_TOL:
+            self.phase = "insert"
+        target = self.entry if self.phase == "align" else np.asarray(self.goal_pose, float)
+        err = target - q
         dist = float(np.linalg.norm(err * self._w))          # mm, in u
         nominal = np.zeros(3) if dist == 0.0 else err / dist * min(self.speed, dist / SEAT_TIME)
         qdot = nominal - self._A * np.asarray(obs.wrench, float)
-        self._count("comply")
+        self._count(self.phase)
         return self._send(qdot, None, "comply")
