@@ -7,10 +7,10 @@ inserts the dual peg at 10-1000 cm/s from 20, 30 and 45 deg with seeded position
 `--trials` seeds per angle (30 trials per point by default), through `deca compare`:
   1. at cpu-scale 1 (this machine), each controller's decision-time profile measured once
      and replayed by seed in its trials;
-  2. the slow-hardware scale: the cvxpy controller alone at 37-150 cm/s for a ladder of
-     cpu-scales, to find the scale at which its highest speed of >= 90 % success is the
-     paper's 75 cm/s (the paper's 300 Hz, 1990 PC) -- reported with the decision time it
-     implies;
+  2. the paper's hardware: the cvxpy controller alone at 37-150 cm/s for a ladder of
+     cpu-scales, to find the largest scale (slowest hardware) at which its highest speed of
+     >= 90 % success is still the paper's 75 cm/s (the paper's controller was capped there)
+     -- reported with the decision time it implies;
   3. every controller again at that scale, replaying the profiles of step 1 (so the only
      change is the scale);
   4. the tables' delay tolerance: the table controller with the 300 Hz wrench monitor and
@@ -36,7 +36,7 @@ SPEEDS = "10cm/s,20cm/s,37cm/s,64cm/s,100cm/s,150cm/s,300cm/s,600cm/s,1000cm/s"
 ANGLES = "20deg,30deg,45deg"
 CONTROLLERS = "table,online-exact,online-daqp,online,compliance"
 SEARCH_SPEEDS = "37cm/s,64cm/s,75cm/s,100cm/s,150cm/s"
-SEARCH_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
+SEARCH_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 DELAYS_MS = (2, 4, 6, 8, 10, 15, 20)        # robot interface delays for the tolerance ladder
 TOLERANCE_SPEEDS = "37cm/s,150cm/s"
 PAPER_MAX_CM_S = 75.0
@@ -67,10 +67,11 @@ def scale_search(table, profile_file, trials) -> dict:
                      "results": r["results"]})
         print(f"  cpu-scale {scale:g}: online >= 90 % up to {rows[-1]['max_speed_90_cm_s']} "
               f"cm/s", file=sys.stderr, flush=True)
-    # the smallest scale at which the paper's limit is reached (<= 75 cm/s)
-    hit = [r for r in rows if (r["max_speed_90_cm_s"] or 0.0) <= PAPER_MAX_CM_S]
-    chosen = hit[0]["cpu_scale"] if hit else SEARCH_SCALES[-1]
-    return {"rows": rows, "chosen_scale": chosen}
+    # the slowest hardware (largest scale) at which it still reaches the paper's 75 cm/s;
+    # if it never does, the fastest tried (and the report says so)
+    reach = [r for r in rows if (r["max_speed_90_cm_s"] or 0.0) >= PAPER_MAX_CM_S]
+    chosen = reach[-1]["cpu_scale"] if reach else SEARCH_SCALES[0]
+    return {"rows": rows, "chosen_scale": chosen, "reaches_75": bool(reach)}
 
 
 def tolerance(table, trials) -> dict:
@@ -136,9 +137,12 @@ def markdown(cpu1, slow, search, tol=None) -> str:
         "", table_of(cpu1), "",
         "Decision time per controller (us, measured on the same replayed observations):", "",
         "| controller | median | p99 | max |", "|---|---|---|---|", lat(cpu1), "",
-        f"**cpu-scale {s:g}** (the slowest hardware at which the cvxpy controller still "
-        f"reaches >= 90 % success only up to the paper's 75 cm/s: a median decision of "
-        f"{med * s / 1e3:.1f} ms)", "", table_of(slow), "",
+        (f"**cpu-scale {s:g}** (the slowest hardware at which the cvxpy controller still "
+         f"reaches >= 90 % success at the paper's 75 cm/s: a median decision of "
+         f"{med * s / 1e3:.1f} ms)" if search["reaches_75"] else
+         f"**cpu-scale {s:g}** (the fastest hardware tried; even there the cvxpy controller "
+         f"does not reach >= 90 % success at 75 cm/s: a median decision of "
+         f"{med * s / 1e3:.2f} ms)"), "", table_of(slow), "",
         "Scale search (cvxpy controller alone):", "",
         "| cpu-scale | >= 90 % up to (cm/s) |", "|---|---|",
         "\n".join(f"| {r['cpu_scale']:g} | {r['max_speed_90_cm_s'] or '-'} |"
