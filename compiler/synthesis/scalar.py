@@ -77,8 +77,18 @@ class Geometry:
                 self.pairs.append((False, *model.f_w[j].tolist(), *model.f_d[j].tolist(),
                                    *model.f_u[j].tolist(), *model.f_m[j].tolist(),
                                    float(model.f_len[j])))
+        self.tol_h = float(model.tol_h)
+        self.lever = float(model.task.lever)
         self._plans: dict = {}
         self._caps: dict = {}
+        self._sorted: dict = {}
+
+    def sorted_pairs(self, marking):
+        """The pair indices of a marking in sorted-label order (ContactModel.project's)."""
+        idx = self._sorted.get(marking)
+        if idx is None:
+            idx = self._sorted[marking] = [self.index[p] for p in sorted(marking)]
+        return idx
 
     # --- one pair at one configuration (c, s) = (cos alpha, sin alpha), p = (x, y) ----
     def evaluate(self, i, c, s, x, y):
@@ -447,6 +457,55 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
     qd = np.asarray(qdot, float).reshape(3).tolist()
     return np.array([cap_one(geometry(model), frozenset(marking), q, qd, touch_speed,
                              brake_time, pairs)])
+
+
+def project_one(geom, marking, q, iters: int = 8):
+    """ContactModel.project for one configuration q (3-tuple): q moved onto the contact
+    manifold of `marking` by the same Gauss-Newton steps (x and y for one or two pairs, the
+    minimum-norm step in (x, y, l alpha) for three or more). Returns a 3-tuple."""
+    x, y, al = q
+    if not marking:
+        return (x, y, al)
+    idx = geom.sorted_pairs(marking)
+    tol = geom.tol_h
+    c, s = math.cos(al), math.sin(al)
+    for _ in range(iters):
+        ev = [geom.evaluate(i, c, s, x, y) for i in idx]
+        if max(abs(e[0]) for e in ev) < tol:
+            break
+        if len(idx) == 1:                        # closed form: a h / |a|^2
+            h, a = ev[0][0], ev[0][1]
+            k = h / max(a[0] * a[0] + a[1] * a[1], 1e-300)
+            x, y = x - a[0] * k, y - a[1] * k
+        elif len(idx) == 2:
+            dx, dy = _solve_2x2(ev[0][1], ev[1][1], ev[0][0], ev[1][0])
+            x, y = x - dx, y - dy
+        else:
+            lev = geom.lever
+            aw = np.array([(e[1][0], e[1][1], e[1][2] / lev) for e in ev])
+            step = np.linalg.pinv(aw) @ np.array([e[0] for e in ev])
+            x, y, al = x - step[0], y - step[1], al - step[2] / lev
+            c, s = math.cos(al), math.sin(al)
+    return (x, y, al)
+
+
+def _solve_2x2(a, b, ha, hb):
+    """contact._solve_2x2 for one system [a_xy; b_xy] x = (ha, hb)."""
+    A00, A01, A10, A11 = a[0], a[1], b[0], b[1]
+    det = A00 * A11 - A01 * A10
+    scale = max(max(abs(A00), abs(A01), abs(A10), abs(A11)) ** 2, 1e-300)
+    if abs(det) > 1e-9 * scale:
+        return (A11 * ha - A01 * hb) / det, (A00 * hb - A10 * ha) / det
+    x = np.linalg.pinv(np.array([[A00, A01], [A10, A11]])) @ np.array([ha, hb])
+    return float(x[0]), float(x[1])
+
+
+def project(model, marking, q, iters: int = 8) -> np.ndarray:
+    """model.project(marking, q[None])[0] for one q (3,): the online source's projection."""
+    q = np.asarray(q, float).reshape(3)
+    if not marking:
+        return q.copy()
+    return np.array(project_one(geometry(model), marking, q.tolist(), iters))
 
 
 # --- the solvers for one instance ----------------------------------------------------------
