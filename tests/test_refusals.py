@@ -103,3 +103,16 @@ def test_every_node_infeasible_is_a_warning():
                "feasible_fraction": 0.25}]
     w = table_warnings(tables)
     assert len(w) == 1 and "{b-5} -> {b-5, 1-e} (t3)" in w[0] and "no grid node is feasible" in w[0]
+
+
+def test_inspect_and_compile_refuse_the_barred_peg(tmp_path, capsys):
+    """A bar across the hole's mouth that the peg cannot pass under: "no contact" is two
+    regions of free space, and the net only joins states within the initial one."""
+    task = REFUSED / "barred_peg.yaml"
+    rc = main(["inspect", str(task)])
+    line = _one_line_refusal(capsys, rc, "inspect", task)
+    assert "goal {b-6, 1-e} is not reachable from the initial state {b-5}" in line
+    out = tmp_path / "barred.h5"
+    rc = main(["compile", str(task), "-o", str(out), "--grid", "4"])
+    _one_line_refusal(capsys, rc, "compile", task)
+    assert not out.exists()

@@ -52,13 +52,15 @@ class GoalUnreachable(TaskError):
 
 
 def nearest_to_goal(an: Analysis, k: int = 3) -> list:
-    """The reachable markings whose configurations come nearest the goal pose:
+    """The reachable contact states whose configurations come nearest the goal pose:
     [(marking, distance mm)] nearest first, distance sqrt(dx^2 + dy^2 + (l dalpha)^2) over
     the marking's samples (l the task's lever)."""
     goal = np.asarray(an.task.goal_pose, float)
     w = np.array([1.0, 1.0, an.task.lever])
     out = []
     for m in an.graph.nodes:
+        if not m:
+            continue               # free space: its samples may lie in other components
         q = an.space.samples.get(m)
         if q is None or not len(q):
             continue
@@ -134,6 +136,7 @@ def inspect_report(an: Analysis) -> dict:
         "places": order,
         "transitions": [{"name": t.name, "from": marking_list(t.source, order),
                          "to": marking_list(t.target, order), "pair": t.pair,
+                         "pairs": marking_list(t.pairs, order),
                          "kind": "gain" if t.delta > 0 else "loss"} for t in an.net.transitions],
         "markings": markings,
         "initial": marking_list(an.initial, order),
@@ -146,4 +149,6 @@ def inspect_report(an: Analysis) -> dict:
         "listed": {"mode": task.net_mode, "places": listed_places,
                    "transitions": listed_transitions},
         "search": {**an.space.stats, "seconds": round(an.seconds, 3)},
+        "free_space": {"components": an.space.stats.get("free_components"),
+                       "initial_component": an.space.start},
     }

@@ -2,9 +2,12 @@
 
 Places are contact pairs plus the null place p0 (no contact). A marking gamma in {0,1}^p
 holds a token in each active pair's place, or in p0 alone when nothing touches. A
-transition gains or loses exactly one pair; its input places are the pairs of its source
+transition gains or loses one pair (or several at once, below); its input places are the pairs of its source
 state (p0 if none), its output places those of its target (p0 if none). There is one
-binary control b_t per transition (the set B).
+binary control b_t per transition (the set B). Where the geometry makes several pairs
+change at once (an edge landing flush on a surface, a vertex entering a concave corner), a
+transition gains or loses all of them (its `pairs`); the one-pair transitions are the
+special case (states.multi_pair_events says when a multi-pair one is made).
 
 Enabling. The paper calls a transition place-enabled when each of its input places holds
 a token. Because a marking here is the *whole* contact state and a transition names its
@@ -30,13 +33,26 @@ NULL_PLACE = "null"
 
 @dataclass(frozen=True)
 class Transition:
-    """One gain or loss of a single contact pair."""
+    """A gain or a loss of contact pairs: one pair (the paper's transitions), or several at
+    once where the geometry makes them simultaneous (multi-pair events: an edge landing
+    flush gains both its ends' pairs, states/multi_pair_events)."""
 
     name: str            # t1, t2, ... (deterministic order: by source, then target)
     source: frozenset    # marking before
     target: frozenset    # marking after
-    pair: str            # the pair gained or lost
-    delta: int           # +1 gain, -1 loss (Delta gamma of eqs. (14), (16))
+    pair: str            # the pair gained or lost; of a multi-pair event, the first of
+                         #   `pairs` in label order (its representative for one-row code)
+    delta: int           # +1 gain, -1 loss (the sign of Delta gamma, eqs. (14), (16))
+    pairs: frozenset = None  # every pair gained or lost (Delta gamma's support); None: {pair}
+
+    def __post_init__(self):
+        if self.pairs is None:
+            object.__setattr__(self, "pairs", frozenset({self.pair}))
+
+    @property
+    def multi(self) -> bool:
+        """True for an event of several pairs at once."""
+        return len(self.pairs) > 1
 
 
 class PetriNet:
@@ -60,11 +76,17 @@ class PetriNet:
         Transitions are named t1, t2, ... in the given order, or by `names`
         {(source, target): name} where the task file listed them (the paper's Table 3).
         """
+        from compiler.model.states import natural_key
+
         transitions = []
         for k, (src, dst) in enumerate(edges, start=1):
-            (pair,) = src ^ dst
+            changed = src ^ dst
+            if not (src < dst or dst < src):
+                raise ValueError(f"{sorted(src)} -> {sorted(dst)} both gains and loses pairs")
+            pair = min(changed, key=natural_key)
             name = (names or {}).get((src, dst), f"t{k}")
-            transitions.append(Transition(name, src, dst, pair, 1 if pair in dst else -1))
+            transitions.append(Transition(name, src, dst, pair, 1 if pair in dst else -1,
+                                          frozenset(changed)))
         return cls(places, transitions)
 
     # --- the paper's vocabulary -------------------------------------------------------
@@ -136,9 +158,18 @@ class PetriNet:
         return graph
 
 
-def build_net(task, space) -> PetriNet:
-    """The net of a task: realizable states, restricted to listed places if the file says so."""
-    edges = space.transitions()
+def build_net(task, space, initial=None) -> PetriNet:
+    """The net of a task: realizable states, restricted to listed places if the file says so.
+
+    Multi-pair events (space.multi) join the net when the goal cannot be reached from the
+    initial marking (default: the one at task.initial_pose, space.initial)
+    with one-pair transitions alone: a task the paper's one-contact-at-a-time net already
+    solves keeps exactly that net (and its compiled tables)."""
+    edges = space.transitions(multi=False)
+    if space.multi:
+        start = space.initial if initial is None else frozenset(initial)
+        if not _joins(edges, start, task.goal_marking):
+            edges = space.transitions(multi=True)
     places = list(space.places)
     if task.net_mode == "restrict":
         if task.net_places is not None:
@@ -152,3 +183,22 @@ def build_net(task, space) -> PetriNet:
             places = [p for p in places if p in used]
             return PetriNet.from_pairs(places, edges, names=listed)
     return PetriNet.from_pairs(places, edges)
+
+
+def _joins(edges, start, goal) -> bool:
+    """Whether the directed edges lead from marking `start` to `goal`."""
+    if start is None:
+        return False
+    nxt: dict = {}
+    for a, b in edges:
+        nxt.setdefault(a, []).append(b)
+    seen, todo = {start}, [start]
+    while todo:
+        m = todo.pop()
+        if m == goal:
+            return True
+        for b in nxt.get(m, ()):
+            if b not in seen:
+                seen.add(b)
+                todo.append(b)
+    return goal in seen

@@ -35,9 +35,30 @@ class StateSpace:
     samples: dict            # marking -> (k, 3) array of q (mm, mm, rad) where it holds
     places: tuple            # pair labels that occur in some realizable marking
     stats: dict = field(default_factory=dict)
+    multi: tuple = ()        # (smaller, larger): multi-pair events (multi_pair_events)
+    initial: frozenset = None  # the marking at the task's initial pose
+    components: dict = field(default_factory=dict)  # marking -> frozenset of the free-space
+                             #   components next to its samples (freespace.py; UNKNOWN: -1)
+    start: int | None = None  # the free-space component next to the initial pose
 
-    def transitions(self):
-        """(source, target) for every single gain or loss between realizable markings."""
+    def joins(self, a, b) -> bool:
+        """Whether a motion can join markings a and b without leaving the free-space
+        components next to them: they share a component, and where one of them borders
+        the initial pose's component, that one (a marking seen in several components is
+        then taken in the initial one, the only one a run reaches). Unlabelled samples
+        join anything."""
+        if self.start is None:
+            return True
+        ca, cb = self.components.get(a), self.components.get(b)
+        if ca is None or cb is None or UNKNOWN in ca or UNKNOWN in cb:
+            return True
+        if self.start in ca or self.start in cb:
+            return self.start in ca and self.start in cb
+        return bool(ca & cb)
+
+    def transitions(self, multi: bool = True):
+        """(source, target) for every single gain or loss between realizable markings, and
+        (with `multi`) both directions of every multi-pair event."""
         known = set(self.markings)
         out = []
         for m in self.markings:
@@ -46,6 +67,10 @@ class StateSpace:
                 if smaller in known:
                     out.append((smaller, m))
                     out.append((m, smaller))
+        for smaller, larger in (self.multi if multi else ()):
+            out.append((smaller, larger))
+            out.append((larger, smaller))
+        out = [(a, b) for a, b in out if self.joins(a, b)]
         return sorted(set(out), key=lambda st: (len(st[0]), sorted(st[0]), len(st[1]),
                                                 sorted(st[1])))
 
@@ -125,12 +150,53 @@ def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
             progress(step + 1, len(alphas))
 
     _null(model, region, found, max_samples, seed, stats)
+    # Completion, new markings only (the markings found above keep their samples, so the
+    # compiled tables of tasks the search above already covers do not change):
+    extra: dict = {}
+    _flush_families(model, flush, inside, extra, max_samples, stats)
+    _poses(model, extra)
+    stats["completed"] = 0
+    for m, qs in extra.items():
+        if m not in found:
+            found[m] = qs
+            stats["completed"] += 1
     markings = sorted(found, key=lambda m: (len(m), sorted(m)))
     samples = {m: _spread(np.array(found[m]), max_samples) for m in markings}
     places = tuple(sorted((lab for lab in model.labels if any(lab in m for m in markings)),
                           key=natural_key))
     stats["markings"] = len(markings)
-    return StateSpace(tuple(markings), samples, places, stats)
+    multi = multi_pair_events(model, markings, samples)
+    stats["multi_pair_events"] = len(multi)
+    initial = model.marking_at(model.task.initial_pose)
+    comps, start = _free_components(model, region, alphas, samples, initial, stats)
+    return StateSpace(tuple(markings), samples, places, stats, tuple(multi), initial,
+                      comps, start)
+
+
+UNKNOWN = -1               # a sample whose free neighbourhood could not be labelled
+
+
+def _free_components(model, region, alphas, samples, initial, stats):
+    """Each marking's free-space components (freespace.py): the components next to its
+    samples (UNKNOWN where that cannot be told; every component for no contact), and the
+    initial pose's."""
+    from compiler.model.freespace import FreeSpace, neighbour_component
+
+    task = model.task
+    fs = FreeSpace(model, region, np.concatenate([alphas, [task.initial_pose[2],
+                                                           task.goal_pose[2]]]))
+    comps = {}
+    for m, Q in samples.items():
+        if not m:
+            continue
+        comps[m] = frozenset(UNKNOWN if k is None else k for k in
+                             (neighbour_component(model, fs, m, q) for q in Q))
+    every = frozenset(fs.uf.find(i) for i in range(len(fs.uf.parent)))
+    comps[frozenset()] = every
+    start = neighbour_component(model, fs, initial, task.initial_pose)
+    stats["free_components"] = len(every)
+    stats["free_slices"] = fs.stats["slices"]
+    return comps, start
 
 
 def _spread(q: np.ndarray, k: int) -> np.ndarray:
@@ -244,3 +310,137 @@ def _null(model, region, found, max_samples, seed, stats) -> None:
     free = q[sep > model.tol_overlap]
     if len(free):
         found[frozenset()] = free[:max_samples].tolist()
+
+
+def _flush_families(model: ContactModel, flush, inside, found: dict, max_samples: int,
+                    stats: dict) -> None:
+    """At each flush angle, the edge-on-edge families: a pair whose line h = 0 coincides
+    with another pair's (an edge flush on an edge) slides along its surface with all of
+    them in contact, and the other pairs' lines cut that slide into intervals with one
+    marking each. One candidate at the middle of every interval (a tight fit's seated state
+    lives on an interval a few hundredths of a mm long, between two walls), and one at
+    every cut."""
+    for alpha in flush:
+        ev = model.evaluate(np.array([[0.0, 0.0, alpha]]))
+        N, k = ev.a[0, :, :2], ev.h[0]
+        P = len(N)
+        cross = N[:, None, 0] * N[None, :, 1] - N[:, None, 1] * N[None, :, 0]
+        same = (N @ N.T)
+        coincident = (np.abs(cross) < 1e-9) & (np.abs(k[:, None] - np.sign(same) * k[None, :])
+                                               < 1e3 * model.tol_h)
+        np.fill_diagonal(coincident, False)
+        rows = np.flatnonzero(coincident.any(1))
+        if not len(rows):
+            continue
+        p0 = _singles_at(model, alpha, rows, 0.0)
+        p1 = _singles_at(model, alpha, rows, 1.0)
+        dp = p1 - p0                                                   # (R, 2)
+        num = -(p0 @ N.T + k[None, :])                                 # (R, P)
+        den = dp @ N.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = num / den
+        t = np.where((np.abs(den) > 1e-12) & (t > 0) & (t < 1), t, np.nan)
+        t = np.sort(np.concatenate([np.zeros((len(rows), 1)), t, np.ones((len(rows), 1))], 1), 1)
+        mids = 0.5 * (t[:, 1:] + t[:, :-1])
+        cand = np.concatenate([t, mids], 1)                            # cuts and middles
+        r_idx, c_idx = np.nonzero(np.isfinite(cand))
+        tt = cand[r_idx, c_idx]
+        p = p0[r_idx] + tt[:, None] * dp[r_idx]
+        q = np.concatenate([p, np.full((len(p), 1), alpha)], 1)
+        q = q[inside(q)]
+        stats["candidates"] += int(len(q))
+        _classify(model, q, found, max_samples, stats)
+        del P
+
+
+def _singles_at(model: ContactModel, alpha: float, rows, t: float) -> np.ndarray:
+    """p = (x, y) putting pair rows[k]'s vertex at fraction t of its surface, at alpha."""
+    c, s = np.cos(alpha), np.sin(alpha)
+    R = np.array([[c, -s], [s, c]])
+    rows = np.asarray(rows)
+    out = np.empty((len(rows), 2))
+    w = rows < model.n_w
+    iw = rows[w]
+    out[w] = (model.w_d[iw] + t * model.w_len[iw, None] * model.w_u[iw]) - model.w_v[iw] @ R.T
+    jf = rows[~w] - model.n_w
+    out[~w] = model.f_w[jf] - (model.f_d[jf] + t * model.f_len[jf, None] * model.f_u[jf]) @ R.T
+    return out
+
+
+def _poses(model: ContactModel, found: dict) -> None:
+    """The initial and the goal marking, each at its own pose (the task file gives them)."""
+    task = model.task
+    for pose in (task.initial_pose, task.goal_pose):
+        q = np.asarray(pose, float)[None]
+        if model.separation(q)[0] < -model.tol_overlap:
+            continue
+        found.setdefault(model.marking_at(q[0]), []).append(q[0].tolist())
+
+
+MULTI_STEP = 1e-4          # mm (and mm of l alpha): the step off a marking that tests an event
+
+
+def multi_pair_events(model: ContactModel, markings, samples) -> list:
+    """(smaller, larger) pairs of realizable markings joined by one event that gains (or,
+    backwards, loses) two or more pairs at once: an edge landing flush on a surface, a
+    vertex entering a concave corner, a flush part reaching a second surface.
+
+    Such an event is kept where the geometry makes it the only way between the two: no
+    realizable marking lies strictly between them (when one does, single-pair transitions
+    through it already join them, the special case that stays), and at some configuration
+    of the larger marking a motion keeps the smaller marking's pairs in contact while all
+    the others separate (q + s d with A_small d = 0 and a_j . d > 0 for the pairs lost,
+    checked to first order and then classified at s = MULTI_STEP)."""
+    known = set(markings)
+    out = []
+    lever = model.task.lever
+    w = np.array([1.0, 1.0, lever])
+    dirs = _sphere(160)
+    for big in markings:
+        if len(big) < 2:
+            continue
+        for small in markings:
+            if len(big) - len(small) < 2 or not small < big:
+                continue
+            if any(small < m < big for m in known):
+                continue
+            Q = np.asarray(samples[big])
+            if _event_at(model, small, big, Q, dirs, w):
+                out.append((small, big))
+    return sorted(out, key=lambda sb: (len(sb[0]), sorted(sb[0]), len(sb[1]), sorted(sb[1])))
+
+
+def _sphere(n):
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    r = np.sqrt(1 - z * z)
+    phi = np.pi * (1 + 5 ** 0.5) * k
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
+
+
+def _event_at(model, small, big, Q, dirs, w) -> bool:
+    keep = [model.index[p] for p in sorted(small)]
+    lose = [model.index[p] for p in sorted(big - small)]
+    for q in Q:
+        a_keep = model.gradients(q[None], keep)[0] / w if keep else np.zeros((0, 3))
+        a_lose = model.gradients(q[None], lose)[0] / w
+        # directions (in u = W q) along the kept pairs' manifold: project the sphere
+        if len(keep):
+            basis = np.linalg.svd(a_keep)[2][np.linalg.matrix_rank(a_keep):]
+            if not len(basis):
+                continue
+            cand = dirs[:, :len(basis)] @ basis if len(basis) < 3 else dirs
+            cand = cand / np.maximum(np.linalg.norm(cand, axis=1, keepdims=True), 1e-300)
+        else:
+            cand = dirs
+        margin = (cand @ a_lose.T).min(1)
+        order = np.argsort(-margin)[:8]
+        for i in order:
+            if margin[i] <= 1e-9:
+                break
+            q1 = q + MULTI_STEP * cand[i] / w
+            q1 = model.project(small, q1[None])[0]
+            if (model.separation(q1[None])[0] >= -model.tol_overlap
+                    and model.marking_at(q1) == small):
+                return True
+    return False
