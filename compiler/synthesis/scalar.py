@@ -189,11 +189,17 @@ def _segment_closing(e0, e1, u0, u1, n0, n1, L, w0, w1):
 _GEOMETRY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
+_LAST: list = [None, None]   # (model, its Geometry): the online loop's one model, no lookup
+
+
 def geometry(model) -> Geometry:
     """The scalar Geometry of a ContactModel (built once per model)."""
+    if _LAST[0] is model:
+        return _LAST[1]
     g = _GEOMETRY.get(model)
     if g is None:
         g = _GEOMETRY[model] = Geometry(model)
+    _LAST[0], _LAST[1] = model, g
     return g
 
 
@@ -260,18 +266,22 @@ def tangent_one(geom, plan, q, lever):
     c, s = math.cos(al), math.sin(al)
     il = 1.0 / lever
     ns = []
+    sx = sy = sz = 0.0
     for i in plan.kept:
         a = geom.evaluate(i, c, s, x, y)[1]
         a0, a1, a2 = a[0], a[1], a[2] * il
-        n = max(math.sqrt(a0 * a0 + a1 * a1 + a2 * a2), TINY)
-        ns.append((a0 / n, a1 / n, a2 / n))
+        n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        n = n if n > TINY else TINY
+        a0, a1, a2 = a0 / n, a1 / n, a2 / n
+        ns.append((a0, a1, a2))
+        sx, sy, sz = sx - a0, sy - a1, sz - a2
     if len(ns) == 1:
-        P = _proj_rank1(ns[0]) if _dot(ns[0], ns[0]) > RANK_SV * RANK_SV else _EYE
+        e = ns[0]
+        P = _proj_rank1(e) if _dot(e, e) > RANK_SV * RANK_SV else _EYE
     elif len(ns) == 2:
         P = _proj_two(ns[0], ns[1])
     else:
         P = _proj_svd(ns)
-    sx, sy, sz = (-sum(n[0] for n in ns), -sum(n[1] for n in ns), -sum(n[2] for n in ns))
     inw = (sx - (P[0][0] * sx + P[0][1] * sy + P[0][2] * sz),
            sy - (P[1][0] * sx + P[1][1] * sy + P[1][2] * sz),
            sz - (P[2][0] * sx + P[2][1] * sy + P[2][2] * sz))
@@ -294,9 +304,11 @@ def _cross(a, b):
 
 def _proj_rank1(e):
     """I - e e^T / |e|^2."""
-    k = 1.0 / _dot(e, e)
-    return tuple(tuple((1.0 if r == j else 0.0) - e[r] * e[j] * k for j in range(3))
-                 for r in range(3))
+    e0, e1, e2 = e
+    k = 1.0 / (e0 * e0 + e1 * e1 + e2 * e2)
+    f0, f1, f2 = e0 * k, e1 * k, e2 * k
+    p01, p02, p12 = -e0 * f1, -e0 * f2, -e1 * f2
+    return ((1.0 - e0 * f0, p01, p02), (p01, 1.0 - e1 * f1, p12), (p02, p12, 1.0 - e2 * f2))
 
 
 def _proj_two(n1, n2):
@@ -403,6 +415,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None) -> float:
     c, s = math.cos(al), math.sin(al)
     px, py, ad = qd
     cap = NO_CAP
+    behind = -BEHIND
     for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         P0, P1 = x + Rv0, y + Rv1
@@ -411,15 +424,20 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None) -> float:
             e0, e1 = P0 - d0, P1 - d1
             t = (e0 * u0 + e1 * u1) / L
             if 0.0 <= t <= 1.0:
-                dist, rate = e0 * n0 + e1 * n1, w0 * n0 + w1 * n1
+                rate = w0 * n0 + w1 * n1
+                if rate <= 1e-9:
+                    continue
+                dist = e0 * n0 + e1 * n1
             else:
-                tc = (0.0 if t < 0.0 else 1.0) * L
+                tc = L if t > 1.0 else 0.0
                 r0, r1 = e0 - tc * u0, e1 - tc * u1
                 dist = math.sqrt(r0 * r0 + r1 * r1)
-                den = max(dist, 1e-300)
+                den = dist if dist > 1e-300 else 1e-300
                 rate = w0 * (r0 / den) + w1 * (r1 / den)
-            if rate > 1e-9 and dist > -BEHIND:
-                allowed = (touch_speed + max(dist, 0.0) / brake_time) / max(rate, 1e-300)
+                if rate <= 1e-9:
+                    continue
+            if dist > behind:
+                allowed = (touch_speed + (dist if dist > 0.0 else 0.0) / brake_time) / rate
                 if allowed < cap:
                     cap = allowed
     for (d0, d1, u0, u1, n0, n1, L), vertices in fs:   # a workpiece surface, rotated once
@@ -429,19 +447,25 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None) -> float:
         for v0, v1 in vertices:
             e0, e1 = v0 - D0, v1 - D1
             t = (e0 * U0 + e1 * U1) / L
-            f = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-            C0, C1 = D0 + f * L * U0, D1 + f * L * U1
-            w0, w1 = px + ad * -(C1 - y), py + ad * (C0 - x)
             if 0.0 <= t <= 1.0:
-                dist, rate = e0 * N0 + e1 * N1, w0 * N0 + w1 * N1
+                C0, C1 = D0 + t * L * U0, D1 + t * L * U1
+                w0, w1 = px + ad * -(C1 - y), py + ad * (C0 - x)
+                rate = w0 * N0 + w1 * N1
+                if rate <= 1e-9:
+                    continue
+                dist = e0 * N0 + e1 * N1
             else:
-                tc = (0.0 if t < 0.0 else 1.0) * L
+                tc = L if t > 1.0 else 0.0
+                C0, C1 = D0 + tc * U0, D1 + tc * U1
+                w0, w1 = px + ad * -(C1 - y), py + ad * (C0 - x)
                 r0, r1 = e0 - tc * U0, e1 - tc * U1
                 dist = math.sqrt(r0 * r0 + r1 * r1)
-                den = max(dist, 1e-300)
+                den = dist if dist > 1e-300 else 1e-300
                 rate = w0 * (r0 / den) + w1 * (r1 / den)
-            if rate > 1e-9 and dist > -BEHIND:
-                allowed = (touch_speed + max(dist, 0.0) / brake_time) / max(rate, 1e-300)
+                if rate <= 1e-9:
+                    continue
+            if dist > behind:
+                allowed = (touch_speed + (dist if dist > 0.0 else 0.0) / brake_time) / rate
                 if allowed < cap:
                     cap = allowed
     return cap
@@ -453,10 +477,12 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
     Q = np.asarray(Q, float)
     if Q.size != 3:
         return _speed_cap_batch(model, marking, Q, qdot, touch_speed, brake_time, pairs)
-    q = Q.reshape(3).tolist()
-    qd = np.asarray(qdot, float).reshape(3).tolist()
-    return np.array([cap_one(geometry(model), frozenset(marking), q, qd, touch_speed,
-                             brake_time, pairs)])
+    (q,) = Q.reshape(1, 3).tolist()
+    (qd,) = np.asarray(qdot, float).reshape(1, 3).tolist()
+    if type(marking) is not frozenset:
+        marking = frozenset(marking)
+    return np.array([cap_one(geometry(model), marking, q, qd, touch_speed, brake_time,
+                             pairs)])
 
 
 def project_one(geom, marking, q, iters: int = 8):
@@ -630,9 +656,9 @@ def run_one(model, control, q, lever, bk, recoverable=frozenset(), tol=TOL, *,
         seconds += time.perf_counter() - t0
         u = (float(uu[0]), float(uu[1]), float(uu[2])) if t > 0 else (0.0, 0.0, 0.0)
     u, t = add_press_one(u, t, inward, press)
-    il = 1.0 / lever
-    names = tuple(nm for nm, dr in zip(plan.names, dropped) if dr)
-    return VelocityResult(u=np.array(u), qdot=np.array((u[0], u[1], u[2] * il)), t=float(t),
-                          feasible=bool(feasible), dropped=names, solver=bk.name,
-                          seconds=seconds, control=plan.kc, A=np.array(A).reshape(-1, 3),
-                          G=np.array(G).reshape(-1, 3))
+    names = tuple(nm for nm, dr in zip(plan.names, dropped) if dr) if any(dropped) else ()
+    m = len(A)
+    out = np.array([u, (u[0], u[1], u[2] * (1.0 / lever)), *A, *G])   # one array, four views
+    return VelocityResult(u=out[0], qdot=out[1], t=float(t), feasible=bool(feasible),
+                          dropped=names, solver=bk.name, seconds=seconds, control=plan.kc,
+                          A=out[2:2 + m], G=out[2 + m:])
