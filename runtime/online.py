@@ -34,7 +34,7 @@ class OnlineSource:
     """Commands solved at q now; `name` is the controller's name in reports."""
 
     def __init__(self, tables, task, model, net, solver: str, pairs=None, recoverable=()):
-        from compiler.synthesis.approach import speed_cap
+        from compiler.synthesis import scalar
         from compiler.synthesis.controls import discrete_control
         from compiler.synthesis.pipeline import online
 
@@ -46,7 +46,11 @@ class OnlineSource:
         self.recoverable = frozenset(recoverable)
         self.pairs = pairs
         self._boxes = {m: (e.table.lo, e.table.hi) for m, e in tables.entries.items()}
-        self._speed_cap, self._control_of = speed_cap, discrete_control
+        # the geometry of one configuration in scalar code (compiler/synthesis/scalar.py:
+        # the same arithmetic as the vectorised contact model, tested against it)
+        self._geom = scalar.geometry(model)
+        self._cap_one, self._project_one = scalar.cap_one, scalar.project_one
+        self._control_of = discrete_control
         self._controls: dict = {}
         # everything but the decision's own data bound once (for clarabel: every cvxpy
         # problem canonicalised now, not inside the loop)
@@ -67,7 +71,7 @@ class OnlineSource:
                 self.net, marking, self.net.by_name[transition])
         # the command of the nearest configuration where the state occurs, as every table
         # node holds (compiler/tables/grid.py projects each node onto its state's manifold)
-        qs = self.model.project(marking, q[None])[0] if marking else q
+        qs = np.array(self._project_one(self._geom, marking, q.tolist())) if marking else q
         res = self._solve(control, qs)
         if not np.any(res.u):
             return None
@@ -80,6 +84,6 @@ class OnlineSource:
         return self._cap(marking, np.asarray(q, float), np.array([u[0], u[1], u[2] / self.task.lever]))
 
     def _cap(self, marking, q, qdot) -> float:
-        return float(self._speed_cap(self.model, marking, q[None], np.asarray(qdot)[None],
-                                     self.task.touch_speed, self.task.brake_time,
-                                     self.pairs)[0])
+        return float(self._cap_one(self._geom, marking, tuple(float(v) for v in q),
+                                   tuple(float(v) for v in qdot), self.task.touch_speed,
+                                   self.task.brake_time, self.pairs))
