@@ -23,7 +23,13 @@ measured in the same run (ratio = clarabel time / backend time):
     cvxpy + Clarabel (DPP re-solve); median and p99;
   * solver_steps: the solver part of a decision -- max-min, relaxation, posture step -- on
     precomputed rows, per backend;
-  * synthesize: a whole synthesize call (rows, keep, guard, geometry included), per solver.
+  * synthesize: a whole synthesize call (rows, keep, guard, geometry included), per solver
+    (exact and daqp run the scalar geometry of compiler/synthesis/scalar.py), and
+    "exact_vectorised_geometry": pipeline.run with the exact scalar solvers on the numpy
+    contact model (N = 1), the path before scalar.py;
+  * geometry: the geometry of one decision alone -- kept-contact rows (keep_rows), the
+    projection onto the state's manifold, the approach-speed cap of a command -- vectorised
+    (numpy, N = 1) and scalar (scalar.py), with the ratio vectorised / scalar.
 """
 from __future__ import annotations
 
@@ -46,6 +52,8 @@ from compiler.model.analysis import analyse  # noqa: E402
 from compiler.synthesis.controls import discrete_control, row_vectors  # noqa: E402
 from compiler.synthesis.maxmin import maxmin_exact  # noqa: E402
 from compiler.synthesis import pipeline as PL  # noqa: E402
+from compiler.synthesis import scalar as SC  # noqa: E402
+from compiler.synthesis.approach import speed_cap  # noqa: E402
 from compiler.synthesis.fast import maxmin_one  # noqa: E402
 from compiler.synthesis.keep import keep_rows  # noqa: E402
 from compiler.synthesis.pipeline import synthesize, synthesize_batch, synthesize_from_rows  # noqa: E402
@@ -359,10 +367,46 @@ def online(an, task, rng, args):
             synthesize(an.model, c, q, task.lever, solver=solver, recoverable=rec)
             times.append(time.perf_counter() - t0)
         full[solver] = _stats(times)
+    times = []
+    for c, q, _, _, _ in cases:
+        t0 = time.perf_counter()
+        PL._result(PL.run(an.model, c, q[None], task.lever, PL.backend("exact"), rec), 0,
+                   task.lever, "exact")
+        times.append(time.perf_counter() - t0)
+    full["exact_vectorised_geometry"] = _stats(times)
     ref = full["clarabel"]["median_us"]
     for name in full:
         full[name]["ratio_vs_cvxpy_clarabel"] = ref / full[name]["median_us"]
     out["synthesize"] = full
+    # the geometry of one decision alone, vectorised (N = 1) and scalar
+    pairs = sorted(set().union(*an.space.markings))
+    qd = np.array([0.6, -0.8, 0.0])
+    geom = SC.geometry(an.model)
+
+    def vectorised(c, q):
+        keep_rows(an.model, c, q[None], task.lever, "segment")
+        if c.marking:
+            an.model.project(c.marking, q[None])
+        speed_cap(an.model, c.marking, q[None], qd[None], task.touch_speed,
+                  task.brake_time, pairs)
+
+    def scalar(c, q):
+        SC.keep_rows_one(geom, geom.plan(c, rec)[0], tuple(q.tolist()), task.lever)
+        if c.marking:
+            SC.project(an.model, c.marking, q)
+        SC.speed_cap(an.model, c.marking, q[None], qd[None], task.touch_speed,
+                     task.brake_time, pairs)
+
+    geo = {}
+    for name, fn in (("vectorised", vectorised), ("scalar", scalar)):
+        times = []
+        for c, q, _, _, _ in cases:
+            t0 = time.perf_counter()
+            fn(c, q)
+            times.append(time.perf_counter() - t0)
+        geo[name] = _stats(times)
+    geo["ratio_vectorised_vs_scalar"] = geo["vectorised"]["median_us"] / geo["scalar"]["median_us"]
+    out["geometry"] = geo
     return out
 
 
@@ -401,6 +445,11 @@ def _print(r):
         print(f"  {sec}: " + "; ".join(
             f"{k} {v['median_us']:.1f} / {v['p99_us']:.1f} ({v['ratio_vs_cvxpy_clarabel']:.1f}x)"
             for k, v in o[sec].items()))
+    g = o["geometry"]
+    print(f"  geometry (rows + keep, projection, speed cap): vectorised "
+          f"{g['vectorised']['median_us']:.1f} / {g['vectorised']['p99_us']:.1f}, scalar "
+          f"{g['scalar']['median_us']:.1f} / {g['scalar']['p99_us']:.1f} "
+          f"({g['ratio_vectorised_vs_scalar']:.1f}x)")
     print(f"targets: >= 500x {'met' if r['targets']['ratio_ge_500'] else 'NOT met'}; "
           f">= 300k/s {'met' if r['targets']['feasible_m_le_8_ge_300k_per_s'] else 'NOT met'}")
 

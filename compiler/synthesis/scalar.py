@@ -24,12 +24,28 @@ is scalar (grouped by vertex / surface, so each body point is rotated once), oth
 is approach.speed_cap itself. The compiler keeps calling approach.speed_cap (the tables
 stay bit-identical).
 
-Measured (benchmarks/bench_decision.py tables/dual_peg.h5 --repeats 3, 377 decisions of
-the 30 deg insertion, 2 shared noisy cores; the whole decision: NetController.decide with
-OnlineSource.command and its delay-aware cap), median / p99 in us:
-                    before (numpy geometry)     after (this module)
-    online-exact        1018 / 1202                  see docs/synthesis.md
-    online-daqp         1046 / 1219
+Measured (December 2026, 2 shared noisy cores; medians / p99 in us). bench_decision.py
+tables/dual_peg.h5 --repeats 3 (377 decisions of the 30 deg insertion; the whole decision,
+NetController.decide with OnlineSource.command and its delay-aware cap):
+                                             online-exact      online-daqp
+    before: numpy geometry (runtime with no
+      projection, the first runs' executor) 1018 / 1202       1046 / 1219
+    before: numpy geometry, today's runtime
+      (online.py projects q: model.project)   1303 / 2630       1347 / 5708
+    after, runtime/online.py unchanged         731 / 1074        737 / 1151
+    after, online.py calling project_one
+      and cap_one (81abc7e)                    103 / 135         128 / 193
+(the table decision in the same runs: 3-5 us). Without the source's own calls here its
+model.project (~270 us) and approach.speed_cap (~150 us, twice) stay numpy.
+
+runtime/online.py calls geometry(model), project_one(geom, marking, q) and
+cap_one(geom, marking, q, qdot, touch_speed, brake_time, pairs) directly (tuples / lists
+of floats in, floats out): keep those signatures. project() and speed_cap() are the same
+two with numpy arrays in and out.
+bench_synthesis.py (392 decisions near the dual peg's samples): the geometry of a decision
+alone (keep_rows, projection, one speed cap) vectorised 1047 / 2449, scalar 28 / 236
+(37x); a whole synthesize(solver="exact") 72 / 717 (735 / 1335 through the numpy
+geometry).
 """
 from __future__ import annotations
 
