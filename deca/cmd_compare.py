@@ -109,7 +109,7 @@ def run(args) -> int:
     workers = args.workers or os.cpu_count() or 1
 
     from runtime.run import LatencyConfig, MonitorConfig, RunConfig
-    from runtime.sweep import summarise, sweep
+    from runtime.sweep import SweepGrid, summarise, sweep
     base = RunConfig(monitor=MonitorConfig(kind=args.monitor, noise=args.noise), robot=robot,
                      latency=LatencyConfig(fixed=fixed, cpu_scale=args.cpu_scale),
                      t_max=args.t_max, seed=args.seed)
@@ -142,9 +142,10 @@ def run(args) -> int:
         progress(done, n)
 
     try:
-        trials = sweep(args.table, controllers, [v for _, v in speeds],
-                       [a for _, a in angles] if angles else (None,), args.trials, args.seed,
-                       base=base, profiles=profiles, workers=workers,
+        grid = SweepGrid(tuple(controllers), tuple(v for _, v in speeds),
+                         tuple(a for _, a in angles) if angles else (None,), args.trials,
+                         args.seed)
+        trials = sweep(args.table, grid, base, profiles, workers=workers,
                        progress=progress_and_note, cluster=args.cluster, journal=journal,
                        table_sha=sha)
     finally:

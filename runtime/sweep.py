@@ -43,14 +43,26 @@ def _tables(path: str):
     return TableSet.load(path)
 
 
-def work_units(table, controllers, speeds, angles=(None,), trials=1, seed=0, base=None,
-               profiles=None) -> list:
+@dataclasses.dataclass(frozen=True)
+class SweepGrid:
+    """The cells of a sweep: every controller at every speed and angle, `trials` seeds each."""
+
+    controllers: tuple                # controller names (runtime.run.CONTROLLERS)
+    speeds: tuple                     # mm/s
+    angles: tuple = (None,)           # rad; None: drawn from the task's uncertainty by seed
+    trials: int = 1                   # seeds per (controller, speed, angle)
+    seed: int = 0                     # trial k uses seed + k in every cell (paired)
+
+
+def work_units(table, grid: SweepGrid, base=None, profiles=None) -> list:
     """Plain-data work units: one per (controller, speed, angle, k); seed + k in every cell.
 
     base: a RunConfig whose other fields every trial shares; profiles: {controller:
     LatencyProfile} replayed in that controller's trials (unless base fixes the latency)."""
     base = dataclasses.replace(base or RunConfig(), record=False)
     profiles = profiles or {}
+    controllers, speeds, angles = grid.controllers, grid.speeds, grid.angles
+    trials, seed = grid.trials, grid.seed
     units = []
     for ctl in controllers:
         cfg_c = base
@@ -91,9 +103,8 @@ def run_trial(unit: dict) -> dict:
             "unwanted": int(r.unwanted), "recoveries": int(r.recoveries)}
 
 
-def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, *, base=None,
-          profiles=None, workers=None, progress=None, cluster=None, journal=None,
-          table_sha=None) -> list:
+def sweep(table, grid: SweepGrid, base=None, profiles=None, *, workers=None, progress=None,
+          cluster=None, journal=None, table_sha=None) -> list:
     """Run every trial; results in work-unit order whatever ran where.
 
     base, profiles: see work_units. progress: called as progress(done, total) after each
@@ -104,7 +115,7 @@ def sweep(table, controllers, speeds, angles=(None,), trials=1, seed=0, *, base=
     table file's content hash, part of every trial's journal key, so a recompiled table
     never reuses old trials.
     """
-    units = work_units(table, controllers, speeds, angles, trials, seed, base, profiles)
+    units = work_units(table, grid, base, profiles)
     if table_sha is not None:
         for u in units:
             u["table_sha256"] = table_sha

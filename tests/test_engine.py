@@ -134,12 +134,12 @@ def test_compile_on_a_dask_cluster_equals_the_local_compile(local_cluster):
 
 
 def test_a_sweep_on_a_dask_cluster_equals_the_local_sweep(local_cluster, dual_table_8):
-    from runtime.sweep import sweep
-    args = (dual_table_8, ["table", "online-exact"], [370.0], [np.radians(30.0)], 2, 0)
+    from runtime.sweep import SweepGrid, sweep
+    args = (dual_table_8, SweepGrid(("table", "online-exact"), (370.0,), (np.radians(30.0),), 2, 0))
     from runtime.run import LatencyConfig, RunConfig
     base = RunConfig(latency=LatencyConfig(fixed=2e-5), t_max=0.3)   # reproducible outcomes
-    local = sweep(*args, workers=1, base=base)
-    remote = sweep(*args, base=base, cluster=local_cluster)
+    local = sweep(*args, base, workers=1)
+    remote = sweep(*args, base, cluster=local_cluster)
     keys = ("controller", "seed", "success", "cause", "time_s", "peak_force_n", "trace")
     assert [{k: t[k] for k in keys} for t in local] == [{k: t[k] for k in keys} for t in remote]
 

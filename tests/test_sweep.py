@@ -7,7 +7,7 @@ import pytest
 
 from runtime.latency import LatencyProfile
 from runtime.run import LatencyConfig, MonitorConfig, RunConfig
-from runtime.sweep import run_trial, summarise, sweep, wilson, work_units
+from runtime.sweep import SweepGrid, run_trial, summarise, sweep, wilson, work_units
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = RunConfig(latency=LatencyConfig(fixed=0.0005), t_max=0.05)   # deterministic trials
@@ -23,7 +23,7 @@ def _deterministic(trials):
 
 
 def test_one_and_two_workers_agree(table):
-    args = (table, ["table", "online-exact"], [370.0, 1500.0], [None], 2, 7)
+    args = (table, SweepGrid(("table", "online-exact"), (370.0, 1500.0), (None,), 2, 7))
     one = sweep(*args, workers=1, base=BASE)
     two = sweep(*args, workers=2, base=BASE)
     assert len(one) == 2 * 2 * 2
@@ -32,8 +32,8 @@ def test_one_and_two_workers_agree(table):
 
 
 def test_seeds_are_paired(table):
-    trials = sweep(table, ["table", "online-exact"], [370.0], [None], 3, 11, workers=1,
-                   base=BASE)
+    trials = sweep(table, SweepGrid(("table", "online-exact"), (370.0,), (None,), 3, 11),
+                   BASE, workers=1)
     by = {(t["controller"], t["trial"]): t for t in trials}
     for k in range(3):
         assert by["table", k]["seed"] == by["online-exact", k]["seed"] == 11 + k
@@ -43,7 +43,7 @@ def test_seeds_are_paired(table):
 
 
 def test_work_units_are_plain_data():
-    units = work_units("t.h5", ["table"], [100.0], [0.5, None], 2, 5,
+    units = work_units("t.h5", SweepGrid(("table",), (100.0,), (0.5, None), 2, 5),
                        RunConfig(monitor=MonitorConfig(kind="wrench")))
     assert [u["config"]["seed"] for u in units] == [5, 6, 5, 6]
     assert all(u["config"]["record"] is False and u["config"]["monitor"]["kind"] == "wrench"
@@ -53,7 +53,7 @@ def test_work_units_are_plain_data():
 
 
 def test_a_failing_trial_is_reported_not_raised(table):
-    unit = work_units(table, ["nonsense"], [100.0], [None], 1, 0, BASE)[0]
+    unit = work_units(table, SweepGrid(("nonsense",), (100.0,)), BASE)[0]
     out = run_trial(unit)
     assert out["success"] is False and out["cause"] == "error" and "nonsense" in out["detail"]
 
@@ -63,8 +63,9 @@ def test_replayed_profiles_give_identical_trials(table):
     seeds give the same trials (wall-clock load does not enter), another profile others."""
     base = RunConfig(t_max=0.05)
     slow = {"table": LatencyProfile((900.0, 1500.0, 4000.0))}
-    a = sweep(table, ["table"], [370.0], [None], 2, 3, workers=1, base=base, profiles=slow)
-    b = sweep(table, ["table"], [370.0], [None], 2, 3, workers=2, base=base, profiles=slow)
+    grid = SweepGrid(("table",), (370.0,), (None,), 2, 3)
+    a = sweep(table, grid, base, slow, workers=1)
+    b = sweep(table, grid, base, slow, workers=2)
     assert _deterministic(a) == _deterministic(b)
     assert {x for t in a for x in t["latency_s"]} <= {0.0009, 0.0015, 0.004}
 
