@@ -39,7 +39,7 @@ from compiler.synthesis.tolerances import (BIG, CHUNK, EPS_DEGEN, EPS_OPT, EPS_T
 
 
 @functools.lru_cache(maxsize=None)
-def _supports(m: int):
+def supports_of(m: int):
     """Index tables of every support of 1, 2, 3 rows out of m, in that order."""
     i2, j2 = (np.array(v, dtype=np.intp).reshape(-1) for v in
               zip(*itertools.combinations(range(m), 2))) if m >= 2 else (np.zeros(0, np.intp),) * 2
@@ -58,7 +58,7 @@ def _supports(m: int):
             "member": member, "member_f": member.astype(np.float64), "n1": m, "n2": len(i2), "n3": len(i3)}
 
 
-def _table(G, valid, sup, slack=0.0):
+def support_table(G, valid, sup, slack=0.0):
     """Squared distance from 0 to conv(S) for each support S whose foot lies inside it.
 
     Support-major layout (C, n), so that gathers run along contiguous rows. Returns
@@ -217,7 +217,7 @@ def _repair(G, valid, sup, allowed, tab=None):
     """
     n = len(G)
     if tab is None:
-        tab = _table(G, valid, sup, slack=SLACK)
+        tab = support_table(G, valid, sup, slack=SLACK)
     d2 = tab[0] if allowed is None else tab[0] + (~allowed * BIG)[:, None]
     C = d2.shape[0]
     K = min(C, TIES)
@@ -240,7 +240,7 @@ def _repair(G, valid, sup, allowed, tab=None):
     return m_best, U.reshape(n, K, 3)[ar, best], own[ar, best], tab
 
 
-def _solve_block(G, valid, tab, sup, allowed=None, tab_slack=None):
+def solve_block(G, valid, tab, sup, allowed=None, tab_slack=None):
     """(t, u) of one block given its support table; t >= 0, u = 0 where t = 0.
 
     tab_slack: the same block's table built with slack=SLACK, when the caller re-solves
@@ -290,7 +290,7 @@ def maxmin_exact(G, valid=None):
     u = np.zeros((N, 3))
     if m == 0:
         return t, u
-    sup = _supports(m)
+    sup = supports_of(m)
     # thresholds are absolute: solve at unit scale (largest valid row of length 1)
     norms = np.linalg.norm(G, axis=2)
     if valid is not None:
@@ -302,7 +302,7 @@ def maxmin_exact(G, valid=None):
         b = min(N, a + CHUNK)
         Gb = G[a:b] if unit else G[a:b] / scale[a:b, None, None]
         vb = None if valid is None else np.ascontiguousarray(valid[a:b])
-        t[a:b], u[a:b] = _solve_block(Gb, vb, _table(Gb, vb, sup), sup)
+        t[a:b], u[a:b] = solve_block(Gb, vb, support_table(Gb, vb, sup), sup)
     return (t if unit else t * scale), u
 
 

@@ -28,7 +28,7 @@ import itertools
 import numpy as np
 
 from compiler.synthesis.controls import ENABLING, ZERO_ROW
-from compiler.synthesis.maxmin import _solve_block, _supports, _table
+from compiler.synthesis.maxmin import solve_block, support_table, supports_of
 from compiler.synthesis.tolerances import CERT, DEGEN_AREA, FOOT_IN, SLACK
 
 
@@ -120,9 +120,9 @@ def _conflicts(G, valid):
 def relax_batch(G, valid, nonrec, tol):
     """Fewest dropped disabling rows, then fewest non-recoverable, then largest t (exact)."""
     n, m, _ = G.shape
-    sup = _supports(m)
-    tab = _table(G, valid, sup)
-    tab_slack = _table(G, valid, sup, slack=SLACK)
+    sup = supports_of(m)
+    tab = support_table(G, valid, sup)
+    tab_slack = support_table(G, valid, sup, slack=SLACK)
     masks, conf = _conflicts(G, valid)
     best_t = np.zeros(n)
     best_u = np.zeros((n, 3))
@@ -153,7 +153,7 @@ def relax_batch(G, valid, nonrec, tol):
             vD[:, D] = False
             t = np.zeros(len(idx))
             u = np.zeros((len(idx), 3))
-            t[ti], u[ti] = _solve_block(Gs[ti], vD, tuple(None if a is None else a[:, ti]
+            t[ti], u[ti] = solve_block(Gs[ti], vD, tuple(None if a is None else a[:, ti]
                                                           for a in tabs), sup, allowed,
                                         tuple(None if a is None else a[:, ti]
                                               for a in tabs_slack))
