@@ -19,7 +19,7 @@ inserts the dual peg at 10-1000 cm/s from 20, 30 and 45 deg with seeded position
      >= 95 % success.
 Results: docs/results/compare_cpu1.json, compare_slow.json, scale_search.json,
 docs/img/success_vs_speed.png (both scales) and docs/results/comparison.md (the tables
-pasted into the README and docs/experiments.md). Takes about an hour on 2 cores.
+pasted into the README and docs/experiments.md). Takes about an hour on 2 idle cores (about 2,200 trials).
 """
 from __future__ import annotations
 
@@ -32,12 +32,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results"
 IMG = ROOT / "docs" / "img"
-SPEEDS = "10cm/s,20cm/s,37cm/s,64cm/s,100cm/s,150cm/s,300cm/s,600cm/s,1000cm/s"
+SPEEDS = "10cm/s,37cm/s,75cm/s,150cm/s,300cm/s,1000cm/s"
 ANGLES = "20deg,30deg,45deg"
 CONTROLLERS = "table,online-exact,online-daqp,online,compliance"
-SEARCH_SPEEDS = "37cm/s,64cm/s,75cm/s,100cm/s,150cm/s"
-SEARCH_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
-DELAYS_MS = (2, 4, 6, 8, 10, 15, 20)        # robot interface delays for the tolerance ladder
+SEARCH_SPEEDS = "37cm/s,75cm/s,150cm/s"
+SEARCH_SCALES = (0.5, 1.0, 2.0, 4.0)
+DELAYS_MS = (4, 8, 12, 20)        # robot interface delays for the tolerance ladder
 TOLERANCE_SPEEDS = "37cm/s,150cm/s"
 PAPER_MAX_CM_S = 75.0
 
