@@ -6,7 +6,8 @@ transition) -> a unit command u = W qdot from a *command source* -> scaled to th
 commanded speed ||(x', y', l alpha')||, or to the approach-speed cap when lower -> the robot.
 
 NetController is that rule. It does not know where commands come from:
-  TableSource   interpolates the compiled tables (numpy only: runtime/tableset.py);
+  TableSource   interpolates the compiled tables (numpy only: runtime/tableset.py; a
+                decision in Python floats, ~2 us: benchmarks/bench_decision.py);
   OnlineSource  solves the max-min problem at q now (runtime/online.py: exact, DAQP or
                 cvxpy + Clarabel), as the paper did.
 So a comparison between them shows what is due to the tables and nothing else.
@@ -52,6 +53,7 @@ Defined behaviour off the map, each counted in `events`:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import inf, sqrt
 
 import numpy as np
 
@@ -72,12 +74,29 @@ class Observation:
     wrench: tuple = (0.0, 0.0, 0.0)  # wrist wrench on the part (N, N, N mm)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Decision:
     qdot: tuple               # robot velocity command (mm/s, mm/s, rad/s)
     transition: str | None    # the net transition the command is for (None off the net)
     mode: str                 # interp | nearest | solver | seat | goal | backoff | hold |
     #                           regain | subset | comply
+
+
+_new = object.__new__
+_set_qdot, _set_transition, _set_mode = (Decision.qdot.__set__, Decision.transition.__set__,
+                                         Decision.mode.__set__)
+_NOTHING = frozenset()
+
+
+def _decision(qdot: tuple, transition, mode: str) -> Decision:
+    """Decision(qdot, transition, mode) without the frozen dataclass's __init__ (~1 us: it
+    goes through object.__setattr__ per field; the slots' own setters take ~0.2 us): the
+    same object, the same fields."""
+    d = _new(Decision)
+    _set_qdot(d, qdot)
+    _set_transition(d, transition)
+    _set_mode(d, mode)
+    return d
 
 
 @dataclass(frozen=True)
@@ -109,15 +128,24 @@ class Plan:
 
 
 class TableSource:
-    """Commands interpolated from the compiled tables (numpy only)."""
+    """Commands interpolated from the compiled tables (numpy only).
+
+    A source answers command(marking, transition, q) -> Command | None and
+    cap(marking, transition, q, u) -> mm/s. This one also gives, per marking, its *field*:
+    an object answering both in Python floats -- command_at(x, y, a, px, py, pa) -> (ux,
+    uy, ua, vmax, mode, clamped, vmax at p) | None, the cap at a second configuration p
+    (the predicted one) answered with the command, and cap_at(x, y, a, ux, uy, ua) -> mm/s
+    -- the marking's Table (compiler/tables/interp.py). NetController uses a source's
+    fields when it has them."""
 
     name = "table"
 
     def __init__(self, tables):
         self.tables = tables
+        self._table = {m: e.table for m, e in tables.entries.items()}
 
     def covers(self, marking) -> bool:
-        return marking in self.tables.entries
+        return marking in self._table
 
     def command(self, marking, transition, q) -> Command | None:
         look = self.tables.entries[marking].table.lookup(q)
@@ -130,6 +158,32 @@ class TableSource:
         look = self.tables.entries[marking].table.lookup(q)
         return float("inf") if look.mode == "none" else look.vmax
 
+    def field(self, marking, transition):
+        """The field of (marking, transition): command() and cap() in Python floats."""
+        return self._table[marking]
+
+
+class _SourceField:
+    """The field of (marking, transition) for a source without fields (the online one):
+    its command() and cap() with the floats packed and unpacked."""
+
+    __slots__ = ("source", "marking", "transition")
+
+    def __init__(self, source, marking, transition):
+        self.source, self.marking, self.transition = source, marking, transition
+
+    def command_at(self, x, y, a, px=None, py=None, pa=None):
+        cmd = self.source.command(self.marking, self.transition, (x, y, a))
+        if cmd is None:
+            return None
+        u = cmd.u
+        ux, uy, ua = float(u[0]), float(u[1]), float(u[2])
+        vp = inf if px is None else self.cap_at(px, py, pa, ux, uy, ua)
+        return ux, uy, ua, float(cmd.vmax), cmd.mode, cmd.clamped, vp
+
+    def cap_at(self, x, y, a, ux, uy, ua):
+        return float(self.source.cap(self.marking, self.transition, (x, y, a), (ux, uy, ua)))
+
 
 class _Stopping:
     """The goal rule shared by every controller: stop at the goal pose, seat into it."""
@@ -140,16 +194,22 @@ class _Stopping:
         self.goal = frozenset(goal)
         self.goal_pose = tuple(goal_pose)
         self.goal_tolerance = goal_tolerance
+        self._goal = tuple(float(v) for v in goal_pose)
+        self._tol = None if goal_tolerance is None else tuple(float(v) for v in goal_tolerance)
         self.events: dict = {}
         self._seating = False
-        self._last = np.zeros(3)              # last command sent (mm/s, mm/s, rad/s)
+        self._last = (0.0, 0.0, 0.0)          # last command sent (mm/s, mm/s, rad/s)
 
     def _count(self, what):
         self.events[what] = self.events.get(what, 0) + 1
 
     def _send(self, qdot, transition, mode) -> Decision:
-        self._last = np.asarray(qdot, float)
-        return Decision(tuple(float(v) for v in qdot), transition, mode)
+        return self._put((float(qdot[0]), float(qdot[1]), float(qdot[2])), transition, mode)
+
+    def _put(self, qdot: tuple, transition, mode) -> Decision:
+        """_send for a tuple of three Python floats."""
+        self._last = qdot
+        return _decision(qdot, transition, mode)
 
     def _at_goal(self, marking, q) -> Decision | None:
         """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
@@ -158,20 +218,25 @@ class _Stopping:
         if not (self.goal <= marking or (self._seating and not marking)):
             self._seating = False
             return None
-        q = np.asarray(q, float)
-        goal = np.asarray(self.goal_pose, float)
-        if self.goal_tolerance is None or np.all(np.abs(goal - q) <= self.goal_tolerance):
+        x, y, a = float(q[0]), float(q[1]), float(q[2])
+        gx, gy, ga = self._goal
+        tol = self._tol
+        if tol is None or (abs(gx - x) <= tol[0] and abs(gy - y) <= tol[1]
+                           and abs(ga - a) <= tol[2]):
             self._count("goal")
-            return self._send(np.zeros(3), None, "goal")
+            return self._put((0.0, 0.0, 0.0), None, "goal")
         # aim at the nearest pose well inside the tolerance box, not at its centre: a
         # window (the single peg's depth) is a window
-        half = 0.5 * np.asarray(self.goal_tolerance, float)
-        err = np.clip(q, goal - half, goal + half) - q
+        hx, hy, ha = 0.5 * tol[0], 0.5 * tol[1], 0.5 * tol[2]
+        ex = min(max(x, gx - hx), gx + hx) - x
+        ey = min(max(y, gy - hy), gy + hy) - y
+        ea = min(max(a, ga - ha), ga + ha) - a
         self._count("seat")
         self._seating = True
-        dist = float(np.linalg.norm(err * np.array([1.0, 1.0, self.lever])))   # mm, in u
+        el = ea * self.lever
+        dist = sqrt(ex * ex + ey * ey + el * el)                   # mm, in u
         speed = min(self.speed, dist / SEAT_TIME)
-        return self._send(err / dist * speed, None, "seat")
+        return self._put((ex / dist * speed, ey / dist * speed, ea / dist * speed), None, "seat")
 
 
 class NetController(_Stopping):
@@ -186,13 +251,19 @@ class NetController(_Stopping):
         self.regain = regain              # s of keeping the last command after losing contact
         self.lead = float(lead)           # s: the loop's delay, see the module docstring
         self._backoff_until = -1.0
-        self._reverse = np.zeros(3)
+        self._reverse = (0.0, 0.0, 0.0)
         self._backing = False
         self._lost_since = None
-        self._kept = np.zeros(3)
+        self._kept = (0.0, 0.0, 0.0)
         self._touched = False             # any contact seen yet (no contact before it is the
         #                                   approach, after it a loss)
         self._last_contact = None         # the last marking with contact that had a command
+        self._policy, self._targets = plan.policy, plan.targets
+        self._subs: dict = {}             # stand_in() per marking seen (a pure function)
+        self._covers = source.covers
+        self._field_of = getattr(source, "field", None) or (
+            lambda marking, transition: _SourceField(source, marking, transition))
+        self._routes: dict = {}           # marking -> _route(marking, its transition)
 
     def expected(self, marking):
         """The marking the controller is steering toward from `marking` (None off-plan)."""
@@ -200,78 +271,111 @@ class NetController(_Stopping):
         return None if tname is None else self.plan.targets.get(tname)
 
     def decide(self, obs: Observation) -> Decision:
-        marking, q = obs.marking, np.asarray(obs.q, float)
-        done = self._at_goal(marking, q)
-        if done is not None:
-            return done
-        self._touched = self._touched or bool(marking)
+        # the rule of the module docstring, in Python floats: a numpy call on a 3-vector
+        # costs ~1 us, the whole table decision ~2 us (tests/test_fast_decision.py holds it
+        # to the numpy formulation it replaced)
+        marking, q = obs.marking, obs.q
+        if self.goal <= marking or (self._seating and not marking):
+            return self._at_goal(marking, q)
+        self._seating = False
+        policy = self._policy
         mode = None
-        if marking and marking not in self.plan.policy:
-            sub = stand_in(marking, self.plan.cost_to_go)
-            if sub is not None:
-                self._count("subset_state")
-                marking, mode = sub, "subset"
-        if not marking and self._touched and self._last_contact is not None:
+        if marking:
+            self._touched = True
+            if marking not in policy:
+                sub = self._subs.get(marking, False)
+                if sub is False:
+                    sub = self._subs[marking] = stand_in(marking, self.plan.cost_to_go)
+                if sub is not None:
+                    self._count("subset_state")
+                    marking, mode = sub, "subset"
+        elif self._touched and self._last_contact is not None:
             self._count("lost_contact")
             marking, mode = self._last_contact, "regain"
-        tname = self.plan.policy.get(marking)
-        if tname is None or not self.source.covers(marking):
-            return self._regain(obs.t) if not marking else self._back_off(obs.t, "unknown_state")
+        route = self._routes.get(marking)
+        if route is None:
+            tname = policy.get(marking)
+            if tname is None or not self._covers(marking):
+                return self._regain(obs.t) if not marking else self._back_off(obs.t, "unknown_state")
+            route = self._routes[marking] = self._route(marking, tname)
+        tname, field, contact = route
         if marking and mode != "regain":
-            self._last_contact = marking
-            target = self.plan.targets.get(tname, frozenset())
-            if target < marking and target in self.plan.policy:
-                self._last_contact = target          # a planned loss: stand in its target
-        cmd = self.source.command(marking, tname, q)
-        if self.lead > 0.0 and cmd is not None:
+            self._last_contact = contact
+        x, y, a = float(q[0]), float(q[1]), float(q[2])
+        lead = self.lead
+        if lead > 0.0:
             # the delay: the command in force carries the part on for `lead` s before this
-            # one acts; cap the speed for where that leaves it too
-            vmax = self.source.cap(marking, tname, q + self._last * self.lead, cmd.u)
-            if vmax < cmd.vmax:
-                cmd = Command(cmd.u, vmax, cmd.mode, cmd.clamped)
-        if cmd is not None and cmd.clamped:
+            # one acts; cap the speed for where that leaves it too (the field answers the
+            # cap there with the command: vpred)
+            lx, ly, la = self._last
+            cmd = field.command_at(x, y, a, x + lx * lead, y + ly * lead, a + la * lead)
+        else:
+            cmd = field.command_at(x, y, a)
+        if cmd is None:
+            return self._back_off(obs.t, "no_command")
+        ux, uy, ua, vmax, cmode, clamped, vpred = cmd
+        if vpred < vmax:
+            vmax = vpred
+        events = self.events
+        if clamped:
             if not marking and self._touched:
                 return self._regain(obs.t)
-            self._count("outside_grid")
-        if cmd is None or not np.any(cmd.u):
+            events["outside_grid"] = events.get("outside_grid", 0) + 1
+        if not (ux or uy or ua):
             return self._back_off(obs.t, "no_command")
-        if cmd.mode == "nearest":
-            self._count("nearest_node")
-        return self._send(self._scale(cmd.u, cmd.vmax), tname, mode or cmd.mode)
-
-    def _scale(self, u, vmax=np.inf) -> np.ndarray:
-        """u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap when
-        that is lower (counted as `slowed`)."""
+        if cmode == "nearest":
+            events["nearest_node"] = events.get("nearest_node", 0) + 1
+        # u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap when
+        # that is lower (counted as `slowed`)
         speed = self.speed
         if vmax < speed:
             speed = vmax
-            self._count("slowed")
-        return np.array([u[0], u[1], u[2] / self.lever]) * speed
+            events["slowed"] = events.get("slowed", 0) + 1
+        mode = mode or cmode                     # subset | regain | the source's
+        if mode != "regain":                     # _put's bookkeeping, inline
+            self._lost_since = None
+        self._backing = False
+        qdot = (ux * speed, uy * speed, ua / self.lever * speed)
+        self._last = qdot
+        d = _new(Decision)                       # _decision(qdot, tname, mode), inline
+        _set_qdot(d, qdot)
+        _set_transition(d, tname)
+        _set_mode(d, mode)
+        return d
+
+    def _route(self, marking, tname) -> tuple:
+        """What decide needs of a policy marking the source covers, fixed by the plan:
+        (its transition, its field, the last contact state it leaves: itself, or the
+        target of its planned loss)."""
+        target = self._targets.get(tname, _NOTHING)
+        contact = target if target < marking and target in self._policy else marking
+        return tname, self._field_of(marking, tname), contact
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")
         if self._lost_since is None:
-            self._lost_since, self._kept = t, self._last.copy()
+            self._lost_since, self._kept = t, self._last
         if t - self._lost_since <= self.regain:
-            return self._send(self._kept, None, "regain")
-        return self._send(np.zeros(3), None, "hold")
+            return self._put(self._kept, None, "regain")
+        return self._put((0.0, 0.0, 0.0), None, "hold")
 
     def _back_off(self, t, why) -> Decision:
         self._count(why)
         if not self._backing:        # a new episode: reverse the last move, once
             self._backing = True
-            self._reverse = -self._last
+            lx, ly, la = self._last
+            self._reverse = (-lx, -ly, -la)
             self._backoff_until = t + self.backoff
         if t <= self._backoff_until:
-            return self._send(self._reverse, None, "backoff")
-        return self._send(np.zeros(3), None, "hold")
+            return self._put(self._reverse, None, "backoff")
+        return self._put((0.0, 0.0, 0.0), None, "hold")
 
-    def _send(self, qdot, transition, mode) -> Decision:
+    def _put(self, qdot, transition, mode) -> Decision:
         if mode not in ("regain", "hold"):
             self._lost_since = None
         if mode not in ("backoff", "hold"):
             self._backing = False
-        return super()._send(qdot, transition, mode)
+        return super()._put(qdot, transition, mode)
 
 
 def table_controller(tables, speed: float, **kw) -> NetController:

@@ -48,12 +48,14 @@ def grid_for(samples: np.ndarray, region, shape, uncertainty) -> GridSpec:
 
 
 def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
-                  recoverable=frozenset(), pairs=None, x_range=None) -> dict:
+                  recoverable=frozenset(), pairs=None, x_range=None, distinct=True) -> dict:
     """The nodes of grid x-slices x_range = (i0, i1) (default all): arrays u (n, ny, na, 3),
     t, feasible, dropped, vmax, and the rows used. A block is the compiler's work unit;
     blocks of one table are put together by `assemble`.
 
     pairs: the contact pairs the approach-speed cap checks (compiler/synthesis/approach.py).
+    distinct: solve each distinct projected configuration once (False: every node; the
+    same arrays, slower -- the reference for tests and benchmarks).
     """
     i0, i1 = x_range if x_range is not None else (0, grid.shape[0])
     ax, ay, aa = grid.axes()
@@ -67,7 +69,7 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
     # single contact's table: one axis collapses; dual peg 32^3: 950k nodes, 227k distinct
     # q): solve each distinct q once. Every step is row-wise, so the arrays are the same
     # bit for bit (tools/same_tables.py)
-    Qu, back = _distinct_rows(Q)
+    Qu, back = _distinct_rows(Q) if distinct else (Q, np.arange(len(Q)))
     res = synthesize_batch(model, control, Qu, lever, recoverable=recoverable)
     task = model.task
     vmax = np.minimum(speed_cap(model, control.marking, Qu, res.qdot, task.touch_speed,
