@@ -216,52 +216,74 @@ def wilson(successes: float, n: int, z: float = 1.96) -> tuple:
     return max(0.0, c - h), min(1.0, c + h)
 
 
+STYLES = {                  # one look per controller, whatever subset a report holds
+    "table": ("#1f77b4", "o", "-", 7),
+    "online-exact": ("#d62728", "s", "--", 6),
+    "online-daqp": ("#2ca02c", "^", ":", 6),
+    "online": ("#9467bd", "D", "-.", 5),
+    "compliance": ("#ff7f0e", "v", (0, (5, 1.5, 1, 1.5)), 6),
+}
+OTHER_STYLES = [("#8c564b", "P", "-", 6), ("#17becf", "X", "--", 6), ("#7f7f7f", "*", ":", 7)]
+
+
 def success_vs_speed(report, path, unit="cm/s") -> None:
     """Success rate against speed, one line per controller (a `deca compare` report), with
-    Wilson 95 % intervals from each point's trial count and the 90 % line labelled."""
+    Wilson 95 % intervals from each point's trial count and the 90 % line labelled; below
+    it, the median insertion time of the successful trials. Speeds on a log axis."""
     from compiler.task.units import LENGTH_MM
     plt = _plt()
     per = LENGTH_MM[unit.split("/")[0]]
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig, (ax, axt) = plt.subplots(2, 1, figsize=(7.5, 6.2), sharex=True,
+                                  gridspec_kw={"height_ratios": [2.2, 1]})
     by_ctl = {}
     for r in report["results"]:
         n = int(r.get("trials", 0))
         by_ctl.setdefault(r["controller"], []).append(
-            (r["speed_mm_s"] / per, r["success_rate"], wilson(round(r["success_rate"] * n), n)))
-    styles = [("o", "-", 7), ("s", "--", 6), ("^", ":", 6), ("D", "-.", 5)]
-    colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
+            (r["speed_mm_s"] / per, r["success_rate"], wilson(round(r["success_rate"] * n), n),
+             r.get("median_time_s")))
     ctls = list(by_ctl)
     speeds = sorted({x for pts in by_ctl.values() for x, *_ in pts})
-    gaps = np.diff(speeds) if len(speeds) > 1 else np.array([max(speeds[0], 1.0)])
-    shift = 0.06 * float(gaps.min())              # side by side, so intervals do not hide
+    others = iter(OTHER_STYLES)
     for k, ctl in enumerate(ctls):
+        c, marker, ls, size = STYLES.get(ctl) or next(others, OTHER_STYLES[-1])
         pts = sorted(by_ctl[ctl])
-        x = np.array([p[0] for p in pts]) + shift * (k - (len(ctls) - 1) / 2)
+        # side by side on the log axis, so the intervals do not hide each other
+        x = np.array([p[0] for p in pts]) * 1.035 ** (k - (len(ctls) - 1) / 2)
         y = np.array([p[1] for p in pts]) * 100
         lo = np.array([p[2][0] for p in pts]) * 100
         hi = np.array([p[2][1] for p in pts]) * 100
-        marker, ls, size = styles[k % len(styles)]
-        c = colours[k % len(colours)]
         ax.errorbar(x, y, yerr=[y - lo, hi - y], marker=marker, ls=ls, ms=size, color=c,
                     capsize=3, lw=1.2, elinewidth=0.9, label=ctl)
+        t = np.array([np.nan if p[3] is None else p[3] * 1e3 for p in pts])
+        axt.plot(x, t, marker=marker, ls=ls, ms=size - 1, color=c, lw=1.0)
     ax.axhline(90, color="#555555", lw=0.8, ls="--")
     ax.text(1.0, 90, "90 % success ", transform=ax.get_yaxis_transform(), ha="right",
             va="bottom", fontsize=7, color="#555555")
     if unit == "cm/s" and speeds[0] <= PAPER_LIMIT_CM_S <= speeds[-1] * 1.5:
-        ax.axvline(PAPER_LIMIT_CM_S, color="#c44", lw=0.7, ls=":")
-        ax.text(PAPER_LIMIT_CM_S, 0.55, " paper's limit (75 cm/s)", color="#c44", fontsize=7,
+        for a in (ax, axt):
+            a.axvline(PAPER_LIMIT_CM_S, color="#c44", lw=0.7, ls=":")
+        ax.text(PAPER_LIMIT_CM_S, 0.45, " paper's limit (75 cm/s)", color="#c44", fontsize=7,
                 rotation=90, va="center", ha="right", transform=ax.get_xaxis_transform())
-    ax.set_xlabel(f"commanded speed [{unit}]")
+    ax.set_xscale("log")
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(-2, 104)
-    ax.grid(alpha=0.3)
+    ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="lower left", title="controller (bars: Wilson 95 % interval)",
               title_fontsize=7)
+    axt.set_ylabel("median insertion\ntime [ms]", fontsize=8)
+    axt.set_xlabel(f"commanded speed [{unit}] (log scale)")
+    axt.grid(alpha=0.3, which="both")
+    axt.set_xticks(speeds)
+    axt.set_xticklabels([f"{v:g}" for v in speeds])
+    axt.minorticks_off()
     counts = sorted({r["trials"] for r in report["results"] if "trials" in r})
     n = ("?" if not counts else str(counts[0]) if len(counts) == 1
          else f"{counts[0]}-{counts[-1]}")
     bits = [f"{n} trials per point", f"seed {report.get('seed', '?')}",
             f"monitor {report.get('monitor', '?')}", f"cpu-scale {report.get('cpu_scale', '?')}"]
+    robot = report.get("robot")
+    if robot:
+        bits.append(f"robot interface {robot['latency_s'] * 1e3:g} ms")
     ax.set_title(f"{report.get('task', '')}: success against speed ({', '.join(bits)})",
                  fontsize=8)
     fig.tight_layout()
