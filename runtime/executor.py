@@ -7,7 +7,7 @@ commanded speed ||(x', y', l alpha')||, or to the approach-speed cap when lower 
 
 NetController is that rule. It does not know where commands come from:
   TableSource   interpolates the compiled tables (numpy only: runtime/tableset.py; a
-                decision in Python floats, ~2 us: benchmarks/bench_decision.py);
+                decision in Python floats, ~3 us: benchmarks/bench_decision.py);
   OnlineSource  solves the max-min problem at q now (runtime/online.py: exact, DAQP or
                 cvxpy + Clarabel), as the paper did.
 So a comparison between them shows what is due to the tables and nothing else.
@@ -272,7 +272,7 @@ class NetController(_Stopping):
 
     def decide(self, obs: Observation) -> Decision:
         # the rule of the module docstring, in Python floats: a numpy call on a 3-vector
-        # costs ~1 us, the whole table decision ~2 us (tests/test_fast_decision.py holds it
+        # costs ~1 us, the whole table decision ~3 us (tests/test_fast_decision.py holds it
         # to the numpy formulation it replaced)
         marking, q = obs.marking, obs.q
         if self.goal <= marking or (self._seating and not marking):

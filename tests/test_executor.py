@@ -30,6 +30,9 @@ def test_table_path_imports_neither_cvxpy_nor_networkx(table_path):
         c = TableController(ts, speed=100.0)
         d = c.decide(Observation(frozenset({{"b-5"}}), (20.0, 20.0, 0.1745), 0.0))
         assert d.mode in ("interp", "nearest"), d
+        c = TableController(ts, speed=100.0, lead=0.002)    # and the cap at the prediction
+        for k in range(3):
+            c.decide(Observation(frozenset({{"b-5"}}), (20.0 + k, 20.0, 0.1745), 0.001 * k))
         bad = [m for m in ("cvxpy", "clarabel", "networkx", "pymunk") if m in sys.modules]
         assert not bad, bad
     """)
