@@ -8,6 +8,11 @@ Everything that leaves this module is converted back: forces in N, moments in N 
 (_N = 1e-3 below is the conversion). A stiffness in N/m equals kg/s^2 in any length unit,
 so the wrist's 5 N/mm is 5000 in pymunk units.
 
+Why one module of ~500 lines: the space, the explicit wrist and the labelling of arbiters
+into contact pairs share per-substep state (the arbiters copied in the callback, the
+body's pose snapshot, the surface memo) that is touched ~1e5 times per simulated second;
+split across modules it would be passed around in the hottest loop of a run.
+
 Bodies.
   fixture    static body, the task's fixture polygons split into convex pieces (Poly() would
              otherwise take the convex hull and fill the holes);

@@ -15,6 +15,10 @@ degrees of freedom, two contacts one, three contacts none, so the search is:
 
 Every candidate q is then classified by its full active set; flush (edge-on-edge) states
 appear by themselves at the flush angles, as the pairs at both ends of the shared edge.
+
+Why one module of ~450 lines: the phases above (singles, doubles, triples, flush families,
+the initial and goal poses) share the candidate arrays and the classification; the
+free-space components that label the states live in freespace.py.
 """
 from __future__ import annotations
 
