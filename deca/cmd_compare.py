@@ -104,7 +104,7 @@ def run(args) -> int:
     robot = robot_args(args)
     fixed, given = latency_args(args)
     if args.plot:
-        check_output(args.plot, FIGURE, "--plot")       # before any work (deca/outputs.py)
+        check_output(args.plot, FIGURE, "--plot", make_parents=True)       # before any work (deca/outputs.py)
     tables, task = load(args.table)                # refuse a bad table before any work
     workers = args.workers or os.cpu_count() or 1
 

@@ -32,7 +32,7 @@ def add_arguments(p):
 
 def run(args) -> int:
     if args.graph:
-        check_output(args.graph, GRAPH, "--graph")      # before any work (deca/outputs.py)
+        check_output(args.graph, GRAPH, "--graph", make_parents=True)      # before any work (deca/outputs.py)
     if args.task.endswith((".h5", ".hdf5")):
         return _inspect_table(args)
     if args.against:

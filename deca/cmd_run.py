@@ -261,9 +261,9 @@ def run(args) -> int:
     check_positive(args.t_max, "--t-max")
     check_positive(args.noise, "--noise", allow_zero=True)
     if args.plot:
-        check_output(args.plot, FIGURE, "--plot")       # before any work (deca/outputs.py)
+        check_output(args.plot, FIGURE, "--plot", make_parents=True)       # before any work (deca/outputs.py)
     if args.gif:
-        check_output(args.gif, (".gif",), "--gif")
+        check_output(args.gif, (".gif",), "--gif", make_parents=True)
     dropout = probability_arg(args.dropout, "--dropout")
     misread = probability_arg(args.misread, "--misread")
     sensor_delay = time_arg(args.sensor_delay, "--sensor-delay")

@@ -31,7 +31,6 @@ def _listing(path: Path):
 
 @pytest.mark.parametrize("name, message", [
     ("x.txt", "use a .png, .svg or .pdf file name"),
-    ("missing/x.png", "folder"),
     ("", "is a directory"),
 ])
 def test_check_output_unit(tmp_path, name, message):
@@ -64,7 +63,6 @@ def table(dual_table_8):
 @pytest.mark.parametrize("flag, value, message", [
     ("--plot", "/proc/x.png", "--plot /proc/x.png: cannot write in /proc"),
     ("--plot", "DIR", "is a directory"),
-    ("--plot", "DIR/no/such/x.png", "does not exist"),
     ("--gif", "/proc/x.gif", "--gif /proc/x.gif: cannot write"),
     ("--gif", "DIR", "is a directory"),
 ])
