@@ -37,7 +37,7 @@ import numpy as np
 
 from compiler.synthesis.maxmin import maxmin_exact
 from compiler.synthesis.posture import best_direction
-from compiler.synthesis.relax import relax_one
+from compiler.synthesis.relax import relax_each
 from compiler.synthesis.tolerances import (BALL, EPS_DEGEN, EPS_OPT, EPS_THIN, EPS_ZERO,
                                            NEAR_ZERO, POST_FEAS, POST_ZERO, UNIT_RTOL)
 
@@ -290,12 +290,7 @@ class ExactOne:
         return t, u
 
     def relax(self, G, valid, nonrec, tol):
-        t, u = np.zeros(len(G)), np.zeros((len(G), 3))
-        dropped = np.zeros(G.shape[:2], bool)
-        for n in range(len(G)):
-            t[n], u[n], D = relax_one(self._one, G[n], valid[n], nonrec[n], tol)
-            dropped[n, list(D)] = True
-        return t, u, dropped
+        return relax_each(self._one, G, valid, nonrec, tol)
 
     @staticmethod
     def posture(c, G, valid, d):

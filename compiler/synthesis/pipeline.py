@@ -46,7 +46,7 @@ from compiler.synthesis.maxmin import maxmin_exact
 from compiler.synthesis.qp import Daqp
 from compiler.synthesis.posture import best_direction, posture_problem, posture_target
 from compiler.synthesis.reference import TIGHT, clarabel_maxmin, clarabel_posture
-from compiler.synthesis.relax import prepare, relax_batch, relax_one
+from compiler.synthesis.relax import prepare, relax_batch, relax_each
 from compiler.synthesis.results import BatchVelocity, VelocityResult
 from compiler.synthesis.tolerances import TOL
 
@@ -100,12 +100,7 @@ class Clarabel:
         return t, u
 
     def relax(self, G, valid, nonrec, tol):
-        t, u = np.zeros(len(G)), np.zeros((len(G), 3))
-        dropped = np.zeros(G.shape[:2], bool)
-        for n in range(len(G)):
-            t[n], u[n], D = relax_one(self._one, G[n], valid[n], nonrec[n], tol)
-            dropped[n, list(D)] = True
-        return t, u, dropped
+        return relax_each(self._one, G, valid, nonrec, tol)
 
     @staticmethod
     def posture(c, G, valid, d):

@@ -49,7 +49,7 @@ import math
 import numpy as np
 
 from compiler.synthesis.fast import maxmin_one_conflict
-from compiler.synthesis.relax import relax_one
+from compiler.synthesis.relax import relax_each
 
 INF = 1e30            # DAQP's "no upper bound"
 PRIMAL_TOL = 1e-10    # DAQP's primal feasibility tolerance (default 1e-6: too loose for the
@@ -155,12 +155,7 @@ class Daqp:
         return t, u
 
     def relax(self, G, valid, nonrec, tol):
-        t, u = np.zeros(len(G)), np.zeros((len(G), 3))
-        dropped = np.zeros(G.shape[:2], bool)
-        for n in range(len(G)):
-            t[n], u[n], D = relax_one(maxmin_daqp_conflict, G[n], valid[n], nonrec[n], tol)
-            dropped[n, list(D)] = True
-        return t, u, dropped
+        return relax_each(maxmin_daqp_conflict, G, valid, nonrec, tol)
 
     @staticmethod
     def posture(c, G, valid, d):

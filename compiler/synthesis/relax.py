@@ -172,6 +172,17 @@ def relax_batch(G, valid, nonrec, tol):
     return best_t, best_u, best_drop
 
 
+def relax_each(solve, G, valid, nonrec, tol):
+    """relax_one over a batch of instances (the single-instance backends' relax step):
+    (t (N,), u (N, 3), dropped (N, m) bool)."""
+    t, u = np.zeros(len(G)), np.zeros((len(G), 3))
+    dropped = np.zeros(G.shape[:2], bool)
+    for n in range(len(G)):
+        t[n], u[n], D = relax_one(solve, G[n], valid[n], nonrec[n], tol)
+        dropped[n, list(D)] = True
+    return t, u, dropped
+
+
 def relax_one(solve, G, valid, nonrec, tol):
     """The same rule for one instance, every sub-problem solved by `solve`.
 
