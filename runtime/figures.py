@@ -205,17 +205,6 @@ def animation(result, task, path, fps=25, order=None) -> None:
     plt.close(fig)
 
 
-def wilson(successes: float, n: int, z: float = 1.96) -> tuple:
-    """Wilson score interval (95 % for z = 1.96) of a success rate: (lo, hi) in [0, 1]."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = successes / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, c - h), min(1.0, c + h)
-
-
 STYLES = {                  # one look per controller, whatever subset a report holds
     "table": ("#1f77b4", "o", "-", 7),
     "online-exact": ("#d62728", "s", "--", 6),
@@ -231,6 +220,8 @@ def success_vs_speed(report, path, unit="cm/s") -> None:
     Wilson 95 % intervals from each point's trial count and the 90 % line labelled; below
     it, the median insertion time of the successful trials. Speeds on a log axis."""
     from compiler.task.units import LENGTH_MM
+
+    from .sweep import wilson        # the interval the report's numbers carry
     plt = _plt()
     per = LENGTH_MM[unit.split("/")[0]]
     fig, (ax, axt) = plt.subplots(2, 1, figsize=(7.5, 6.2), sharex=True,
@@ -239,7 +230,8 @@ def success_vs_speed(report, path, unit="cm/s") -> None:
     for r in report["results"]:
         n = int(r.get("trials", 0))
         by_ctl.setdefault(r["controller"], []).append(
-            (r["speed_mm_s"] / per, r["success_rate"], wilson(round(r["success_rate"] * n), n),
+            (r["speed_mm_s"] / per, r["success_rate"],
+             r.get("wilson95") or wilson(round(r["success_rate"] * n), n),
              r.get("median_time_s")))
     ctls = list(by_ctl)
     speeds = sorted({x for pts in by_ctl.values() for x, *_ in pts})
@@ -252,7 +244,8 @@ def success_vs_speed(report, path, unit="cm/s") -> None:
         y = np.array([p[1] for p in pts]) * 100
         lo = np.array([p[2][0] for p in pts]) * 100
         hi = np.array([p[2][1] for p in pts]) * 100
-        ax.errorbar(x, y, yerr=[y - lo, hi - y], marker=marker, ls=ls, ms=size, color=c,
+        yerr = np.clip([y - lo, hi - y], 0.0, None)   # rounding: the interval holds y
+        ax.errorbar(x, y, yerr=yerr, marker=marker, ls=ls, ms=size, color=c,
                     capsize=3, lw=1.2, elinewidth=0.9, label=ctl)
         t = np.array([np.nan if p[3] is None else p[3] * 1e3 for p in pts])
         axt.plot(x, t, marker=marker, ls=ls, ms=size - 1, color=c, lw=1.0)

@@ -133,7 +133,8 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple:
     d = 1 + z * z / n
     c = (p + z * z / (2 * n)) / d
     h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (float(max(0.0, c - h)), float(min(1.0, c + h)))
+    # the interval holds p itself (at k = n, c + h is 1 only to rounding)
+    return (float(min(p, max(0.0, c - h))), float(max(p, min(1.0, c + h))))
 
 
 def _median(values):

@@ -14,10 +14,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_wilson_interval():
-    lo, hi = figures.wilson(9, 10)
+    from runtime.sweep import wilson
+    lo, hi = wilson(9, 10)
     assert lo == pytest.approx(0.5958, abs=1e-3) and hi == pytest.approx(0.9821, abs=1e-3)
-    assert figures.wilson(0, 10)[0] == 0.0 and figures.wilson(10, 10)[1] == 1.0
-    assert figures.wilson(0, 0) == (0.0, 1.0)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+    assert wilson(0, 0) == (0.0, 1.0)
+    for n in range(1, 40):                      # the interval always holds the rate
+        for k in range(n + 1):
+            lo, hi = wilson(k, n)
+            assert lo <= k / n <= hi
 
 
 def _result(task):

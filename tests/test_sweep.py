@@ -119,3 +119,13 @@ def test_success_vs_speed_figure(tmp_path):
     path = tmp_path / "s.png"
     success_vs_speed({"results": s["results"], "task": "t", "trials": 1}, path)
     assert path.stat().st_size > 10_000
+
+
+def test_success_figure_with_every_count(tmp_path):
+    """Every k of n from 0 to n draws (the interval may end a rounding error inside the
+    rate: 6/6 gave hi = 0.99999999, a negative error bar, and a ValueError)."""
+    from runtime.figures import success_vs_speed
+    trials = [_trial("table", 100.0 * (k + 1), j < k) for k in range(7) for j in range(6)]
+    s = summarise(trials)
+    success_vs_speed({"results": s["results"], "task": "t", "trials": 6}, tmp_path / "f.png")
+    assert (tmp_path / "f.png").stat().st_size > 10_000
