@@ -123,9 +123,17 @@ def test_one_spelling_of_states(dual_table_8):
     assert code == 0 and "{a-10, 2-e}" in stdout and "(a-10) (2-e)" not in stdout
 
 
-@pytest.mark.parametrize("graph", ["/proc/net.png", "DIR", "DIR/none/net.png", "DIR/net.txt"])
+@pytest.mark.parametrize("graph", ["/proc/net.png", "DIR", "DIR/net.txt"])
 def test_graph_refused_before_work(tmp_path, graph):
     code, stdout, err = _run(["inspect", str(TASKS / "dual_peg.yaml"), "--graph",
                               graph.replace("DIR", str(tmp_path))])
     assert code == 2 and stdout == "" and err.count("\n") == 1
     assert err.startswith("deca inspect: error: --graph") and list(tmp_path.iterdir()) == []
+
+
+def test_graph_into_a_new_folder(tmp_path):
+    """A missing folder under a writable place is created, as deca compile -o does."""
+    out = tmp_path / "new" / "net.png"
+    code, _, err = _run(["inspect", str(TASKS / "dual_peg.yaml"), "--graph", str(out)])
+    assert code == 0, err
+    assert out.stat().st_size > 10_000
