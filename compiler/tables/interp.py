@@ -199,6 +199,10 @@ def _scalar_queries(table: Table):
             best = base + o7
         return best
 
+    # command_at and cap_at repeat the per-axis cell location on purpose: a Python call
+    # (or a loop over the three axes) costs about as much as one axis's arithmetic, and
+    # the whole decision's budget is ~3 us; tests/test_fast_decision.py checks both
+    # against lookup() inside, on nodes, on faces and outside the grid.
     def command_at(x, y, a, px=None, py=None, pa=None):
         # per axis: f in steps from the first node; inside [0, top) its cell is floor(f)
         # = f - f % 1.0 and the fraction f % 1.0, exactly lookup()'s int(f) and f - int(f)
