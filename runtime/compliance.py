@@ -56,7 +56,6 @@ class ComplianceController(_Stopping):
         self._init_stopping(speed, tables.lever, tables.goal, tables.goal_pose,
                             tables.goal_tolerance)
         self.gain = accommodation_gain(speed, task.damage_force, stiffness, loop_delay)
-        self.lead = 0.0
         self._w = np.array([1.0, 1.0, self.lever])
         self._A = np.array([self.gain, self.gain, self.gain / self.lever ** 2])
         start, goal = np.asarray(task.initial_pose, float), np.asarray(task.goal_pose, float)
