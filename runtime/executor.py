@@ -221,20 +221,29 @@ class _Stopping:
         x, y, a = float(q[0]), float(q[1]), float(q[2])
         gx, gy, ga = self._goal
         tol = self._tol
-        if tol is None or (abs(gx - x) <= tol[0] and abs(gy - y) <= tol[1]
-                           and abs(ga - a) <= tol[2]):
+        inside = tol is None or (abs(gx - x) <= tol[0] and abs(gy - y) <= tol[1]
+                                 and abs(ga - a) <= tol[2])
+        if inside and self.goal <= marking:
             self._count("goal")
             return self._put((0.0, 0.0, 0.0), None, "goal")
-        # aim at the nearest pose well inside the tolerance box, not at its centre: a
-        # window (the single peg's depth) is a window
-        hx, hy, ha = 0.5 * tol[0], 0.5 * tol[1], 0.5 * tol[2]
-        ex = min(max(x, gx - hx), gx + hx) - x
-        ey = min(max(y, gy - hy), gy + hy) - y
-        ea = min(max(a, ga - ha), ga + ha) - a
+        if inside:
+            # in the box with a goal contact lost on the way (the single peg leaves the
+            # wall inside its clearance): the goal pose has the goal's contacts made, so
+            # move toward it until they are made again
+            ex, ey, ea = gx - x, gy - y, ga - a
+        else:
+            # aim at the nearest pose well inside the tolerance box, not at its centre: a
+            # window (the single peg's depth) is a window
+            hx, hy, ha = 0.5 * tol[0], 0.5 * tol[1], 0.5 * tol[2]
+            ex = min(max(x, gx - hx), gx + hx) - x
+            ey = min(max(y, gy - hy), gy + hy) - y
+            ea = min(max(a, ga - ha), ga + ha) - a
         self._count("seat")
         self._seating = True
         el = ea * self.lever
         dist = sqrt(ex * ex + ey * ey + el * el)                   # mm, in u
+        if dist <= 1e-9:
+            return self._put((0.0, 0.0, 0.0), None, "seat")
         speed = min(self.speed, dist / SEAT_TIME)
         return self._put((ex / dist * speed, ey / dist * speed, ea / dist * speed), None, "seat")
 

@@ -220,8 +220,12 @@ class World:
         self._qdot_target = (0.0, 0.0, 0.0)
         self._rq = q0
         self._read_body()
-        self._last_seen: dict = {}         # label -> t of last arbiter
-        self._contacts = frozenset()
+        # a part put down in contact (a task that starts in contact) is sensed in it from
+        # the start: pymunk makes no arbiter before the first step, and none at all while
+        # the gap is exactly 0, so the contacts at q0 count as seen at t = 0 and hold for
+        # settings.hold unless a step confirms them (the command's preload does)
+        self._last_seen: dict = {lab: 0.0 for lab in self.truth(q0)}   # label -> t of last arbiter
+        self._contacts = frozenset(self._last_seen)
         self._forces: dict = {}
         self._wrench = self._wrist_wrench()
         self._wrench_mean = tuple(v * _N for v in self._wrench)
