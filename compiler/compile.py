@@ -104,7 +104,7 @@ def controlled_transitions(an: Analysis, plan: Plan, marking) -> list:
 
 
 BLOCK_NODES = 8192       # grid nodes per work unit (x-slices of one table)
-UNIT_FORMAT = 1          # bump when TableUnit or table_unit's result changes meaning
+UNIT_FORMAT = 2          # bump when TableUnit or table_unit's result changes meaning
 
 
 def _marking_key(m):
@@ -140,7 +140,7 @@ class TableUnit:
              recoverable, pairs) -> "TableUnit":
         return cls(task.text, str(task.path), tuple(sorted(marking)), str(transition),
                    tuple((t.name, tuple(sorted(t.source)), tuple(sorted(t.target)), t.pair,
-                          int(t.delta)) for t in outgoing),
+                          int(t.delta), tuple(sorted(t.pairs))) for t in outgoing),
                    tuple(map(float, grid.lo)), tuple(map(float, grid.hi)),
                    tuple(map(int, grid.shape)), tuple(map(int, x_range)),
                    tuple(sorted((tuple(sorted(m)) for m in recoverable), key=_marking_key)),
@@ -195,8 +195,8 @@ def _model(task_text: str, task_path: str):
 def table_unit(unit: TableUnit) -> TableBlock:
     """Compute one block of one table (runs in a worker process)."""
     task, model = _model(unit.task_text, unit.task_path)
-    transitions = [Transition(n, frozenset(s), frozenset(d), p, int(k))
-                   for n, s, d, p, k in unit.outgoing]
+    transitions = [Transition(n, frozenset(s), frozenset(d), p, int(k), frozenset(ps))
+                   for n, s, d, p, k, ps in unit.outgoing]
     net = PetriNet(sorted({p for t in transitions for p in t.source | t.target}), transitions)
     marking = frozenset(unit.marking)
     control = discrete_control(net, marking, net.by_name[unit.transition])
@@ -303,6 +303,7 @@ def write_result(path, result: CompileResult) -> int:
     net = {"places": list(an.net.places),
            "transitions": [{"name": t.name, "from": marking_list(t.source, order),
                             "to": marking_list(t.target, order), "pair": t.pair,
+                            "pairs": marking_list(t.pairs, order),
                             "delta": t.delta} for t in an.net.transitions if t.name in kept],
            "reachable": [marking_list(m, order) for m in an.graph.nodes],
            "initial": marking_list(an.initial, order),

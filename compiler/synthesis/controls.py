@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from compiler.model.petri import PetriNet, Transition
+from compiler.model.states import natural_key
 
 ENABLING = "enabling"
 DISABLING = "disabling"
@@ -58,11 +59,19 @@ class DiscreteControl:
     marking: frozenset   # current contact state gamma
     chosen: Transition   # the transition to fire next (b = 1)
     B: np.ndarray        # (T,) int8, one entry per transition of the net, in net order
-    rows: tuple          # (ControlRow, ...): rows[0] is the enabling row, then disabling
+    rows: tuple          # (ControlRow, ...): the enabling rows (rows[0] the chosen
+                         #   transition's `pair`; one per pair of a multi-pair event), then
+                         #   one disabling row per other place-enabled transition
+
+    @property
+    def n_enabling(self) -> int:
+        """The enabling rows: one per pair of the chosen transition, first in `rows`
+        (a multi-pair event gains or loses all of its pairs, each row must hold)."""
+        return len(self.chosen.pairs)
 
     @property
     def disabling(self) -> tuple:
-        return self.rows[1:]
+        return self.rows[self.n_enabling:]
 
     def row(self, transition: str) -> ControlRow:
         for r in self.rows:
@@ -80,9 +89,20 @@ def discrete_control(net: PetriNet, marking, chosen: Transition) -> DiscreteCont
         raise ValueError(f"{chosen.name} is not place-enabled in this marking "
                          f"(place-enabled: {names})")
     B = net.controls(marking, chosen)
-    rows = [ControlRow(chosen.name, chosen.pair, chosen.delta, ENABLING, chosen.target)]
-    rows += [ControlRow(t.name, t.pair, t.delta, DISABLING, t.target)
-             for t in enabled if t != chosen]
+    rows = [ControlRow(chosen.name, p, chosen.delta, ENABLING, chosen.target)
+            for p in (chosen.pair, *sorted(chosen.pairs - {chosen.pair}, key=natural_key))]
+    for t in enabled:
+        if t == chosen:
+            continue
+        # A multi-pair event: the pairs the chosen transition does not change itself. The
+        # row of one of them is sufficient to disable it (the event needs all its pairs);
+        # none left means the event is part of the chosen one (a flush edge's loss of one
+        # end while the chosen transition loses both), which the enabling rows make happen.
+        rest = t.pairs - chosen.pairs
+        if not rest:
+            continue
+        pair = t.pair if t.pair in rest else min(rest, key=natural_key)
+        rows.append(ControlRow(t.name, pair, t.delta, DISABLING, t.target))
     return DiscreteControl(marking, chosen, B, tuple(rows))
 
 

@@ -289,8 +289,8 @@ class ExactOne:
                 t[n], u[n] = maxmin_one(P)
         return t, u
 
-    def relax(self, G, valid, nonrec, tol):
-        return relax_each(self._one, G, valid, nonrec, tol)
+    def relax(self, G, valid, nonrec, tol, ne=1):
+        return relax_each(self._one, G, valid, nonrec, tol, ne)
 
     @staticmethod
     def posture(c, G, valid, d):

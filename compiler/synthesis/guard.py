@@ -30,7 +30,8 @@ def not_first(model, control, Q, lever, u, seg=None):
     along the commands u (N, 3) at Q (N, 3). seg: (dist (N, m), grad (N, m, 3)), the
     segment distances of every row's pair at Q when already computed (same values)."""
     rows = control.rows
-    gains = [k for k, r in enumerate(rows) if k > 0 and r.delta > 0]
+    ne = control.n_enabling
+    gains = [k for k, r in enumerate(rows) if k >= ne and r.delta > 0]
     out = np.zeros((len(Q), len(rows)), bool)
     if not gains:
         return out
@@ -38,10 +39,11 @@ def not_first(model, control, Q, lever, u, seg=None):
     if rows[0].delta < 0:        # a loss happens at once: no gain at a distance comes first
         tau0 = np.zeros(len(Q))
     else:
-        d0, g0 = (model.segment_gradients(Q, which=[model.index[rows[0].pair]])
-                  if seg is None else (seg[0][:, :1], seg[1][:, :1]))
-        rate0 = -np.einsum("ni,ni->n", g0[:, 0], qdot)
-        tau0 = np.where(rate0 > 0, d0[:, 0] / np.maximum(rate0, TINY), np.inf)
+        # the wanted event begins with the first of its pairs to close (a multi-pair gain)
+        d0, g0 = (model.segment_gradients(Q, which=[model.index[r.pair] for r in rows[:ne]])
+                  if seg is None else (seg[0][:, :ne], seg[1][:, :ne]))
+        rate0 = -np.einsum("nki,ni->nk", g0, qdot)
+        tau0 = np.where(rate0 > 0, d0 / np.maximum(rate0, TINY), np.inf).min(axis=1)
     if seg is None:
         dk, gk = model.segment_gradients(Q, which=[model.index[rows[k].pair] for k in gains])
     else:

@@ -29,9 +29,10 @@ def keeping_contacts(control: DiscreteControl) -> DiscreteControl:
 
 
 def kept_pairs(control: DiscreteControl) -> tuple:
-    """The pairs of the current marking that the chosen transition does not lose."""
-    lost = control.chosen.pair if control.chosen.delta < 0 else None
-    return tuple(sorted(p for p in control.marking if p != lost))
+    """The pairs of the current marking that the chosen transition does not lose (all the
+    pairs of a multi-pair loss are lost)."""
+    lost = control.chosen.pairs if control.chosen.delta < 0 else frozenset()
+    return tuple(sorted(p for p in control.marking if p not in lost))
 
 
 # The kept contacts' unit normals n_k (rows a_k W^-1 normalised, u-space) span the normal

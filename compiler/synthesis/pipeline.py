@@ -56,8 +56,9 @@ OBJECTIVES = ("posture", "maxmin")
 # --- backends --------------------------------------------------------------------------
 # A backend solves, for a batch G (N, m, 3) with valid (N, m):
 #   solve(G, valid) -> (t (N,), u (N, 3))            the max-min, t >= 0, u = 0 where t = 0;
-#   relax(G, valid, nonrec, tol) -> (t, u, dropped (N, m) bool)   relax.py's rule, for the
-#                                                    instances whose full problem is infeasible;
+#   relax(G, valid, nonrec, tol, ne) -> (t, u, dropped (N, m) bool)   relax.py's rule, for
+#                                                    the instances whose full problem is
+#                                                    infeasible (ne: enabling rows, kept);
 #   posture(c, G, valid, d) -> u (N, 3)              max c.u s.t. g_k.u >= d (valid k), |u| <= 1.
 class ExactBatch:
     """The exact solvers, vectorised over the batch (the compiled tables' backend)."""
@@ -69,8 +70,8 @@ class ExactBatch:
         return maxmin_exact(G, valid)
 
     @staticmethod
-    def relax(G, valid, nonrec, tol):
-        return relax_batch(G, valid, nonrec, tol)
+    def relax(G, valid, nonrec, tol, ne=1):
+        return relax_batch(G, valid, nonrec, tol, ne)
 
     @staticmethod
     def posture(c, G, valid, d):
@@ -99,8 +100,8 @@ class Clarabel:
                 t[n], u[n] = self._one(G[n][valid[n]])
         return t, u
 
-    def relax(self, G, valid, nonrec, tol):
-        return relax_each(self._one, G, valid, nonrec, tol)
+    def relax(self, G, valid, nonrec, tol, ne=1):
+        return relax_each(self._one, G, valid, nonrec, tol, ne)
 
     @staticmethod
     def posture(c, G, valid, d):
@@ -147,7 +148,7 @@ def solve_relaxed(bk, control, G, recoverable, tol):
     bad = (t <= tol) & ~dead
     if bad.any():
         idx = np.flatnonzero(bad)
-        tr, ur, dr = bk.relax(G[idx], valid[idx], nonrec[idx], tol)
+        tr, ur, dr = bk.relax(G[idx], valid[idx], nonrec[idx], tol, control.n_enabling)
         t[idx], u[idx] = tr, ur
         dropped[idx] |= dr
     t[dead], u[dead] = 0.0, 0.0

@@ -154,8 +154,8 @@ class Daqp:
                 t[n], u[n] = maxmin_daqp(G[n][valid[n]])
         return t, u
 
-    def relax(self, G, valid, nonrec, tol):
-        return relax_each(maxmin_daqp_conflict, G, valid, nonrec, tol)
+    def relax(self, G, valid, nonrec, tol, ne=1):
+        return relax_each(maxmin_daqp_conflict, G, valid, nonrec, tol, ne)
 
     @staticmethod
     def posture(c, G, valid, d):

@@ -1,7 +1,7 @@
 """Relaxation: which disabling rows to give up when no command satisfies them all.
 
 The paper drops inequality (35) in §4.2 and t11 in §5.1 by hand. Here, when the full set
-is infeasible (t* <= tol), drop the fewest *disabling* rows (never the enabling row) that
+is infeasible (t* <= tol), drop the fewest *disabling* rows (never an enabling row) that
 make it strictly feasible; among drops of equal size prefer those whose dropped transitions
 all lead to `recoverable` markings (fewest non-recoverable first), then the largest margin
 t. The dropped transitions are no longer guaranteed not to fire.
@@ -14,7 +14,9 @@ What is returned when no direction is strictly feasible:
   either way; it is reported as dropped (not guaranteed) and left out of the max-min
   ("forced");
 * otherwise the enabling row alone is always strictly feasible (u = g_enabling, t = 1), so
-  relaxation always ends with feasible = True.
+  relaxation always ends with feasible = True -- for a one-pair transition. A multi-pair
+  event has an enabling row per pair, and those rows alone can conflict (its pairs cannot
+  all change at once here): then t = 0, feasible = False, nothing dropped.
 
 Two implementations of the same rule: relax_batch (vectorised over instances, exact
 solver, with the conflict filter below) for the tables, and relax_one (one instance, any
@@ -33,22 +35,25 @@ from compiler.synthesis.tolerances import CERT, DEGEN_AREA, FOOT_IN, SLACK
 
 
 def prepare(control, G, recoverable):
-    """Validity, forced drops (zero disabling rows), dead instances (zero enabling row) and
-    the non-recoverable flag of each row, for G (N, m, 3)."""
+    """Validity, forced drops (zero disabling rows), dead instances (zero first enabling
+    row) and the non-recoverable flag of each row, for G (N, m, 3). A multi-pair event's
+    other enabling rows that are zero are left out of the max-min, never reported dropped."""
     norms = np.linalg.norm(G, axis=-1)
     zero = norms <= ZERO_ROW
     dead = zero[:, 0]
     forced = zero.copy()
-    forced[:, 0] = False
+    forced[:, :control.n_enabling] = False
     valid = ~zero
     nonrec = np.array([r.kind != ENABLING and r.target not in recoverable
                        for r in control.rows], bool)
     return valid, forced, dead, np.broadcast_to(nonrec, G.shape[:2])
 
 
-def _drop_sets(m: int, k: int):
-    """Every set of k disabling rows (indices 1..m-1), as a (D, k) array."""
-    return np.array(list(itertools.combinations(range(1, m), k)), dtype=np.intp).reshape(-1, k)
+def _drop_sets(m: int, k: int, ne: int = 1):
+    """Every set of k disabling rows (indices ne..m-1, ne the enabling rows), as a
+    (D, k) array."""
+    return np.array(list(itertools.combinations(range(ne, m), k)),
+                    dtype=np.intp).reshape(-1, k)
 
 
 @functools.lru_cache(maxsize=None)
@@ -117,8 +122,9 @@ def _conflicts(G, valid):
     return masks, conf
 
 
-def relax_batch(G, valid, nonrec, tol):
-    """Fewest dropped disabling rows, then fewest non-recoverable, then largest t (exact)."""
+def relax_batch(G, valid, nonrec, tol, ne=1):
+    """Fewest dropped disabling rows, then fewest non-recoverable, then largest t (exact).
+    ne: the enabling rows, first, never dropped (more than one for a multi-pair event)."""
     n, m, _ = G.shape
     sup = supports_of(m)
     tab = support_table(G, valid, sup)
@@ -128,7 +134,7 @@ def relax_batch(G, valid, nonrec, tol):
     best_u = np.zeros((n, 3))
     best_drop = np.zeros((n, m), bool)
     open_ = np.ones(n, bool)
-    for k in range(1, m):
+    for k in range(1, m - ne + 1):
         if not open_.any():
             break
         idx = np.flatnonzero(open_)
@@ -140,7 +146,7 @@ def relax_batch(G, valid, nonrec, tol):
         u_k = np.zeros((len(idx), 3))
         d_k = np.zeros((len(idx), m), bool)
         conf_s = conf[idx]
-        for D in _drop_sets(m, k):
+        for D in _drop_sets(m, k, ne):
             # certified infeasible: some conflict keeps all its rows
             bD = int(sum(1 << int(r) for r in D))
             live = (masks & bD) == 0
@@ -172,25 +178,26 @@ def relax_batch(G, valid, nonrec, tol):
     return best_t, best_u, best_drop
 
 
-def relax_each(solve, G, valid, nonrec, tol):
+def relax_each(solve, G, valid, nonrec, tol, ne=1):
     """relax_one over a batch of instances (the single-instance backends' relax step):
     (t (N,), u (N, 3), dropped (N, m) bool)."""
     t, u = np.zeros(len(G)), np.zeros((len(G), 3))
     dropped = np.zeros(G.shape[:2], bool)
     for n in range(len(G)):
-        t[n], u[n], D = relax_one(solve, G[n], valid[n], nonrec[n], tol)
+        t[n], u[n], D = relax_one(solve, G[n], valid[n], nonrec[n], tol, ne)
         dropped[n, list(D)] = True
     return t, u, dropped
 
 
-def relax_one(solve, G, valid, nonrec, tol):
+def relax_one(solve, G, valid, nonrec, tol, ne=1):
     """The same rule for one instance, every sub-problem solved by `solve`.
 
     solve(G (k, 3)) -> (t, u) or (t, u, C) is any max-min solver; C, when not None, is a
     conflict: indices of rows of its argument whose hull holds the origin to within far
     less than tol (fast.maxmin_one's certificate). A drop set that keeps every row of a
     known conflict is infeasible and is skipped without solving -- the scalar counterpart
-    of relax_batch's conflict filter. G (m, 3); valid and nonrec (m,) bool.
+    of relax_batch's conflict filter. G (m, 3); valid and nonrec (m,) bool; ne the
+    enabling rows (first, never dropped).
     Returns (t, u, D): D the tuple of dropped row indices (empty, t = 0 when nothing works).
     The key is relax_batch's, to the bit: non-recoverable count - t / 4 (t <= 1, so counts
     dominate), ties to the first drop set in itertools.combinations order.
@@ -205,9 +212,9 @@ def relax_one(solve, G, valid, nonrec, tol):
         return res[0], res[1]
 
     run(valid)                                   # the full set's conflict, if any
-    for k in range(1, m):
+    for k in range(1, m - ne + 1):
         best = None
-        for D in itertools.combinations(range(1, m), k):
+        for D in itertools.combinations(range(ne, m), k):
             if any(c.isdisjoint(D) for c in conflicts):
                 continue
             keep = valid.copy()

@@ -230,7 +230,8 @@ class _Plan:
         self.signs = [float(r.sign) for r in kc.rows]
         self.apart = [r.pair not in kc.marking for r in kc.rows]
         self.kept = [geom.index[p] for p in kept_pairs(control)]
-        self.gains = [k for k, r in enumerate(kc.rows) if k > 0 and r.delta > 0]
+        self.ne = ne = kc.n_enabling
+        self.gains = [k for k, r in enumerate(kc.rows) if k >= ne and r.delta > 0]
         self.loss0 = kc.rows[0].delta < 0
         self.names = [r.transition for r in kc.rows]
 
@@ -384,12 +385,16 @@ def not_first_one(geom, plan, q, lever, u, seg):
     if plan.loss0:
         tau0 = 0.0
     else:
-        d0, g0 = dist[0], grad[0]
-        if d0 != d0:                      # the enabling pair in the marking: not in seg
-            x, y, al = q
-            d0, g0 = geom.segment(plan.idx[0], math.cos(al), math.sin(al), x, y)
-        rate0 = -(g0[0] * qd[0] + g0[1] * qd[1] + g0[2] * qd[2])
-        tau0 = d0 / rate0 if rate0 > 0 else math.inf
+        tau0 = math.inf                   # the first of the enabling pairs to close
+        for k in range(plan.ne):
+            d0, g0 = dist[k], grad[k]
+            if d0 != d0:                  # the enabling pair in the marking: not in seg
+                x, y, al = q
+                d0, g0 = geom.segment(plan.idx[k], math.cos(al), math.sin(al), x, y)
+            rate0 = -(g0[0] * qd[0] + g0[1] * qd[1] + g0[2] * qd[2])
+            tk = d0 / rate0 if rate0 > 0 else math.inf
+            if tk < tau0:
+                tau0 = tk
     if tau0 == math.inf or tau0 != tau0:
         return out
     lim = (1 - GUARD_SLACK) * tau0
@@ -583,7 +588,7 @@ def supports(bk, orientation="segment", contacts="keep") -> bool:
     return orientation == "segment" and contacts == "keep" and _solvers(bk) is not None
 
 
-def _relax(maxmin, G, valid, nonrec, tol):
+def _relax(maxmin, G, valid, nonrec, tol, ne=1):
     """relax.relax_one over lists (same drop sets in the same order, same key)."""
     m = len(G)
     conflicts = []
@@ -597,9 +602,9 @@ def _relax(maxmin, G, valid, nonrec, tol):
 
     run(valid)
     from itertools import combinations
-    for k in range(1, m):
+    for k in range(1, m - ne + 1):
         best = None
-        for D in combinations(range(1, m), k):
+        for D in combinations(range(ne, m), k):
             if any(c.isdisjoint(D) for c in conflicts):
                 continue
             keep = list(valid)
@@ -615,16 +620,18 @@ def _relax(maxmin, G, valid, nonrec, tol):
     return 0.0, (0.0, 0.0, 0.0), ()
 
 
-def solve_relaxed_one(maxmin, G, nonrec, tol):
-    """pipeline.solve_relaxed for one instance: (t, u 3-tuple, dropped list)."""
+def solve_relaxed_one(maxmin, G, nonrec, tol, ne=1):
+    """pipeline.solve_relaxed for one instance: (t, u 3-tuple, dropped list); ne the
+    enabling rows."""
     valid = [(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) > ZERO_ROW * ZERO_ROW for g in G]
     dropped = [not v for v in valid]
-    dropped[0] = False
+    for k in range(ne):
+        dropped[k] = False
     if not valid[0]:                                   # dead: nothing enables it
         return 0.0, (0.0, 0.0, 0.0), [False] * len(G)
     t, u, _ = maxmin([g for g, v in zip(G, valid) if v])
     if t <= tol:
-        t, u, D = _relax(maxmin, G, valid, nonrec, tol)
+        t, u, D = _relax(maxmin, G, valid, nonrec, tol, ne)
         for r in D:
             dropped[r] = True
     u = (float(u[0]), float(u[1]), float(u[2])) if t > 0.0 else (0.0, 0.0, 0.0)
@@ -643,7 +650,7 @@ def run_one(model, control, q, lever, bk, recoverable=frozenset(), tol=TOL, *,
     A, G, inward, P, seg = keep_rows_one(geom, plan, q, lever)
     seconds = 0.0
     t0 = time.perf_counter()
-    t, u, dropped = solve_relaxed_one(maxmin, G, nonrec, tol)
+    t, u, dropped = solve_relaxed_one(maxmin, G, nonrec, tol, plan.ne)
     seconds += time.perf_counter() - t0
     if guard:
         m = len(G)
@@ -656,7 +663,7 @@ def run_one(model, control, q, lever, bk, recoverable=frozenset(), tol=TOL, *,
             aside = [a or b for a, b in zip(aside, late)]
             Gs = [(0.0, 0.0, 0.0) if a else g for g, a in zip(G, aside)]
             t0 = time.perf_counter()
-            t, u, dropped = solve_relaxed_one(maxmin, Gs, nonrec, tol)
+            t, u, dropped = solve_relaxed_one(maxmin, Gs, nonrec, tol, plan.ne)
             seconds += time.perf_counter() - t0
             dropped = [d and not a for d, a in zip(dropped, aside)]
         if any(aside):

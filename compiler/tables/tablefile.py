@@ -62,7 +62,8 @@ class CompiledNet:
     places: tuple          # place labels as stored: "null" (p0, no contact) first, then the
                            #   contact pairs ("b-5", ...)
     transitions: tuple     # (compiler.model.petri.Transition, ...): name, source and target
-                           #   markings (frozensets of pair labels), pair, delta +1 gain/-1 loss
+                           #   markings (frozensets of pair labels), pair, delta +1 gain/-1 loss,
+                           #   pairs (all of a multi-pair event's pairs)
     reachable: tuple       # markings (frozensets) reachable from `initial`
     initial: frozenset     # the marking at the task's initial pose
     goal: frozenset        # the task's goal marking
@@ -82,7 +83,9 @@ class CompiledNet:
     def from_json(cls, doc: dict) -> "CompiledNet":
         return cls(tuple(doc["places"]),
                    tuple(Transition(t["name"], frozenset(t["from"]), frozenset(t["to"]),
-                                    t["pair"], int(t["delta"])) for t in doc["transitions"]),
+                                    t["pair"], int(t["delta"]),
+                                    frozenset(t.get("pairs") or (t["pair"],)))
+                         for t in doc["transitions"]),
                    tuple(frozenset(m) for m in doc["reachable"]),
                    frozenset(doc["initial"]), frozenset(doc["goal"]))
 
