@@ -31,6 +31,10 @@ Defined behaviour off the map, each counted in `events`:
                   commanded speed or, within SEAT_TIME of it, proportionally slower; a
                   contact lost on the way does not stop it.
   goal            the goal's contacts made at the goal pose (within its tolerance): stop.
+  in_progress     a marking outside the policy between the source and the target of the
+                  multi-pair event being commanded (an edge landing flush touches with one
+                  end first; a flush edge lifting leaves one end first): the event is under
+                  way, the command of its source state goes on.
   subset_state    a marking outside the policy that contains a policy marking (extra wall
                   contacts): the command of that sub-state (runtime.tableset.stand_in).
   unknown_state   any other marking outside the policy (not in the net, or a dead end):
@@ -273,6 +277,10 @@ class NetController(_Stopping):
         self._field_of = getattr(source, "field", None) or (
             lambda marking, transition: _SourceField(source, marking, transition))
         self._routes: dict = {}           # marking -> _route(marking, its transition)
+        self._acting = None               # the policy marking whose command was sent last
+        # policy marking -> (S & T, S | T) when its planned transition is a multi-pair event
+        # S -> T (the markings in between are that event under way), else None
+        self._multi = {m: _between(m, plan.targets.get(t)) for m, t in plan.policy.items()}
 
     def expected(self, marking):
         """The marking the controller is steering toward from `marking` (None off-plan)."""
@@ -292,12 +300,17 @@ class NetController(_Stopping):
         if marking:
             self._touched = True
             if marking not in policy:
-                sub = self._subs.get(marking, False)
-                if sub is False:
-                    sub = self._subs[marking] = stand_in(marking, self.plan.cost_to_go)
-                if sub is not None:
-                    self._count("subset_state")
-                    marking, mode = sub, "subset"
+                span = self._multi.get(self._acting)
+                if span is not None and span[0] <= marking <= span[1]:
+                    self._count("in_progress")
+                    marking, mode = self._acting, "in_progress"
+                else:
+                    sub = self._subs.get(marking, False)
+                    if sub is False:
+                        sub = self._subs[marking] = stand_in(marking, self.plan.cost_to_go)
+                    if sub is not None:
+                        self._count("subset_state")
+                        marking, mode = sub, "subset"
         elif self._touched and self._last_contact is not None:
             self._count("lost_contact")
             marking, mode = self._last_contact, "regain"
@@ -310,6 +323,7 @@ class NetController(_Stopping):
         tname, field, contact = route
         if marking and mode != "regain":
             self._last_contact = contact
+            self._acting = marking
         x, y, a = float(q[0]), float(q[1]), float(q[2])
         lead = self.lead
         if lead > 0.0:
@@ -385,6 +399,13 @@ class NetController(_Stopping):
         if mode not in ("backoff", "hold"):
             self._backing = False
         return super()._put(qdot, transition, mode)
+
+
+def _between(source, target):
+    """(source & target, source | target) of a multi-pair event, None for one pair."""
+    if target is None or len(source ^ target) < 2:
+        return None
+    return source & target, source | target
 
 
 def table_controller(tables, speed: float, **kw) -> NetController:

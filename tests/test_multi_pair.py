@@ -114,3 +114,29 @@ def test_table_file_keeps_the_pairs(tmp_path, tight):
     assert any(t.multi for t in net.transitions)
     for t in net.transitions:
         assert t.pairs == by_name[t.name].pairs
+
+
+def test_executor_carries_a_multi_pair_event_through_its_intermediate_state(compiled_table):
+    """The block flush on the floor lands flush on the wall with one corner first:
+    {a-12, a-13, b-12} is not a state of the net but the planned two-pair gain {a-12, b-12}
+    -> {a-12, a-13, b-12, d-13} under way; the executor goes on with that gain's command
+    (event in_progress) instead of treating the marking as unknown."""
+    from runtime.executor import Observation, table_controller
+    from runtime.tableset import TableSet
+
+    ts = TableSet.load(compiled_table("corner_block", 8))
+    src = frozenset({"a-12", "b-12"})
+    mid = frozenset({"a-12", "a-13", "b-12"})
+    assert ts.targets[ts.policy[src]] == frozenset({"a-12", "a-13", "b-12", "d-13"})
+    assert mid not in ts.policy
+    an = analyse(load_task(TASKS / "corner_block.yaml"))
+    q = tuple(float(v) for v in an.space.samples[src][0])
+    c = table_controller(ts, speed=100.0)
+    first = c.decide(Observation(src, q, 0.0))
+    during = c.decide(Observation(mid, q, 0.001))
+    assert during.mode == "in_progress" and c.events.get("in_progress") == 1
+    assert during.transition == first.transition == ts.policy[src]
+    np.testing.assert_allclose(during.qdot, first.qdot, atol=1e-12)
+    # without the event under way the same marking is not in progress
+    fresh = table_controller(ts, speed=100.0)
+    assert fresh.decide(Observation(mid, q, 0.0)).mode != "in_progress"
