@@ -17,8 +17,13 @@ EPILOG = (TERMS + "\ntransitions: tN gains or loses one contact pair (the paper'
           "the goal pose.\n"
           "--graph: the reachability graph, one box per reachable state (columns: number of "
           "contacts), arrows labelled with transitions, the planned trajectory in bold "
-          "(planning takes a few seconds more).\n" + TABLE_TERMS)
+          "(planning takes a few seconds more).\n"
+          "--draw: the task itself: fixture and workpiece at the initial pose with every "
+          "vertex and surface label, the initial uncertainty box's corners dashed, the goal "
+          "pose in green, and one configuration per state of the planned trajectory, "
+          "numbered.\n" + TABLE_TERMS)
 GRAPH = (*FIGURE, ".dot")
+DRAW = (".png", ".svg")
 
 
 def add_arguments(p):
@@ -27,12 +32,17 @@ def add_arguments(p):
                    help="with a table file: refuse it unless it was compiled from this task file")
     p.add_argument("--graph", metavar="FILE", help="draw the reachability graph (.png, .svg, "
                    ".pdf or .dot); from a table file, with its planned trajectory")
+    p.add_argument("--draw", metavar="FILE", help="draw the task (.png or .svg): both bodies "
+                   "with their labels, initial pose and uncertainty, goal, and the planned "
+                   "trajectory's configurations; from a table file, its embedded task")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
 
 
 def run(args) -> int:
     if args.graph:
         check_output(args.graph, GRAPH, "--graph", make_parents=True)      # before any work (deca/outputs.py)
+    if args.draw:
+        check_output(args.draw, DRAW, "--draw", make_parents=True)
     if args.task.endswith((".h5", ".hdf5")):
         return _inspect_table(args)
     if args.against:
@@ -43,15 +53,29 @@ def run(args) -> int:
         an = analyse(task, progress=callback(pbar))
     require_goal(an)              # an unreachable goal: one line, exit 2, nothing written
     report = inspect_report(an)
-    if args.graph:
-        from compiler.draw import write_graph
+    if args.graph or args.draw:
         from compiler.plan.planner import plan
-        write_graph(an, args.graph, trajectory=plan(an).trajectory)   # the plan, drawn bold
+        trajectory = plan(an).trajectory
+        if args.graph:
+            from compiler.draw import write_graph
+            write_graph(an, args.graph, trajectory=trajectory)   # the plan, drawn bold
+        if args.draw:
+            _draw_task(an, args.draw, trajectory)
+            report["draw"] = args.draw
     if args.json:
         emit_json(report)
         return 0
-    _print_text(report, args.graph)
+    _print_text(report, args.graph, args.draw)
     return 0
+
+
+def _draw_task(an, path, trajectory) -> None:
+    """The task at its initial pose, the goal and one configuration per planned state."""
+    from compiler.draw import write_task
+    from compiler.sketch import sketch
+    sk = sketch(an.task, trajectory, an.space.samples, an.order())
+    write_task(sk, path, title=f"{an.task.name}: initial pose (labelled), its uncertainty, "
+               f"the goal and the planned trajectory ({len(sk.trajectory)} states)")
 
 
 def _fmt(pairs):
@@ -59,7 +83,7 @@ def _fmt(pairs):
     return marking_label(pairs, list(pairs))
 
 
-def _print_text(r, graph_file) -> None:
+def _print_text(r, graph_file, draw_file=None) -> None:
     print(f"task {r['task']}  ({r['file']}, units {r['units']['length']}, {r['units']['angle']})")
     print(f"places ({len(r['places']) + 1}): p0 null, " + ", ".join(r["places"]))
     print(f"\ntransitions ({len(r['transitions'])}):")
@@ -90,6 +114,8 @@ def _print_text(r, graph_file) -> None:
           f"{s['seconds']:.2f} s")
     if graph_file:
         print(f"reachability graph written to {graph_file}")
+    if draw_file:
+        print(f"task drawn to {draw_file}")
 
 
 def table_report(tf) -> dict:
@@ -116,8 +142,15 @@ def _inspect_table(args) -> int:
     from compiler.tables.tablefile import read_table_file
     tf = read_table_file(args.task, task_file=args.against)
     r = table_report(tf)
-    if args.graph:
-        _table_graph(tf, args.graph, quiet=args.json)
+    if args.graph or args.draw:
+        an = _table_analysis(tf, quiet=args.json)
+        trajectory = [frozenset(m) for m in tf.plan["trajectory"]]
+        if args.graph:
+            from compiler.draw import write_graph
+            write_graph(an, args.graph, trajectory=trajectory)   # its plan, drawn bold
+        if args.draw:
+            _draw_task(an, args.draw, trajectory)
+            r["draw"] = args.draw
     if args.json:
         emit_json(r)
         return 0
@@ -138,13 +171,12 @@ def _inspect_table(args) -> int:
               f"{'x'.join(map(str, t['grid']))}  feasible {t['feasible_fraction']:.3f}")
     if args.graph:
         print(f"reachability graph written to {args.graph}")
+    if args.draw:
+        print(f"task drawn to {args.draw}")
     return 0
 
 
-def _table_graph(tf, path, quiet=False) -> None:
-    """The reachability graph of the task embedded in a table file, its plan drawn bold."""
-    from compiler.draw import write_graph
-    task = tf.task()
+def _table_analysis(tf, quiet=False):
+    """The analysis of the task embedded in a table file (for --graph and --draw)."""
     with bar(1, "contact states", enabled=not quiet) as pbar:
-        an = analyse(task, progress=callback(pbar))
-    write_graph(an, path, trajectory=[frozenset(m) for m in tf.plan["trajectory"]])
+        return analyse(tf.task(), progress=callback(pbar))
