@@ -26,7 +26,8 @@ from compiler.model.analysis import require_goal
 from compiler.synthesis.pipeline import synthesize_batch
 from compiler.tables.tablefile import TableRecord, write_table_file
 from compiler.engine import run_units
-from compiler.tables.grid import JUMP_DEG, GridSpec, assemble, compute_block, grid_for
+from compiler.tables.grid import (JUMP_DEG, GridSpec, Manifold, assemble, compute_block,
+                                  grid_for, manifold_of)
 
 SOLVER_TOL = 1e-9
 
@@ -104,7 +105,7 @@ def controlled_transitions(an: Analysis, plan: Plan, marking) -> list:
 
 
 BLOCK_NODES = 8192       # grid nodes per work unit (x-slices of one table)
-UNIT_FORMAT = 2          # bump when TableUnit or table_unit's result changes meaning
+UNIT_FORMAT = 3          # bump when TableUnit or table_unit's result changes meaning
 
 
 def _marking_key(m):
@@ -134,17 +135,20 @@ class TableUnit:
                              #   sorted by (size, labels)
     pairs: tuple             # every pair label of a realizable marking, sorted (the
                              #   approach-speed cap checks these)
+    manifold: tuple = ()     # where the marking occurs: grid.Manifold.plain() (() is
+                             #   Manifold(): ContactModel.project)
 
     @classmethod
     def make(cls, task, marking, transition, outgoing, grid: GridSpec, x_range,
-             recoverable, pairs) -> "TableUnit":
+             recoverable, pairs, manifold: Manifold | None = None) -> "TableUnit":
         return cls(task.text, str(task.path), tuple(sorted(marking)), str(transition),
                    tuple((t.name, tuple(sorted(t.source)), tuple(sorted(t.target)), t.pair,
                           int(t.delta), tuple(sorted(t.pairs))) for t in outgoing),
                    tuple(map(float, grid.lo)), tuple(map(float, grid.hi)),
                    tuple(map(int, grid.shape)), tuple(map(int, x_range)),
                    tuple(sorted((tuple(sorted(m)) for m in recoverable), key=_marking_key)),
-                   tuple(sorted(pairs)))
+                   tuple(sorted(pairs)),
+                   manifold.plain() if manifold is not None else ())
 
     def canonical(self) -> dict:
         """Plain data for the unit's key: every field, in a fixed order, plus the format."""
@@ -178,9 +182,11 @@ def _table_units(an: Analysis, plan: Plan, shape) -> list:
     for m, tname in sorted(plan.policy.items(), key=lambda kv: _marking_key(kv[0])):
         g = grid_for(plan.support[m], an.task.region, shape, an.task.initial_uncertainty)
         outgoing = controlled_transitions(an, plan, m)
+        where = manifold_of(an.model, m, plan.support[m], an.task.lever)
         for i0 in range(0, g.shape[0], step):
             units.append(TableUnit.make(an.task, m, tname, outgoing, g,
-                                        (i0, min(i0 + step, g.shape[0])), reach, pairs))
+                                        (i0, min(i0 + step, g.shape[0])), reach, pairs,
+                                        where))
     return units
 
 
@@ -203,7 +209,8 @@ def table_unit(unit: TableUnit) -> TableBlock:
     grid = unit.grid()
     block = compute_block(model, control, grid, task.lever,
                           recoverable=frozenset(frozenset(x) for x in unit.recoverable),
-                          pairs=list(unit.pairs), x_range=unit.x_range)
+                          pairs=list(unit.pairs), x_range=unit.x_range,
+                          manifold=Manifold.of_plain(unit.manifold) if unit.manifold else None)
     rows = [{"transition": r.transition, "pair": r.pair, "delta": int(r.delta), "kind": r.kind,
              "target": sorted(r.target)} for r in block.pop("rows")]
     return TableBlock(unit.marking, unit.transition, rows, grid.lo, grid.hi, unit.x_range,

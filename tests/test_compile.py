@@ -12,6 +12,7 @@ import pytest
 from compiler.compile import compile_task, control_for, recoverable_set, table_of, write_result
 from compiler.errors import TableError
 from compiler.synthesis.pipeline import synthesize_batch
+from compiler.tables.grid import manifold_of
 from compiler.tables.tablefile import read_table_file, write_table_file
 from compiler.task.load import load_task
 from deca.cli import main
@@ -68,7 +69,8 @@ def test_policy_reaches_the_goal_from_every_marking_it_covers(which, single, dua
 
 
 def test_interpolation_equals_the_exact_command_at_grid_nodes(single):
-    """A node stores the exact command at its projection onto the state's contact manifold."""
+    """A node stores the exact command at its image on the state's manifold (grid.Manifold:
+    the contact manifold, a flush state's line, a point)."""
     task, result, _ = single
     an, plan = result.analysis, result.plan
     rng = np.random.default_rng(0)
@@ -79,8 +81,9 @@ def test_interpolation_equals_the_exact_command_at_grid_nodes(single):
         axes = [np.linspace(lo, hi, n) for lo, hi, n in zip(rec.lo, rec.hi, shape)]
         idx = rng.integers(0, shape, size=(6, 3))
         Q = np.array([[axes[k][i[k]] for k in range(3)] for i in idx])
+        where = manifold_of(an.model, rec.marking, plan.support[rec.marking], task.lever)
         exact = synthesize_batch(an.model, control_for(an, plan, rec.marking, rec.transition),
-                                 an.model.project(rec.marking, Q), task.lever,
+                                 where.project(an.model, rec.marking, Q), task.lever,
                                  recoverable=recoverable_set(an, plan))
         for q, u, t, ok in zip(Q, exact.u, exact.t, exact.feasible):
             look = table.lookup(q)
