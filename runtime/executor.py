@@ -217,9 +217,9 @@ class _Stopping:
 
     def _at_goal(self, marking, q) -> Decision | None:
         """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
-        contact lost while seating (the peg leaves the wall inside the clearance) goes on
-        seating."""
-        if not (self.goal <= marking or (self._seating and not marking)):
+        contact lost while seating (the peg leaves the wall inside the clearance: any
+        sub-state of the goal, no contact included) goes on seating."""
+        if not (self.goal <= marking or (self._seating and marking <= self.goal)):
             self._seating = False
             return None
         x, y, a = float(q[0]), float(q[1]), float(q[2])
@@ -292,7 +292,7 @@ class NetController(_Stopping):
         # costs ~1 us, the whole table decision ~3 us (tests/test_fast_decision.py holds it
         # to the numpy formulation it replaced)
         marking, q = obs.marking, obs.q
-        if self.goal <= marking or (self._seating and not marking):
+        if self.goal <= marking or (self._seating and marking <= self.goal):
             return self._at_goal(marking, q)
         self._seating = False
         policy = self._policy
