@@ -115,6 +115,8 @@ class WrenchMonitorConfig:
     jump_penalty: float = 0.3        # score added for a marking not adjacent in the net
     confirm: int = 1                 # consecutive samples needed to change state
     inertia: bool = True             # subtract the part's own inertial force
+    quiet: float = 0.05              # N: a contact wrench below this (plus 3x the noise)
+    #                                  tells nothing: the state is kept while its pose fits
 
 
 class WrenchMonitor:
@@ -136,6 +138,7 @@ class WrenchMonitor:
         self.pose_tol = c.pose_tol + 3.0 * c.pose_noise
         self.penalty = c.penalty + 2.0 * c.noise
         self.jump_penalty = c.jump_penalty + 3.0 * c.noise
+        self.quiet = c.quiet + 3.0 * c.noise
         self.confirm = max(1, int(c.confirm))
         self.inertia = bool(c.inertia)
         from .world import mass_properties
@@ -210,6 +213,13 @@ class WrenchMonitor:
         gen = self._generators(q, a)
         c = (-np.asarray(w, float) if contact is None else np.asarray(contact, float)) \
             / np.array([1.0, 1.0, self.lever])
+        if self.marking and self.marking <= plausible and \
+                float(np.linalg.norm(c * np.array([1.0, 1.0, self.lever]))) <= self.quiet:
+            # no force to explain: a resting contact (a part put down in contact, a light
+            # touch) and free space look the same, so the state stays as long as the pose
+            # still puts its pairs in contact
+            self.last_scores = {self.marking: 0.0}
+            return self.marking
         succ = {self.marking} | {tr.target for tr in self.net.place_enabled(self.marking)}
         scores = {}
         for m in set(self._markings) | succ | {frozenset()}:
