@@ -74,24 +74,32 @@ class _RefController:
         self._kept = np.zeros(3)
         self._touched = False
         self._last_contact = None
+        self._acting = None
 
     def _count(self, what):
         self.events[what] = self.events.get(what, 0) + 1
 
     def _at_goal(self, marking, q):
-        if not (self.goal <= marking or (self._seating and not marking)):
+        if not (self.goal <= marking or (self._seating and marking <= self.goal)):
             self._seating = False
             return None
         q = np.asarray(q, float)
         goal = np.asarray(self.goal_pose, float)
-        if self.goal_tolerance is None or np.all(np.abs(goal - q) <= self.goal_tolerance):
+        inside = (self.goal_tolerance is None
+                  or np.all(np.abs(goal - q) <= self.goal_tolerance))
+        if inside and self.goal <= marking:
             self._count("goal")
             return self._send(np.zeros(3), None, "goal")
-        half = 0.5 * np.asarray(self.goal_tolerance, float)
-        err = np.clip(q, goal - half, goal + half) - q
+        if inside:          # a goal contact lost inside the box: toward the goal pose
+            err = goal - q
+        else:
+            half = 0.5 * np.asarray(self.goal_tolerance, float)
+            err = np.clip(q, goal - half, goal + half) - q
         self._count("seat")
         self._seating = True
         dist = float(np.linalg.norm(err * np.array([1.0, 1.0, self.lever])))
+        if dist <= 1e-9:
+            return self._send(np.zeros(3), None, "seat")
         speed = min(self.speed, dist / SEAT_TIME)
         return self._send(err / dist * speed, None, "seat")
 
@@ -103,10 +111,15 @@ class _RefController:
         self._touched = self._touched or bool(marking)
         mode = None
         if marking and marking not in self.plan.policy:
-            sub = stand_in(marking, self.plan.cost_to_go)
-            if sub is not None:
-                self._count("subset_state")
-                marking, mode = sub, "subset"
+            span = self._span(self._acting)
+            if span is not None and span[0] <= marking <= span[1]:
+                self._count("in_progress")
+                marking, mode = self._acting, "in_progress"
+            else:
+                sub = stand_in(marking, self.plan.cost_to_go)
+                if sub is not None:
+                    self._count("subset_state")
+                    marking, mode = sub, "subset"
         if not marking and self._touched and self._last_contact is not None:
             self._count("lost_contact")
             marking, mode = self._last_contact, "regain"
@@ -115,6 +128,7 @@ class _RefController:
             return self._regain(obs.t) if not marking else self._back_off(obs.t, "unknown_state")
         if marking and mode != "regain":
             self._last_contact = marking
+            self._acting = marking
             target = self.plan.targets.get(tname, frozenset())
             if target < marking and target in self.plan.policy:
                 self._last_contact = target
@@ -132,6 +146,15 @@ class _RefController:
         if cmd.mode == "nearest":
             self._count("nearest_node")
         return self._send(self._scale(cmd.u, cmd.vmax), tname, mode or cmd.mode)
+
+    def _span(self, marking):
+        # a multi-pair event S -> T under way: the markings between S & T and S | T
+        if marking is None or marking not in self.plan.policy:
+            return None
+        target = self.plan.targets.get(self.plan.policy[marking])
+        if target is None or len(marking ^ target) < 2:
+            return None
+        return marking & target, marking | target
 
     def _scale(self, u, vmax=np.inf):
         speed = self.speed
