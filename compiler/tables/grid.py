@@ -73,8 +73,10 @@ class Manifold:
       at alpha != alpha* to the other solution of the two line equations (corner on
       corner), never to the flush state.
     POINT: the constraints fix q (rank 3), or the line's realizable interval is a single
-      configuration (a third contact collinear with a flush pair, met at segment ends):
-      every node gets the command at `q`, the state's one configuration.
+      configuration (a third contact collinear with a flush pair, met at segment ends),
+      or three or more dependent contacts whose samples are all one configuration (a
+      vertex at a fixture corner with a third contact at a segment's end): every node
+      gets the command at `q`, the state's one configuration.
     """
 
     kind: str = CONTACT
@@ -139,8 +141,15 @@ def manifold_of(model, marking, samples, lever: float) -> Manifold:
     S = np.atleast_2d(np.asarray(samples, float))
     q0 = S[0]
     A = model.evaluate(q0[None], idx).a[0]                       # (k, 3)
-    sv = np.linalg.svd(A / np.array([1.0, 1.0, lever]), compute_uv=False)
-    if (sv > RANK_TOL * sv[0]).sum() >= 3:
+    W = np.array([1.0, 1.0, lever])
+    sv = np.linalg.svd(A / W, compute_uv=False)
+    rank = int((sv > RANK_TOL * sv[0]).sum())
+    if rank >= 3:
+        return Manifold(POINT, tuple(map(float, q0)))
+    if rank < len(idx) and len(idx) >= 3 and np.ptp(S * W, axis=0).max() < POINT_LENGTH:
+        # a dependent third contact (a vertex at a fixture corner, on both of its
+        # surfaces, with a corner on the edge's end): it holds only where segments end,
+        # and every sample found is that one configuration
         return Manifold(POINT, tuple(map(float, q0)))
     axy = A[:, :2]
     sxy = np.linalg.svd(axy, compute_uv=False)
