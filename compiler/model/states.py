@@ -112,46 +112,13 @@ def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
     (xlo, xhi), (ylo, yhi), (alo, ahi) = region
     flush = flush_angles(model, alo, ahi)
     alphas = np.unique(np.concatenate([np.linspace(alo, ahi, n_alpha), flush]))
-    P = len(model.labels)
-    iu, ju = np.triu_indices(P, 1)
     found: dict = {}
     stats = {"alphas": int(len(alphas)), "candidates": 0, "classified": 0}
-    prev_doubles = None
 
     def inside(q):
         return ((q[:, 0] >= xlo) & (q[:, 0] <= xhi) & (q[:, 1] >= ylo) & (q[:, 1] <= yhi))
 
-    def valid(q, idx):
-        h, t, cone = evaluate_pairs(model, q, idx)
-        return ((t >= -model.tol_t) & (t <= 1 + model.tol_t) & (cone >= -model.tol_cone))
-
-    for step, alpha in enumerate(alphas):
-        ev = model.evaluate(np.array([[0.0, 0.0, alpha]]))
-        N, k = ev.a[0, :, :2], ev.h[0]
-        cands = [_singles(model, alpha)]
-        # two contacts: N_i p = -k_i, N_j p = -k_j
-        det = N[iu, 0] * N[ju, 1] - N[iu, 1] * N[ju, 0]
-        ok = np.abs(det) > 1e-9
-        i2, j2, d2 = iu[ok], ju[ok], det[ok]
-        px = (-k[i2] * N[j2, 1] + k[j2] * N[i2, 1]) / d2
-        py = (-N[i2, 0] * k[j2] + N[j2, 0] * k[i2]) / d2
-        q2 = np.stack([px, py, np.full_like(px, alpha)], 1)
-        keep = inside(q2)
-        q2, i2, j2 = q2[keep], i2[keep], j2[keep]
-        keep = valid(q2, i2) & valid(q2, j2)
-        q2, i2, j2 = q2[keep], i2[keep], j2[keep]
-        cands.append(q2)
-        # three contacts: sign change of a third h along a two-contact curve
-        doubles = {(a, b): q for a, b, q in zip(i2.tolist(), j2.tolist(), q2)}
-        if prev_doubles is not None:
-            cands.append(_triples(model, prev_doubles, doubles, alphas[step - 1], alpha, flush))
-        prev_doubles = doubles
-        q = np.concatenate([c for c in cands if len(c)]) if any(len(c) for c in cands) else np.zeros((0, 3))
-        q = q[inside(q) & (q[:, 2] >= alo) & (q[:, 2] <= ahi)]
-        stats["candidates"] += int(len(q))
-        _classify(model, q, found, max_samples, stats)
-        if progress is not None:
-            progress(step + 1, len(alphas))
+    ks = _sweep(model, alphas, flush, inside, (alo, ahi), found, max_samples, stats, progress)
 
     _null(model, region, found, max_samples, seed, stats)
     # Completion, new markings only (the markings found above keep their samples, so the
@@ -159,6 +126,20 @@ def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
     extra: dict = {}
     _flush_families(model, flush, inside, extra, max_samples, stats)
     _poses(model, extra)
+    # Wedges and tight fits: two pairs on parallel surfaces (a peg's corners on the two
+    # walls of its hole) hold together only at the angle where their lines coincide, and
+    # states inside a tight fit live in windows between such angles and the flush ones,
+    # narrower than the grid's step (0.02 mm per side: 0.08 degrees).
+    wedges = wedge_angles(model, alphas, ks, flush)
+    stats["wedges"] = int(len(wedges))
+    _flush_families(model, wedges, inside, extra, max_samples, stats)
+    more = _window_angles(alphas, np.concatenate([flush, wedges]), alo, ahi)
+    stats["window_alphas"] = int(len(more))
+    known = set(found) | set(extra)
+    _singles_sweep(model, alphas, region, inside, extra, max_samples, stats, known)
+    known = set(found) | set(extra)
+    _sweep(model, np.unique(np.concatenate([wedges, more])), flush, inside, (alo, ahi), extra,
+           max_samples, stats, None, known=known, cuts=True, region=region)
     stats["completed"] = 0
     for m, qs in extra.items():
         if m not in found:
@@ -201,6 +182,189 @@ def _free_components(model, region, alphas, samples, initial, stats):
     stats["free_components"] = len(every)
     stats["free_slices"] = fs.stats["slices"]
     return comps, start
+
+
+def _sweep(model, alphas, flush, inside, arange, found, max_samples, stats, progress=None,
+           known=None, cuts=False, region=None):
+    """The per-angle search (module docstring) over `alphas` in increasing order, into
+    `found`; returns k(alpha) of every pair, (len(alphas), P). With `known`, only markings
+    not in it are kept (and only their candidates are checked for overlap); with `cuts`,
+    each pair's vertex is also put at every cut of its surface by another pair's line and
+    midway between cuts (a single contact that a tight fit allows on a sliver of the
+    surface only)."""
+    P = len(model.labels)
+    iu, ju = np.triu_indices(P, 1)
+    alo, ahi = arange
+    prev_doubles = None
+    ks = np.empty((len(alphas), P))
+
+    def valid(q, idx):
+        h, t, cone = evaluate_pairs(model, q, idx)
+        return ((t >= -model.tol_t) & (t <= 1 + model.tol_t) & (cone >= -model.tol_cone))
+
+    for step, alpha in enumerate(alphas):
+        ev = model.evaluate(np.array([[0.0, 0.0, alpha]]))
+        N, k = ev.a[0, :, :2], ev.h[0]
+        ks[step] = k
+        cands = [_singles(model, alpha)]
+        if cuts:
+            cands.append(_interval_singles(model, alpha, N, k, model.task.region
+                                           if region is None else region))
+        # two contacts: N_i p = -k_i, N_j p = -k_j
+        det = N[iu, 0] * N[ju, 1] - N[iu, 1] * N[ju, 0]
+        ok = np.abs(det) > 1e-9
+        i2, j2, d2 = iu[ok], ju[ok], det[ok]
+        px = (-k[i2] * N[j2, 1] + k[j2] * N[i2, 1]) / d2
+        py = (-N[i2, 0] * k[j2] + N[j2, 0] * k[i2]) / d2
+        q2 = np.stack([px, py, np.full_like(px, alpha)], 1)
+        keep = inside(q2)
+        q2, i2, j2 = q2[keep], i2[keep], j2[keep]
+        keep = valid(q2, i2) & valid(q2, j2)
+        q2, i2, j2 = q2[keep], i2[keep], j2[keep]
+        cands.append(q2)
+        # three contacts: sign change of a third h along a two-contact curve
+        doubles = {(a, b): q for a, b, q in zip(i2.tolist(), j2.tolist(), q2)}
+        if prev_doubles is not None:
+            cands.append(_triples(model, prev_doubles, doubles, alphas[step - 1], alpha, flush))
+        prev_doubles = doubles
+        q = np.concatenate([c for c in cands if len(c)]) if any(len(c) for c in cands) else np.zeros((0, 3))
+        q = q[inside(q) & (q[:, 2] >= alo) & (q[:, 2] <= ahi)]
+        stats["candidates"] += int(len(q))
+        _classify(model, q, found, max_samples, stats, known)
+        if progress is not None:
+            progress(step + 1, len(alphas))
+    return ks
+
+
+def wedge_angles(model: ContactModel, alphas, ks, flush) -> np.ndarray:
+    """Angles at which the lines h = 0 of two pairs on parallel surfaces coincide (both
+    surfaces of one body; their vertices on the other): where k_j(alpha) = s k_i(alpha),
+    N_j = s N_i, changes sign between neighbouring grid angles, bisected. Flush angles
+    (the same condition at a flush angle) are left out: they are searched already. Only
+    coincidences where both vertices can lie on their segments at once are kept."""
+    nw = model.n_w
+    rows = []
+    for lo, normals in ((0, model.w_n), (nw, model.f_m)):
+        n = len(normals)
+        if n < 2:
+            continue
+        i, j = np.triu_indices(n, 1)
+        cr = normals[i, 0] * normals[j, 1] - normals[i, 1] * normals[j, 0]
+        par = np.abs(cr) < 1e-12
+        dot = (normals[i] * normals[j]).sum(1)
+        rows.append(np.stack([i[par] + lo, j[par] + lo, np.sign(dot[par])], 1))
+    if not rows:
+        return np.zeros(0)
+    rows = np.concatenate(rows)
+    i, j, sg = rows[:, 0].astype(int), rows[:, 1].astype(int), rows[:, 2]
+    g = ks[:, j] - sg * ks[:, i]                                   # (A, R)
+    a_idx, r_idx = np.nonzero(g[:-1] * g[1:] < 0)
+    if not len(a_idx):
+        return np.zeros(0)
+    i, j, sg = i[r_idx], j[r_idx], sg[r_idx]
+    lo, hi = alphas[a_idx].astype(float), alphas[a_idx + 1].astype(float)
+    s_lo = np.sign(g[a_idx, r_idx])
+
+    def gap(al):
+        q0 = np.stack([np.zeros_like(al), np.zeros_like(al), al], 1)
+        return evaluate_pairs(model, q0, j)[0] - sg * evaluate_pairs(model, q0, i)[0]
+
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        same = np.sign(gap(mid)) == s_lo
+        lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+    alpha = 0.5 * (lo + hi)
+    if len(flush):
+        near = np.abs(alpha[:, None] - np.asarray(flush)[None, :]).min(1) < 1e-9
+        alpha, i, j = alpha[~near], i[~near], j[~near]
+    # both vertices on their segments somewhere along the common line
+    p0 = np.stack([_singles_at(model, a, [r], 0.0)[0] for a, r in zip(alpha, i)]) if len(i) else np.zeros((0, 2))
+    p1 = np.stack([_singles_at(model, a, [r], 1.0)[0] for a, r in zip(alpha, i)]) if len(i) else np.zeros((0, 2))
+    ok = np.zeros(len(alpha), bool)
+    for k, (a, r) in enumerate(zip(alpha, j)):
+        t0 = _fraction(model, r, np.array([*p0[k], a]))
+        t1 = _fraction(model, r, np.array([*p1[k], a]))
+        lo_t, hi_t = min(t0, t1), max(t0, t1)
+        ok[k] = lo_t <= 1 + 1e-9 and hi_t >= -1e-9
+    return np.unique(np.round(alpha[ok], 15))
+
+
+def _fraction(model, idx, q):
+    return float(evaluate_pairs(model, q[None], np.array([idx]))[1][0])
+
+
+def _window_angles(alphas, critical, alo, ahi) -> np.ndarray:
+    """An angle midway between every two neighbouring critical angles (flush, wedge) with
+    no grid angle between them: the states of a tight fit live in such windows."""
+    crit = np.unique(np.asarray(critical, float))
+    if len(crit) < 1:
+        return np.zeros(0)
+    merged = np.unique(np.concatenate([alphas, crit]))
+    # a grid angle a rounding error from a critical one is that angle
+    is_crit = np.abs(merged[:, None] - crit[None, :]).min(1) <= 1e-12
+    both = is_crit[:-1] & is_crit[1:] & (np.diff(merged) > 1e-12)
+    mids = 0.5 * (merged[:-1] + merged[1:])[both]
+    return mids[(mids >= alo) & (mids <= ahi)]
+
+
+def _interval_singles(model, alpha, N, k, region) -> np.ndarray:
+    """One-contact candidates at angle alpha that miss no one-contact marking there: for
+    each pair, the vertex slides along its surface (p affine in the fraction t, clipped
+    to the region's x-y box); the active set and the overlap can only change where the
+    slide meets another pair *on its segment* (h_j = 0 with 0 <= t_j <= 1: a vertex
+    crossing an edge), so one candidate midway between neighbouring such cuts, and one at
+    each end, cover every one-contact state of that slide. (T_SAMPLES alone miss a state
+    that a fit allows on a sliver of the surface, or a surface longer than the region.)"""
+    (xlo, xhi), (ylo, yhi) = region[0], region[1]
+    P = len(model.labels)
+    rows = np.arange(P)
+    p0 = _singles_at(model, alpha, rows, 0.0)
+    dp = _singles_at(model, alpha, rows, 1.0) - p0
+    t0, t1 = np.zeros(P), np.ones(P)
+    for ax, lo, hi in ((0, xlo, xhi), (1, ylo, yhi)):
+        d = dp[:, ax]
+        flat = np.abs(d) < 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u0, u1 = (lo - p0[:, ax]) / d, (hi - p0[:, ax]) / d
+        t0 = np.where(flat, t0, np.maximum(t0, np.minimum(u0, u1)))
+        t1 = np.where(flat, t1, np.minimum(t1, np.maximum(u0, u1)))
+        t1 = np.where(flat & ((p0[:, ax] < lo) | (p0[:, ax] > hi)), -1.0, t1)
+    ok = t1 >= t0
+    if not ok.any():
+        return np.zeros((0, 3))
+    rows, p0, dp, t0, t1 = rows[ok], p0[ok], dp[ok], t0[ok], t1[ok]
+    # every pair j's fraction t_j is affine in p at this angle: c_j + g_j . p
+    e = model.evaluate(np.array([[0.0, 0.0, alpha], [1.0, 0.0, alpha], [0.0, 1.0, alpha]]))
+    c = e.t[0]
+    g = np.stack([e.t[1] - c, e.t[2] - c], 1)                        # (P, 2)
+    den = dp @ N.T                                                   # (R, P)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        tc = -(p0 @ N.T + k[None, :]) / den
+        pc = p0[:, None, :] + tc[..., None] * dp[:, None, :]        # (R, P, 2)
+        tj = c[None, :] + np.einsum("rpi,pi->rp", pc, g)
+    real = ((np.abs(den) > 1e-12) & (tc > t0[:, None]) & (tc < t1[:, None])
+            & (tj >= -1e-9) & (tj <= 1 + 1e-9))
+    tc = np.where(real, tc, np.nan)
+    tc = np.sort(np.concatenate([t0[:, None], tc, t1[:, None]], 1), 1)
+    mids = 0.5 * (tc[:, 1:] + tc[:, :-1])
+    cand = np.concatenate([t0[:, None], t1[:, None], mids], 1)
+    r_idx, c_idx = np.nonzero(np.isfinite(cand))
+    tt = cand[r_idx, c_idx]
+    p = p0[r_idx] + tt[:, None] * dp[r_idx]
+    return np.concatenate([p, np.full((len(p), 1), alpha)], 1)
+
+
+def _singles_sweep(model, alphas, region, inside, found, max_samples, stats,
+                   known) -> None:
+    """_interval_singles at every angle of alphas, new markings only."""
+    qs = []
+    for a in alphas:
+        ev = model.evaluate(np.array([[0.0, 0.0, a]]))
+        qs.append(_interval_singles(model, a, ev.a[0, :, :2], ev.h[0], region))
+    q = np.concatenate(qs) if qs else np.zeros((0, 3))
+    q = q[inside(q)] if len(q) else q
+    stats["candidates"] += int(len(q))
+    _classify(model, q, found, max_samples, stats, known)
 
 
 def _spread(q: np.ndarray, k: int) -> np.ndarray:
@@ -282,9 +446,20 @@ def _triples(model: ContactModel, before: dict, after: dict, a0: float, a1: floa
     return _solve_double(model, i, j, alpha)
 
 
-def _classify(model: ContactModel, q, found: dict, max_samples: int, stats: dict) -> None:
+def _classify(model: ContactModel, q, found: dict, max_samples: int, stats: dict,
+              known=None) -> None:
+    """Candidates q by marking into found (no overlap); with `known`, markings in it are
+    skipped before the overlap check."""
     for start in range(0, len(q), 20000):
         chunk = q[start:start + 20000]
+        if known is not None and len(chunk):
+            act = model.active(chunk)
+            keys, inverse = np.unique(np.packbits(act, axis=1), axis=0, return_inverse=True)
+            new = np.array([frozenset(model.labels[i] for i in np.flatnonzero(np.unpackbits(
+                key)[:len(model.labels)])) not in known for key in keys])
+            chunk = chunk[new[inverse.ravel()]]
+            if not len(chunk):
+                continue
         sep = model.separation(chunk)
         ok = sep >= -model.tol_overlap
         chunk = chunk[ok]
