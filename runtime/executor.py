@@ -64,6 +64,7 @@ import numpy as np
 from .tableset import stand_in
 
 SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
+SEAT_FLOOR = 10.0    # mm/s: the slowest seat move in the goal box (closes lost contacts)
 
 
 @dataclass(frozen=True)
@@ -217,8 +218,9 @@ class _Stopping:
 
     def _at_goal(self, marking, q) -> Decision | None:
         """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
-        contact lost while seating (the peg leaves the wall inside the clearance: any
-        sub-state of the goal, no contact included) goes on seating."""
+        contact lost while seating (any sub-state of the goal, no contact included) goes on
+        seating: into the box, then, in the box, toward the goal pose until the goal's
+        contacts are made again."""
         if not (self.goal <= marking or (self._seating and marking <= self.goal)):
             self._seating = False
             return None
@@ -230,11 +232,14 @@ class _Stopping:
         if inside and self.goal <= marking:
             self._count("goal")
             return self._put((0.0, 0.0, 0.0), None, "goal")
+        floor = 0.0
         if inside:
-            # in the box with a goal contact lost on the way (the single peg leaves the
-            # wall inside its clearance): the goal pose has the goal's contacts made, so
-            # move toward it until they are made again
+            # in the box with a goal contact lost (the single peg leaves the wall inside its
+            # clearance, the dual peg bounces off the bottom): the goal pose has the goal's
+            # contacts made, so move toward it -- not slower than SEAT_FLOOR, so that the
+            # contacts close with a little preload instead of being approached forever
             ex, ey, ea = gx - x, gy - y, ga - a
+            floor = min(self.speed, SEAT_FLOOR)
         else:
             # aim at the nearest pose well inside the tolerance box, not at its centre: a
             # window (the single peg's depth) is a window
@@ -248,7 +253,7 @@ class _Stopping:
         dist = sqrt(ex * ex + ey * ey + el * el)                   # mm, in u
         if dist <= 1e-9:
             return self._put((0.0, 0.0, 0.0), None, "seat")
-        speed = min(self.speed, dist / SEAT_TIME)
+        speed = max(min(self.speed, dist / SEAT_TIME), floor)
         return self._put((ex / dist * speed, ey / dist * speed, ea / dist * speed), None, "seat")
 
 
@@ -293,8 +298,11 @@ class NetController(_Stopping):
         # to the numpy formulation it replaced)
         marking, q = obs.marking, obs.q
         if self.goal <= marking or (self._seating and marking <= self.goal):
-            return self._at_goal(marking, q)
-        self._seating = False
+            d = self._at_goal(marking, q)
+            if d is not None:
+                return d
+        else:
+            self._seating = False
         policy = self._policy
         mode = None
         if marking:
