@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from compiler.model import geometry
+
 RESOLUTION = 0.005          # mm: the finest turn r dalpha the slices are refined to
 _TOL = 1e-9                 # mm: a gap narrower than this is closed
 
@@ -261,7 +263,7 @@ class FreeSpace:
             if not len(pts):
                 continue
             q = np.concatenate([pts, np.full((len(pts), 1), src.alpha)], 1)
-            sep = self.model.separation(q)
+            sep = separation(self.model, q)
             for (x, y), gid, c in zip(pts, ids, sep):
                 if c <= _TOL:
                     continue
@@ -287,14 +289,15 @@ class FreeSpace:
         for g1, g2, x, y in pending:
             ang = A.alpha + d_alpha * np.linspace(0.0, 1.0, 5)
             q = np.stack([np.full(5, x), np.full(5, y), ang], 1)
-            if (self.model.separation(q) > 0).all():
+            if (separation(self.model, q) > 0).all():
                 self.uf.union(g1, g2)
 
     def component(self, q):
         """Component id of free configuration q (mm, mm, rad), or None when it cannot be
         told (q not free, or no slice reached from it with a certificate)."""
         x, y, a = (float(v) for v in q)
-        if self.model.separation(np.array([[x, y, a]]))[0] <= 0:
+        clearance = separation(self.model, np.array([[x, y, a]]))[0]
+        if clearance <= 0:
             return None
         sl = self.slices.get(a)
         if sl is not None:
@@ -302,7 +305,6 @@ class FreeSpace:
             return None if g is None else self.uf.find(g)
         keys = np.array(sorted(self.slices))
         k = int(np.searchsorted(keys, a))
-        clearance = self.model.separation(np.array([[x, y, a]]))[0]
         for j in (k - 1, k):
             if 0 <= j < len(keys) and clearance > self.radius * abs(keys[j] - a) + _TOL:
                 g = self.slices[float(keys[j])].locate(x, y)
@@ -336,3 +338,53 @@ def neighbour_component(model, space: FreeSpace, marking, q):
         if k is not None:
             return k
     return None
+
+
+class Separation:
+    """geometry.separation for one contact model, faster for the many small batches of
+    the state search: the fixture pieces' normals computed once, and every fixture piece
+    handled in one array operation per workpiece piece (pieces padded to a common size by
+    repeating their first vertex and normal, which changes no minimum or maximum). The
+    arithmetic of every dot product is geometry.separation's, so the results are the
+    same to the bit (tests/test_state_search.py checks it)."""
+
+    def __init__(self, model):
+        self.pieces_b = model.pieces_b
+        self.pieces_a = pa = model.pieces_a
+        m = max(len(p) for p in pa)
+        self.A = np.stack([np.concatenate([p, np.repeat(p[:1], m - len(p), 0)]) for p in pa])
+        na = [geometry.outward_normals(p) for p in pa]
+        self.NA = np.stack([np.concatenate([n, np.repeat(n[:1], m - len(n), 0)]) for n in na])
+
+    def __call__(self, q) -> np.ndarray:
+        q = np.atleast_2d(np.asarray(q, float))
+        if len(q) > 64:            # large batches: the plain loop is as fast
+            return geometry.separation(self.pieces_b, self.pieces_a, q)
+        worst = np.full(len(q), np.inf)
+        A, NA = self.A, self.NA                                  # (F, m, 2)
+        for pb in self.pieces_b:
+            wb = geometry.transform(pb, q)                       # (N, k, 2)
+            nb = np.roll(wb, -1, 1) - wb
+            nb = np.stack([nb[..., 1], -nb[..., 0]], -1)
+            nb /= np.linalg.norm(nb, axis=-1, keepdims=True)
+            rel = A[None, :, None, :, :] - wb[:, None, :, None, :]         # (N, F, k, m, 2)
+            s1 = np.einsum("nfkmd,nfkd->nfkm", rel, np.broadcast_to(
+                nb[:, None], (len(q), len(A)) + nb.shape[1:])).min(-1).max(-1)
+            rel2 = wb[:, None, None, :, :] - A[None, :, :, None, :]        # (N, F, m, k, 2)
+            s2 = np.einsum("nfmkd,fmd->nfmk", rel2, NA).min(-1).max(-1)
+            worst = np.minimum(worst, np.maximum(s1, s2).min(1))
+        return worst
+
+
+_SEPARATIONS: dict = {}
+
+
+def separation(model, q) -> np.ndarray:
+    """model.separation(q), through a Separation kept for the model."""
+    key = id(model)
+    hit = _SEPARATIONS.get(key)
+    if hit is None or hit[0] is not model:
+        if len(_SEPARATIONS) > 8:
+            _SEPARATIONS.clear()
+        hit = _SEPARATIONS[key] = (model, Separation(model))
+    return hit[1](q)

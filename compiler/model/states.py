@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from compiler.model.contact import ContactModel, evaluate_pairs
+from compiler.model.freespace import separation as _separation
 
 T_SAMPLES = (0.0, 0.02, 0.15, 0.35, 0.5, 0.65, 0.85, 0.98, 1.0)
 
@@ -391,8 +392,8 @@ def _singles(model: ContactModel, alpha: float) -> np.ndarray:
 def _solve_double(model: ContactModel, i, j, alpha):
     """q on the two-contact curve of pairs (i, j) at angles alpha (arrays)."""
     q0 = np.stack([np.zeros_like(alpha), np.zeros_like(alpha), alpha], 1)
-    hi, _, _ = evaluate_pairs(model, q0, i)
-    hj, _, _ = evaluate_pairs(model, q0, j)
+    h, _, _ = evaluate_pairs(model, np.concatenate([q0, q0]), np.concatenate([i, j]))
+    hi, hj = h[:len(i)], h[len(i):]
     ni = _normals(model, i, alpha)
     nj = _normals(model, j, alpha)
     det = ni[:, 0] * nj[:, 1] - ni[:, 1] * nj[:, 0]
@@ -449,29 +450,24 @@ def _triples(model: ContactModel, before: dict, after: dict, a0: float, a1: floa
 def _classify(model: ContactModel, q, found: dict, max_samples: int, stats: dict,
               known=None) -> None:
     """Candidates q by marking into found (no overlap); with `known`, markings in it are
-    skipped before the overlap check."""
+    left out."""
     for start in range(0, len(q), 20000):
         chunk = q[start:start + 20000]
-        if known is not None and len(chunk):
-            act = model.active(chunk)
-            keys, inverse = np.unique(np.packbits(act, axis=1), axis=0, return_inverse=True)
-            new = np.array([frozenset(model.labels[i] for i in np.flatnonzero(np.unpackbits(
-                key)[:len(model.labels)])) not in known for key in keys])
-            chunk = chunk[new[inverse.ravel()]]
-            if not len(chunk):
-                continue
-        sep = model.separation(chunk)
+        if not len(chunk):
+            continue
+        sep = _separation(model, chunk)
         ok = sep >= -model.tol_overlap
         chunk = chunk[ok]
         if not len(chunk):
             continue
-        act = model.active(chunk)
+        act = _active(model, chunk)
         stats["classified"] += int(len(chunk))
         keys, inverse = np.unique(np.packbits(act, axis=1), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
         for u in range(len(keys)):
-            rows = np.flatnonzero(inverse.ravel() == u)
+            rows = np.flatnonzero(inverse == u)
             marking = frozenset(model.labels[i] for i in np.flatnonzero(act[rows[0]]))
-            if not marking:
+            if not marking or (known is not None and marking in known):
                 continue
             # keep a bounded but *spread* set: candidates arrive in increasing alpha, so
             # keeping the first ones would cover only the smallest angles
@@ -480,12 +476,23 @@ def _classify(model: ContactModel, q, found: dict, max_samples: int, stats: dict
             bucket.extend(chunk[pick].tolist())
 
 
+def _active(model: ContactModel, q) -> np.ndarray:
+    """ContactModel.active(q) for every pair, without the gradients evaluate also makes
+    (the same arithmetic: the pair classes' h, t and cone)."""
+    wv, fv = model._kinds(np.asarray(q, float))
+    h = np.concatenate([wv.h(), fv.h()], 1)
+    t = np.concatenate([wv.t(), fv.t()], 1)
+    cone = np.concatenate([wv.cone(), fv.cone()], 1)
+    return ((np.abs(h) <= model.tol_h) & (t >= -model.tol_t) & (t <= 1 + model.tol_t)
+            & (cone >= -model.tol_cone))
+
+
 def _null(model, region, found, max_samples, seed, stats) -> None:
     rng = np.random.default_rng(seed)
     lo = np.array([r[0] for r in region])
     hi = np.array([r[1] for r in region])
     q = lo + (hi - lo) * rng.random((4000, 3))
-    sep = model.separation(q)
+    sep = _separation(model, q)
     free = q[sep > model.tol_overlap]
     if len(free):
         found[frozenset()] = free[:max_samples].tolist()
@@ -551,7 +558,7 @@ def _poses(model: ContactModel, found: dict) -> None:
     task = model.task
     for pose in (task.initial_pose, task.goal_pose):
         q = np.asarray(pose, float)[None]
-        if model.separation(q)[0] < -model.tol_overlap:
+        if _separation(model, q)[0] < -model.tol_overlap:
             continue
         found.setdefault(model.marking_at(q[0]), []).append(q[0].tolist())
 
@@ -619,7 +626,7 @@ def _event_at(model, small, big, Q, dirs, w) -> bool:
                 break
             q1 = q + MULTI_STEP * cand[i] / w
             q1 = model.project(small, q1[None])[0]
-            if (model.separation(q1[None])[0] >= -model.tol_overlap
+            if (_separation(model, q1[None])[0] >= -model.tol_overlap
                     and model.marking_at(q1) == small):
                 return True
     return False
