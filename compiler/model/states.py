@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from compiler.model import geometry
 from compiler.model.contact import ContactModel, evaluate_pairs
+from compiler.model.pairs import PairGeometry
 from compiler.model.freespace import separation as _separation
 
 T_SAMPLES = (0.0, 0.02, 0.15, 0.35, 0.5, 0.65, 0.85, 0.98, 1.0)
@@ -166,7 +168,7 @@ def _free_components(model, region, alphas, samples, initial, stats):
     """Each marking's free-space components (freespace.py): the components next to its
     samples (UNKNOWN where that cannot be told; every component for no contact), and the
     initial pose's."""
-    from compiler.model.freespace import FreeSpace, neighbour_component
+    from compiler.model.freespace import FreeSpace, neighbour_component, neighbour_components
 
     task = model.task
     fs = FreeSpace(model, region, np.concatenate([alphas, [task.initial_pose[2],
@@ -176,7 +178,7 @@ def _free_components(model, region, alphas, samples, initial, stats):
         if not m:
             continue
         comps[m] = frozenset(UNKNOWN if k is None else k for k in
-                             (neighbour_component(model, fs, m, q) for q in Q))
+                             neighbour_components(model, fs, m, Q))
     every = frozenset(fs.uf.find(i) for i in range(len(fs.uf.parent)))
     comps[frozenset()] = every
     start = neighbour_component(model, fs, initial, task.initial_pose)
@@ -268,7 +270,7 @@ def wedge_angles(model: ContactModel, alphas, ks, flush) -> np.ndarray:
 
     def gap(al):
         q0 = np.stack([np.zeros_like(al), np.zeros_like(al), al], 1)
-        return evaluate_pairs(model, q0, j)[0] - sg * evaluate_pairs(model, q0, i)[0]
+        return _h_pairs(model, q0, j) - sg * _h_pairs(model, q0, i)
 
     for _ in range(60):
         mid = 0.5 * (lo + hi)
@@ -392,7 +394,7 @@ def _singles(model: ContactModel, alpha: float) -> np.ndarray:
 def _solve_double(model: ContactModel, i, j, alpha):
     """q on the two-contact curve of pairs (i, j) at angles alpha (arrays)."""
     q0 = np.stack([np.zeros_like(alpha), np.zeros_like(alpha), alpha], 1)
-    h, _, _ = evaluate_pairs(model, np.concatenate([q0, q0]), np.concatenate([i, j]))
+    h = _h_pairs(model, np.concatenate([q0, q0]), np.concatenate([i, j]))
     hi, hj = h[:len(i)], h[len(i):]
     ni = _normals(model, i, alpha)
     nj = _normals(model, j, alpha)
@@ -400,6 +402,22 @@ def _solve_double(model: ContactModel, i, j, alpha):
     px = (-hi * nj[:, 1] + hj * ni[:, 1]) / det
     py = (-ni[:, 0] * hj + nj[:, 0] * hi) / det
     return np.stack([px, py, alpha], 1)
+
+
+def _h_pairs(model: ContactModel, q, idx) -> np.ndarray:
+    """h of pair idx[k] at configuration q[k]: evaluate_pairs's h without its t and cone
+    (the same arithmetic)."""
+    q = np.atleast_2d(np.asarray(q, float))
+    h = np.empty(len(q))
+    for rows, g in PairGeometry.gathered(model, geometry.rotation(q[:, 2]), q[:, :2], idx):
+        h[rows] = g.h()
+    return h
+
+
+def _h_all(model: ContactModel, q) -> np.ndarray:
+    """model.h(q) for every pair without the gradients (the same arithmetic)."""
+    wv, fv = model._kinds(np.atleast_2d(np.asarray(q, float)))
+    return np.concatenate([wv.h(), fv.h()], 1)
 
 
 def _normals(model: ContactModel, idx, alpha):
@@ -421,8 +439,8 @@ def _triples(model: ContactModel, before: dict, after: dict, a0: float, a1: floa
         return np.zeros((0, 3))
     q0 = np.array([before[key] for key in common])
     q1 = np.array([after[key] for key in common])
-    h0 = model.h(q0)
-    h1 = model.h(q1)
+    h0 = _h_all(model, q0)
+    h1 = _h_all(model, q1)
     rows, ks = np.nonzero((h0 * h1 < 0) & (np.abs(h0 - h1) < 0.5 * model.tol_overlap / 1e-8))
     if len(rows) == 0:
         return np.zeros((0, 3))
@@ -434,7 +452,7 @@ def _triples(model: ContactModel, before: dict, after: dict, a0: float, a1: floa
     for _ in range(48):
         mid = 0.5 * (lo + hi)
         qm = _solve_double(model, i, j, mid)
-        hm, _, _ = evaluate_pairs(model, qm, ks)
+        hm = _h_pairs(model, qm, ks)
         same = np.sign(hm) == s_lo
         lo = np.where(same, mid, lo)
         hi = np.where(same, hi, mid)
