@@ -30,6 +30,7 @@ TOL = 1e-12          # mm/s, rad/s: qdot of the two formulations
 # before issue 14), on Table.lookup --------------------------------------------------------
 
 SEAT_TIME = 0.05
+SEAT_FLOOR = 10.0
 
 
 class _RefCommand:
@@ -90,8 +91,10 @@ class _RefController:
         if inside and self.goal <= marking:
             self._count("goal")
             return self._send(np.zeros(3), None, "goal")
+        floor = 0.0
         if inside:          # a goal contact lost inside the box: toward the goal pose
             err = goal - q
+            floor = min(self.speed, SEAT_FLOOR)
         else:
             half = 0.5 * np.asarray(self.goal_tolerance, float)
             err = np.clip(q, goal - half, goal + half) - q
@@ -100,7 +103,7 @@ class _RefController:
         dist = float(np.linalg.norm(err * np.array([1.0, 1.0, self.lever])))
         if dist <= 1e-9:
             return self._send(np.zeros(3), None, "seat")
-        speed = min(self.speed, dist / SEAT_TIME)
+        speed = max(min(self.speed, dist / SEAT_TIME), floor)
         return self._send(err / dist * speed, None, "seat")
 
     def decide(self, obs):
