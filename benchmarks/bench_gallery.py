@@ -16,7 +16,7 @@ the goal tolerance, no contact force above the task's damage limit before that.
 Prints a markdown table (task x speed: successes/trials; compile seconds; accuracy p95;
 median peak force) and writes docs/results/gallery.json and docs/results/gallery.md
 (--quick: grid 8^3, 2 trials, into /tmp/deca-gallery-quick). --json prints the JSON
-instead. The default run (6 tasks, 3 speeds, 10 trials) takes about 10-15 minutes on
+instead. The default run (6 tasks, 3 speeds, 10 trials) takes about 6-8 minutes on
 2 shared cores.
 """
 from __future__ import annotations
