@@ -109,3 +109,21 @@ def test_free_space_components_of_the_barred_peg():
     assert fs.components() == 1
     assert fs.component([9.98, 60.0, 0.0]) == fs.component(task.initial_pose)
     assert fs.component([9.98, 60.0, 0.01]) is None              # tilted: it does not fit
+
+
+def test_fast_separation_is_the_same_to_the_bit():
+    """freespace.Separation (cached normals, batched pieces) against geometry.separation,
+    one configuration at a time and in batches, on every bundled task."""
+    from compiler.model.freespace import Separation
+    rng = np.random.default_rng(5)
+    for name in ("single_peg", "dual_peg", "tight_peg", "corner_block"):
+        model = ContactModel(load_task(TASKS / f"{name}.yaml"))
+        (xlo, xhi), (ylo, yhi), (alo, ahi) = model.task.region
+        q = np.stack([rng.uniform(xlo, xhi, 300), rng.uniform(ylo, yhi, 300),
+                      rng.uniform(alo, ahi, 300)], 1)
+        fast = Separation(model)
+        want = model.separation(q)
+        assert np.array_equal(fast(q), want)
+        assert np.array_equal(np.concatenate([fast(q[i:i + 40]) for i in range(0, 300, 40)]),
+                              want)
+        assert np.array_equal(np.array([fast(qk[None])[0] for qk in q[:50]]), want[:50])
