@@ -296,7 +296,18 @@ class FreeSpace:
         """Component id of free configuration q (mm, mm, rad), or None when it cannot be
         told (q not free, or no slice reached from it with a certificate)."""
         x, y, a = (float(v) for v in q)
-        clearance = separation(self.model, np.array([[x, y, a]]))[0]
+        return self._component(x, y, a, separation(self.model, np.array([[x, y, a]]))[0])
+
+    def component_many(self, Q) -> list:
+        """component(q) for each row of Q (one overlap check for all of them)."""
+        Q = np.asarray(Q, float)
+        if not len(Q):
+            return []
+        sep = separation(self.model, Q)
+        return [self._component(float(x), float(y), float(a), c)
+                for (x, y, a), c in zip(Q, sep)]
+
+    def _component(self, x, y, a, clearance):
         if clearance <= 0:
             return None
         sl = self.slices.get(a)
@@ -338,6 +349,37 @@ def neighbour_component(model, space: FreeSpace, marking, q):
         if k is not None:
             return k
     return None
+
+
+def neighbour_components(model, space: FreeSpace, marking, Q) -> list:
+    """neighbour_component for every configuration of Q (n, 3), with the gradients and
+    the overlap checks of each push done for all of them at once (the same values)."""
+    Q = np.asarray(Q, float)
+    if not marking:
+        return space.component_many(Q)
+    idx = [model.index[p] for p in sorted(marking)]
+    grads = model.gradients(Q, idx)[:, :, :2]
+    dirs = np.zeros((len(Q), 2))
+    todo = []
+    for r, N in enumerate(grads):
+        d = np.linalg.lstsq(N, np.ones(len(idx)), rcond=None)[0]
+        if np.all(N @ d > 0):
+            dirs[r] = d / np.linalg.norm(d)
+            todo.append(r)
+    out = [None] * len(Q)
+    for step in PUSH:
+        if not todo:
+            break
+        P = Q[todo].copy()
+        P[:, :2] += step * dirs[todo]
+        left = []
+        for r, k in zip(todo, space.component_many(P)):
+            if k is None:
+                left.append(r)
+            else:
+                out[r] = k
+        todo = left
+    return out
 
 
 class Separation:
