@@ -59,6 +59,7 @@ def run(args) -> int:
         if args.graph:
             from compiler.draw import write_graph
             write_graph(an, args.graph, trajectory=trajectory)   # the plan, drawn bold
+            report["graph"] = args.graph
         if args.draw:
             _draw_task(an, args.draw, trajectory)
             report["draw"] = args.draw
@@ -148,6 +149,7 @@ def _inspect_table(args) -> int:
         if args.graph:
             from compiler.draw import write_graph
             write_graph(an, args.graph, trajectory=trajectory)   # its plan, drawn bold
+            r["graph"] = args.graph
         if args.draw:
             _draw_task(an, args.draw, trajectory)
             r["draw"] = args.draw
