@@ -83,26 +83,6 @@ def test_a_point_state_is_one_configuration(single):
     np.testing.assert_array_equal(Q[0], plan.support[m][0])
 
 
-@pytest.mark.parametrize("pair", ["c-7", "b-6", "b-5"])
-def test_a_single_contact_stays_on_its_segment(single, pair):
-    """Past the end of the surface the vertex has left it: nodes there are moved back along
-    the contact line (alpha kept) to just inside the end."""
-    task, an, plan = single
-    m, where = _where(single, pair)
-    nodes = _grid_around(plan.support[m], n=7)
-    nodes[:, :2] += np.array([[-8.0, -8.0]]) * np.linspace(-1, 1, len(nodes))[:, None]
-    Q = where.project(an.model, m, nodes)
-    ev = an.model.evaluate(Q, [an.model.index[pair]])
-    assert np.abs(ev.h).max() < 1e-8
-    assert ev.t.min() >= END_MARGIN - 1e-9 and ev.t.max() <= 1 - END_MARGIN + 1e-9
-    np.testing.assert_array_equal(Q[:, 2], nodes[:, 2])
-    inside = an.model.project(m, nodes)
-    t_in = an.model.evaluate(inside, [an.model.index[pair]]).t[:, 0]
-    keep = (t_in >= END_MARGIN) & (t_in <= 1 - END_MARGIN)
-    assert keep.any() and (~keep).any()
-    np.testing.assert_array_equal(Q[keep], inside[keep])     # on the segment: unchanged
-
-
 # --- smooth cells: one regime --------------------------------------------------------------
 
 def _field(n=3, spread_deg=0.0):

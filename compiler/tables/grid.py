@@ -22,7 +22,8 @@ from compiler.synthesis.approach import STORED_CAP, speed_cap
 from compiler.synthesis.controls import DiscreteControl, w_inverse
 from compiler.synthesis.pipeline import ExactBatch, run
 
-JUMP_DEG = 60.0
+JUMP_DEG = 20.0          # 60 was tried as a backstop only: the single peg's insertions fell
+#                          (interpolating across a jump of 20-60 deg averages two commands)
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,11 @@ class Manifold:
     them (plain data: it travels in a TableUnit and is part of its key).
 
     CONTACT: every pair's h = 0 by ContactModel.project (alpha kept for one or two pairs):
-      the state's manifold is parametrised by alpha (and a slide for one pair).
+      the state's manifold is parametrised by alpha (and a slide for one pair). A single
+      contact's nodes stay on its contact *line*, past the surface segment's ends too:
+      moving them back onto the segment improved the accuracy at realizable samples
+      (single peg p95 1.2 -> 0.6 deg) but the runtime queries there (a vertex sliding off
+      its surface's end) and insertions fell from 57 to 41 of 60 (10/37/150 cm/s).
     LINE: the contact normals are parallel (a flush edge, two collinear contacts): the state
       occurs at one angle alpha* only, on a straight line in (x, y); `q` is a point of it,
       `d` its unit direction in (x, y), `s` the realizable interval (mm along d from q:
@@ -95,10 +100,7 @@ class Manifold:
             out[:, :2] = q0[:2] + s[:, None] * d
             out[:, 2] = q0[2]
             return out
-        q = model.project(marking, nodes)
-        if len(marking) == 1:
-            q = _onto_segment(model, next(iter(marking)), q)
-        return q
+        return model.project(marking, nodes)
 
     def plain(self) -> tuple:
         return (self.kind, tuple(map(float, self.q)), tuple(map(float, self.d)),
@@ -107,29 +109,6 @@ class Manifold:
     @classmethod
     def of_plain(cls, t) -> "Manifold":
         return cls(str(t[0]), tuple(t[1]), tuple(t[2]), tuple(t[3]))
-
-
-def _onto_segment(model, pair, q) -> np.ndarray:
-    """Configurations q on a single pair's contact line (h = 0) moved along it, alpha kept,
-    until the contact point lies on the surface segment (END_MARGIN of its length inside
-    the ends): past an end the state cannot occur (the vertex has left the surface), and
-    the rows there (a segment-end distance of a vertex the corner has passed) are not the
-    state's. At fixed alpha the contact fraction t is affine along the line."""
-    idx = [model.index[pair]]
-    ev = model.evaluate(q, idx)
-    t, n = ev.t[:, 0], ev.a[:, 0, :2]
-    tc = np.clip(t, END_MARGIN, 1.0 - END_MARGIN)
-    out = ~(t == tc)
-    if not out.any():
-        return q
-    q = q.copy()
-    d = np.stack([-n[out, 1], n[out, 0]], 1) / np.linalg.norm(n[out], axis=1, keepdims=True)
-    q1 = q[out].copy()
-    q1[:, :2] += d
-    dt = model.evaluate(q1, idx).t[:, 0] - t[out]
-    move = np.where(np.abs(dt) > 1e-12, (tc[out] - t[out]) / np.where(dt == 0, 1.0, dt), 0.0)
-    q[out, :2] += move[:, None] * d
-    return q
 
 
 def manifold_of(model, marking, samples, lever: float) -> Manifold:
