@@ -138,11 +138,10 @@ def tasks(draw):
         gx = xs
     else:
         gx = {"middle": (cr - cl) / 2, "left": -cl, "right": cr}[seat]
-    gy = 0.0 if plate else (floor if not head or H < depth + 0 else 0.0)
-    if head and H > depth:
-        gy = -H                                       # the head rests on the top surface
-    elif head:
-        gy = floor
+    if head and H < depth:
+        gy = -H                    # the shaft is shorter than the hole: the head rests on top
+    else:
+        gy = floor                 # the shaft on the floor (the plate's top for a plate)
     gy = float(gy)
     goal = [float(gx), gy, 0.0]
     # initial: tilted above the opening, free or resting on its lowest corner
@@ -154,7 +153,7 @@ def tasks(draw):
     low = int(np.argmin(rot[:, 1]))
     if start_contact and not plate:
         # the lowest corner on the top surface right of the opening
-        edge = (Rt + mouth) if not plate else 0.0
+        edge = Rt + mouth
         xc = edge + 0.5 + round(f(0.0, 2.0), 3)
         init = [float(xc - rot[low, 0]), float(-rot[low, 1]), a0]
     y_top = max(init[1], 2.0) + round(f(0.5, 4.0), 3)
