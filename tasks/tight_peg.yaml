@@ -52,10 +52,12 @@ initial:
   pose: [20.0, 20.0, 10.0]       # Table 1's configuration in mm: b on surface 5
   uncertainty: [1.0, 0.5, 2.0]
 
-goal:                            # seated, centred between the walls
+goal:                            # seated, anywhere between the walls
   marking: [b-9, c-9]
   pose: [9.98, 61.2807144, 0.0]
-  tolerance: [0.02, 0.05, 0.5]
+  tolerance: [0.03, 0.05, 0.5]   # x: the 0.02 mm clearance plus the simulation's contact
+                                 #   overlap (a seated peg against a wall sits 0.0208 mm
+                                 #   off centre)
 
 compile:
   region: {x: [-15.0, 45.0], y: [10.0, 65.0], alpha: [-20.0, 30.0]}
