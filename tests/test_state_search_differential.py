@@ -624,7 +624,7 @@ def _check(task, seed, text=""):
     return found, markings, stats
 
 
-@settings(max_examples=8, deadline=None, derandomize=True, database=None,
+@settings(max_examples=10, deadline=None, derandomize=True, database=None,
           phases=[Phase.explicit, Phase.generate],   # no shrinking: the message has the task
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(tasks())
