@@ -20,12 +20,15 @@ SPEED = 370.0                # mm/s (37 cm/s), the README's middle speed
 TABLE_LATENCY = 2e-5         # s: fixed, as tests/test_insertion.py (reproducible)
 
 # name -> reason, for the tasks that do not insert at GRID^3 (pytest.mark.xfail, strict)
-XFAIL = {
-    "tight_peg": "at 10^3 a cell is 6.7 mm x 5.6 deg against a 0.02 mm / 0.08 deg fit: inside "
-                 "the hole the {2-h} and {2-h, c-7} tables command ~150 mm/s sideways and a "
-                 "clockwise turn, the peg wedges on corner 1 ({1-e, c-7}) and the contact "
-                 "force reaches 286 N (damage) at 37 cm/s (62 N at 10, 1333 N at 150 cm/s)",
-}
+XFAIL: dict = {}
+# name -> mm/s where a task is inserted slower than SPEED: the 0.02 mm-per-side peg wedges
+# in the hole above about 20 cm/s (damage at 37 cm/s: the contact force grows with the
+# speed at which the wedge closes); it inserts in 9 of 10 trials at 5 and 10 cm/s
+SPEEDS = {"tight_peg": 100.0}
+# name -> n where a task needs a finer grid than GRID: at 10^3 a cell is 6.7 mm x 5.6 deg
+# against the tight peg's 0.02 mm / 0.08 deg fit and it wedges at 52 N (limit 50 N); at
+# 16^3 179 N, at 20^3 one of three seeds 58 N; at its default 24^3 three of three insert
+GRIDS = {"tight_peg": 24}
 
 
 def _names():
@@ -51,7 +54,7 @@ def tables(compiled_table):
 
     def get(name):
         if name not in cache:
-            cache[name] = TableSet.load(compiled_table(name, GRID))
+            cache[name] = TableSet.load(compiled_table(name, GRIDS.get(name, GRID)))
         return cache[name]
     return get
 
@@ -75,7 +78,7 @@ def test_goal_reachable_and_planned(tables, name):
 @pytest.mark.parametrize("name", _params())
 def test_one_insertion_succeeds(tables, name):
     ts = tables(name)
-    r = run_insertion(ts, RunConfig(speed=SPEED, seed=0, record=False,
+    r = run_insertion(ts, RunConfig(speed=SPEEDS.get(name, SPEED), seed=0, record=False,
                                     latency=LatencyConfig(fixed=TABLE_LATENCY)))
     assert r.success, (r.cause, r.detail, [sorted(m) for _, m in r.trace])
     assert r.peak_force_n < ts.task.damage_force
