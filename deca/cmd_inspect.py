@@ -55,14 +55,7 @@ def run(args) -> int:
     report = inspect_report(an)
     if args.graph or args.draw:
         from compiler.plan.planner import plan
-        trajectory = plan(an).trajectory
-        if args.graph:
-            from compiler.draw import write_graph
-            write_graph(an, args.graph, trajectory=trajectory)   # the plan, drawn bold
-            report["graph"] = args.graph
-        if args.draw:
-            _draw_task(an, args.draw, trajectory)
-            report["draw"] = args.draw
+        _figures(an, args, plan(an).trajectory, report)
     if args.json:
         emit_json(report)
         return 0
@@ -82,6 +75,18 @@ def _draw_task(an, path, trajectory) -> None:
 def _fmt(pairs):
     """A JSON marking (pairs in place order) in the one spelling of the text output."""
     return marking_label(pairs, list(pairs))
+
+
+def _figures(an, args, trajectory, report: dict) -> None:
+    """--graph (the net, its plan drawn bold) and --draw (the task with the plan's
+    configurations); the files written are named in the report."""
+    if args.graph:
+        from compiler.draw import write_graph
+        write_graph(an, args.graph, trajectory=trajectory)
+        report["graph"] = args.graph
+    if args.draw:
+        _draw_task(an, args.draw, trajectory)
+        report["draw"] = args.draw
 
 
 def _print_text(r, graph_file, draw_file=None) -> None:
@@ -145,14 +150,7 @@ def _inspect_table(args) -> int:
     r = table_report(tf)
     if args.graph or args.draw:
         an = _table_analysis(tf, quiet=args.json)
-        trajectory = [frozenset(m) for m in tf.plan["trajectory"]]
-        if args.graph:
-            from compiler.draw import write_graph
-            write_graph(an, args.graph, trajectory=trajectory)   # its plan, drawn bold
-            r["graph"] = args.graph
-        if args.draw:
-            _draw_task(an, args.draw, trajectory)
-            r["draw"] = args.draw
+        _figures(an, args, [frozenset(m) for m in tf.plan["trajectory"]], r)
     if args.json:
         emit_json(r)
         return 0

@@ -25,7 +25,10 @@ def test_velocity_json_and_solvers_agree(capsys):
     for key in ("rows", "u", "qdot", "t", "feasible", "dropped", "solver", "seconds",
                 "transition", "holds_at_q", "lever"):
         assert key in ex
-    assert ex["transition"] == "t40" and ex["holds_at_q"] and ex["feasible"]
+    assert main(["inspect", TASK, "--json"]) == 0                 # the net's name for it
+    net = json.loads(capsys.readouterr().out)["transitions"]
+    name = next(t["name"] for t in net if t["from"] == ["b-5"] and t["to"] == ["b-5", "1-e"])
+    assert ex["transition"] == name and ex["holds_at_q"] and ex["feasible"]
     assert [r["kind"] for r in ex["rows"]] == ["enabling"] + ["disabling"] * 3
     assert ex["rows"][0]["pair"] == "1-e"
     assert abs(ex["t"] - cl["t"]) <= 1e-8                       # differential tolerance
@@ -53,7 +56,7 @@ def test_velocity_text(capsys):
 @pytest.mark.parametrize("argv, message", [
     (("--from", "b-5,z-1", "--to", "b-5", "--q", "2,2,10"), "unknown contact pair 'z-1'"),
     (("--from", "b-5", "--to", "1-e", "--q", "2,2,10"),
-     r"not one transition away from \{b-5\}; place-enabled: t39 -> null; t40 -> \{b-5, 1-e\}"),   # place order
+     r"not one transition away from \{b-5\}; place-enabled: t\d+ -> null; t\d+ -> \{b-5, 1-e\}"),   # place order
     (("--from", "b-5", "--to", "b-5,1-e", "--q", "2,2"), "must be three numbers"),
     (("--from", "b-5", "--to", "b-5,1-e", "--q", "2,x,10"), "must be three numbers"),
     (("--from", "b-5,b-6", "--to", "b-5", "--q", "2,2,10"), "not a contact state"),
