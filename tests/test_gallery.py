@@ -28,7 +28,9 @@ SPEEDS = {"tight_peg": 100.0}
 # name -> n where a task needs a finer grid than GRID: at 10^3 a cell is 6.7 mm x 5.6 deg
 # against the tight peg's 0.02 mm / 0.08 deg fit and it wedges at 52 N (limit 50 N); at
 # 16^3 179 N, at 20^3 one of three seeds 58 N; at its default 24^3 three of three insert
-GRIDS = {"tight_peg": 24}
+# the chamfered peg's peak force at 37 cm/s runs close to its 50 N limit: 52 N at 10^3
+# (seed 0), 38-43 N at 12^3 (seeds 0-2), 51 N at 16^3 (seed 0)
+GRIDS = {"tight_peg": 24, "chamfered_peg": 12}
 
 
 def _names():

@@ -1,9 +1,10 @@
 """Multi-pair events (issue 13): a transition that gains or loses several pairs at once.
 
-The tight peg's plan ends with one: {a-7, b-9, c-7, c-9} -> {b-9, c-9}, the peg flush on the
-left wall and on the bottom leaving the wall (a-7 and c-7 lost together). Its rows are one
-enabling row per pair, its kept contacts are the ones it does not lose, a one-pair loss that
-is part of it puts no disabling row on the command, and the table file keeps its pairs.
+The corner block lands flush on the wall from flush on the floor: {a-12, b-12} ->
+{a-12, a-13, b-12, d-13} gains a-13 and d-13 together (its plan's last step), and the net
+has the reverse losses. Such a transition has one enabling row per pair, its kept contacts
+are the ones it does not lose, a transition that changes only pairs the chosen one changes
+puts no disabling row on the command, and the table file keeps every transition's pairs.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 
 from compiler.model.analysis import analyse
-from compiler.model.petri import PetriNet
+from compiler.model.petri import PetriNet, Transition
 from compiler.plan.planner import plan as make_plan
 from compiler.synthesis.controls import DISABLING, ENABLING, discrete_control
 from compiler.synthesis.keep import kept_pairs
@@ -21,48 +22,61 @@ from compiler.synthesis.pipeline import synthesize, synthesize_batch
 from compiler.task.load import load_task
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
+FLOOR = frozenset({"a-12", "b-12"})
+CORNER = frozenset({"a-12", "a-13", "b-12", "d-13"})
 
 
 @pytest.fixture(scope="module")
-def tight():
-    an = analyse(load_task(TASKS / "tight_peg.yaml"))
+def corner():
+    an = analyse(load_task(TASKS / "corner_block.yaml"))
     return an, make_plan(an)
 
 
-def _multi(an):
-    return [t for t in an.net.transitions if t.multi]
+def _between(an, src, dst):
+    return next(t for t in an.net.transitions if t.source == src and t.target == dst)
 
 
-def test_the_tight_peg_plan_uses_a_multi_pair_loss(tight):
-    an, plan = tight
-    assert _multi(an), "the tight peg's net has multi-pair events"
-    steps = list(zip(plan.trajectory, plan.trajectory[1:]))
-    multi = [(a, b) for a, b in steps if len(a ^ b) > 1]
-    assert (frozenset({"a-7", "b-9", "c-7", "c-9"}), frozenset({"b-9", "c-9"})) in multi
+def test_the_corner_block_plan_ends_with_a_multi_pair_gain(corner):
+    an, plan = corner
+    assert plan.trajectory[-2:] == (FLOOR, CORNER)
+    t = _between(an, FLOOR, CORNER)
+    assert t.multi and t.pairs == {"a-13", "d-13"} and t.delta == +1
+    back = _between(an, CORNER, FLOOR)
+    assert back.multi and back.pairs == t.pairs and back.delta == -1
 
 
-def test_rows_of_a_multi_pair_event(tight):
-    an, _ = tight
-    src = frozenset({"a-7", "b-9", "c-7", "c-9"})
-    chosen = next(t for t in an.net.transitions
-                  if t.source == src and t.target == frozenset({"b-9", "c-9"}))
-    assert chosen.pairs == {"a-7", "c-7"} and chosen.delta == -1
-    control = discrete_control(an.net, src, chosen)
-    enabling = [r for r in control.rows if r.kind == ENABLING]
-    assert control.n_enabling == 2
-    assert [r.pair for r in control.rows[:2]] == [chosen.pair, *sorted(chosen.pairs - {chosen.pair})]
-    assert {r.pair for r in enabling} == {"a-7", "c-7"}
-    assert all(r.kind == DISABLING for r in control.rows[2:])
-    # both lost pairs are lost: only the bottom's contacts are kept (eq. 12 on those)
-    assert kept_pairs(control) == ("b-9", "c-9")
-    # a transition out of src that changes only pairs the chosen one changes puts no row
-    for t in an.net.place_enabled(src):
-        if t != chosen and t.pairs <= chosen.pairs and t.delta == chosen.delta:
-            assert all(r.transition != t.name for r in control.rows)
+def test_rows_of_a_multi_pair_gain_and_loss(corner):
+    an, _ = corner
+    gain = discrete_control(an.net, FLOOR, _between(an, FLOOR, CORNER))
+    assert gain.n_enabling == 2
+    assert [r.pair for r in gain.rows[:2]] == ["a-13", "d-13"]
+    assert all(r.kind == ENABLING for r in gain.rows[:2])
+    assert all(r.kind == DISABLING for r in gain.rows[2:])
+    assert kept_pairs(gain) == ("a-12", "b-12")
+    loss = discrete_control(an.net, CORNER, _between(an, CORNER, FLOOR))
+    assert loss.n_enabling == 2 and {r.pair for r in loss.rows[:2]} == {"a-13", "d-13"}
+    # both lost pairs are lost: only the floor's contacts are kept (eq. 12 on those)
+    assert kept_pairs(loss) == ("a-12", "b-12")
 
 
-def test_one_pair_transitions_keep_their_single_row(tight):
-    an, _ = tight
+def test_a_sub_event_of_the_chosen_one_puts_no_row():
+    """Losing {p, q} at once: losing p alone is part of it (no row); losing {q, r} is
+    disabled by keeping r (its pair the chosen event does not change); losing r alone
+    keeps its own row."""
+    S = frozenset({"p-1", "q-1", "r-1"})
+    ts = [Transition("t1", S, frozenset({"r-1"}), "p-1", -1, frozenset({"p-1", "q-1"})),
+          Transition("t2", S, frozenset({"q-1", "r-1"}), "p-1", -1),
+          Transition("t3", S, frozenset({"p-1"}), "q-1", -1, frozenset({"q-1", "r-1"})),
+          Transition("t4", S, frozenset({"p-1", "q-1"}), "r-1", -1)]
+    net = PetriNet(["p-1", "q-1", "r-1"], ts)
+    c = discrete_control(net, S, ts[0])
+    assert [(r.transition, r.pair, r.kind) for r in c.rows] == [
+        ("t1", "p-1", ENABLING), ("t1", "q-1", ENABLING),
+        ("t3", "r-1", DISABLING), ("t4", "r-1", DISABLING)]
+
+
+def test_one_pair_transitions_keep_their_single_row(corner):
+    an, _ = corner
     for t in an.net.transitions:
         if not t.multi:
             c = discrete_control(an.net, t.source, t)
@@ -70,46 +84,38 @@ def test_one_pair_transitions_keep_their_single_row(tight):
             assert sum(r.kind == ENABLING for r in c.rows) == 1
 
 
-def test_multi_pair_command_batch_equals_scalar_and_clarabel(tight):
+def test_multi_pair_command_batch_equals_scalar_and_clarabel(corner):
     """The same multi-pair command three ways: the tables' vectorised exact path, the online
-    scalar exact path, and cvxpy + Clarabel (the independent one), at realizable samples."""
-    an, plan = tight
-    src = frozenset({"a-7", "b-9", "c-7", "c-9"})
-    chosen = next(t for t in an.net.transitions
-                  if t.source == src and t.target == frozenset({"b-9", "c-9"}))
-    control = discrete_control(an.net, src, chosen)
-    Q = an.space.samples[src][:6]
+    scalar exact path, and cvxpy + Clarabel (the independent one), at realizable samples;
+    both gained pairs close under it."""
+    an, _ = corner
+    control = discrete_control(an.net, FLOOR, _between(an, FLOOR, CORNER))
+    Q = an.space.samples[FLOOR][:6]
     lever = an.task.lever
     batch = synthesize_batch(an.model, control, Q, lever)
-    assert batch.feasible.all(), "the flush loss is feasible on its own manifold"
+    assert batch.feasible.all(), "the flush landing is feasible from flush on the floor"
     for n, q in enumerate(Q):
         one = synthesize(an.model, control, q, lever, solver="exact")
         assert one.feasible
         np.testing.assert_allclose(one.u, batch.u[n], atol=1e-9)
         ref = synthesize(an.model, control, q, lever, solver="clarabel")
         assert ref.feasible
-        # both lost pairs separate along the command (a W^-1 . u < 0 is separating for h)
         cos = float(np.dot(ref.u, batch.u[n]))
         assert cos > np.cos(np.radians(2.0)), f"clarabel and exact differ by > 2 deg at {q}"
-    rates = np.einsum("nki,ni->nk", batch_rows(an, control, Q), batch.qdot)
-    assert (rates > 0).all(), "every lost pair opens (h grows) under the command"
+    _, grad = an.model.segment_gradients(Q, which=[an.model.index[p] for p in ("a-13", "d-13")])
+    closing = -np.einsum("nki,ni->nk", grad, batch.qdot)
+    assert (closing > 0).all(), "both pairs close (their distance falls) under the command"
 
 
-def batch_rows(an, control, Q):
-    idx = [an.model.index[p] for p in sorted(control.chosen.pairs)]
-    return an.model.evaluate(Q, which=idx)["a"]
-
-
-def test_table_file_keeps_the_pairs(tmp_path, tight):
+def test_table_file_keeps_the_pairs(tmp_path, corner):
     from compiler.compile import compile_task, write_result
     from compiler.tables.tablefile import read_table_file
 
-    an, _ = tight
+    an, _ = corner
     result = compile_task(an.task, grid=(6, 6, 6), workers=1)
-    path = tmp_path / "tight.h5"
+    path = tmp_path / "corner.h5"
     write_result(path, result)
-    tf = read_table_file(path)
-    net: PetriNet = tf.net.petri()
+    net: PetriNet = read_table_file(path).net.petri()
     by_name = {t.name: t for t in an.net.transitions}
     assert any(t.multi for t in net.transitions)
     for t in net.transitions:
