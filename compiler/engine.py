@@ -109,7 +109,8 @@ class Journal:
             return None
 
     def put(self, key: str, result) -> None:
-        fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".tmp-", suffix=".pkl")
+        # not *.pkl: a write cut short by a kill must not count as a kept result
+        fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".tmp-", suffix=".part")
         try:
             with os.fdopen(fd, "wb") as fh:
                 pickle.dump(result, fh, protocol=pickle.HIGHEST_PROTOCOL)
@@ -120,7 +121,7 @@ class Journal:
             raise
 
     def __len__(self) -> int:
-        return sum(1 for _ in self.path.glob("*.pkl"))
+        return sum(1 for f in self.path.glob("*.pkl") if not f.name.startswith("."))
 
     def remove(self) -> None:
         for f in self.path.glob("*"):
