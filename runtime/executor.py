@@ -46,6 +46,11 @@ Defined behaviour off the map, each counted in `events`:
                   (clamped); the online source solves at q itself. Counted.
   slowed          the command followed at the approach-speed cap, below the commanded
                   speed (compiler/synthesis/approach.py).
+  regain_move     an unplanned loss of contact that lasts longer than the time to travel
+                  2 mm at the commanded speed (5 ms to `regain` s): a guarded move back onto
+                  the last contact state's pairs, along the sum of the directions that close
+                  each pair's segment distance fastest, at the approach-speed cap (needs the
+                  contact model: run.build_controller passes it; without it, as below).
   lost_contact    no contact after a contact was made (a bounce, or the part dropped off
                   an edge into the hole): the command of the state the plan is in, at the
                   current q: the last contact state if its planned transition is a gain
@@ -261,7 +266,7 @@ class NetController(_Stopping):
     """The discrete-event executor: the one decision rule for every command source."""
 
     def __init__(self, plan: Plan, source, speed: float, backoff: float = 0.02,
-                 regain: float = 0.05, lead: float = 0.0):
+                 regain: float = 0.05, lead: float = 0.0, model=None, cap_pairs=None):
         self._init_stopping(speed, plan.lever, plan.goal, plan.goal_pose, plan.goal_tolerance)
         self.plan, self.source = plan, source
         self.name = source.name
@@ -273,6 +278,10 @@ class NetController(_Stopping):
         self._backing = False
         self._lost_since = None
         self._kept = (0.0, 0.0, 0.0)
+        self._model = model               # ContactModel: the geometric regain (None: off)
+        self._cap_pairs = cap_pairs       # pairs the regain's approach-speed cap checks
+        self._off_since = None            # s: when an unplanned loss of contact began
+        self._regain_delay = max(0.005, min(regain, 2.0 / max(self.speed, 1e-9)))
         self._touched = False             # any contact seen yet (no contact before it is the
         #                                   approach, after it a loss)
         self._last_contact = None         # the last marking with contact that had a command
@@ -321,7 +330,14 @@ class NetController(_Stopping):
                         marking, mode = sub, "subset"
         elif self._touched and self._last_contact is not None:
             self._count("lost_contact")
+            if self._model is not None:
+                if self._off_since is None:
+                    self._off_since = obs.t
+                elif obs.t - self._off_since > self._regain_delay:
+                    return self._regain_toward(self._last_contact, q)
             marking, mode = self._last_contact, "regain"
+        if obs.marking:
+            self._off_since = None
         route = self._routes.get(marking)
         if route is None:
             tname = policy.get(marking)
@@ -381,6 +397,30 @@ class NetController(_Stopping):
         target = self._targets.get(tname, _NOTHING)
         contact = target if target < marking and target in self._policy else marking
         return tname, self._field_of(marking, tname), contact
+
+    def _regain_toward(self, marking, q) -> Decision:
+        """A guarded move back onto the lost contacts of `marking`: along the sum of the
+        directions that close each pair's segment distance fastest (in u-space), at the
+        approach-speed cap over every pair not in contact (compiler/synthesis/approach.py)."""
+        self._count("regain_move")
+        model = self._model
+        idx = [model.index[p] for p in marking]
+        _, grad = model.segment_gradients(np.asarray(q, float)[None], which=idx)
+        g = grad[0] * np.array([1.0, 1.0, 1.0 / self.lever])          # d dist / du
+        g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+        u = -g.sum(0)
+        n = float(np.linalg.norm(u))
+        if n <= 1e-9:
+            return self._put((0.0, 0.0, 0.0), None, "hold")
+        u /= n
+        from compiler.synthesis.approach import speed_cap     # numpy only; rare events
+        task = model.task
+        unit = np.array([[u[0], u[1], u[2] / self.lever]])
+        cap = float(speed_cap(model, frozenset(), np.asarray(q, float)[None], unit,
+                              task.touch_speed, task.brake_time, self._cap_pairs)[0])
+        speed = min(self.speed, cap)
+        return self._put((float(u[0]) * speed, float(u[1]) * speed,
+                          float(u[2]) / self.lever * speed), None, "regain_move")
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")

@@ -177,7 +177,8 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
     else:
         raise ValueError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
     return NetController(Plan.of(tables), source, cfg.speed,
-                         lead=lead if cfg.predict else 0.0)
+                         lead=lead if cfg.predict else 0.0, model=setup.analysis.model,
+                         cap_pairs=sorted(set().union(*setup.analysis.space.markings)))
 
 
 def build_monitor(setup: Setup, cfg: RunConfig, model, start):

@@ -1,0 +1,40 @@
+"""The geometric regain: after an unplanned loss of contact the executor moves back onto the
+last contact state's pairs (event regain_move) instead of following that state's table
+off its manifold. The single peg at 10 cm/s with the wrench monitor bounces off the hole's
+corner: without the regain the tangent command of {1-e} carries it out of the region."""
+from __future__ import annotations
+
+import pytest
+
+from runtime.run import MonitorConfig, RunConfig, build_controller, run_insertion, setup_of
+from runtime.tableset import TableSet
+
+
+@pytest.fixture(scope="module")
+def single(compiled_table):
+    ts = TableSet.load(compiled_table("single_peg", 24))
+    return ts, setup_of(ts)
+
+
+def _run(single, seed, regain=True):
+    ts, setup = single
+    cfg = RunConfig(speed=100.0, seed=seed, monitor=MonitorConfig(kind="wrench"), record=False)
+    ctl = build_controller("table", setup, cfg, 0.0025)
+    if not regain:
+        ctl._model = None                      # the rule without the contact model
+    return run_insertion(ts, cfg, controller=ctl), ctl
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_the_regain_brings_the_peg_back_onto_its_contacts(single, seed):
+    r, ctl = _run(single, seed)
+    assert r.success, (r.cause, r.detail)
+    assert r.peak_force_n < single[0].task.damage_force
+    if seed == 1:
+        assert ctl.events.get("regain_move", 0) > 0
+
+
+def test_without_it_the_peg_leaves_the_region(single):
+    r, ctl = _run(single, 1, regain=False)
+    assert not r.success and r.cause == "left_workspace"
+    assert "regain_move" not in ctl.events
