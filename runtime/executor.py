@@ -47,7 +47,8 @@ Defined behaviour off the map, each counted in `events`:
   slowed          the command followed at the approach-speed cap, below the commanded
                   speed (compiler/synthesis/approach.py).
   regain_move     an unplanned loss of contact that lasts longer than the time to travel
-                  2 mm at the commanded speed (5 ms to `regain` s): a guarded move back onto
+                  2 mm at the commanded speed (20 ms to `regain` s; 5 ms at 150 cm/s was
+                  measured to turn brief bounces into impacts): a guarded move back onto
                   the last contact state's pairs, along the sum of the directions that close
                   each pair's segment distance fastest, at the approach-speed cap (needs the
                   contact model: run.build_controller passes it; without it, as below).
@@ -281,7 +282,7 @@ class NetController(_Stopping):
         self._model = model               # ContactModel: the geometric regain (None: off)
         self._cap_pairs = cap_pairs       # pairs the regain's approach-speed cap checks
         self._off_since = None            # s: when an unplanned loss of contact began
-        self._regain_delay = max(0.005, min(regain, 2.0 / max(self.speed, 1e-9)))
+        self._regain_delay = max(0.02, min(regain, 2.0 / max(self.speed, 1e-9)))
         self._touched = False             # any contact seen yet (no contact before it is the
         #                                   approach, after it a loss)
         self._last_contact = None         # the last marking with contact that had a command
@@ -415,9 +416,13 @@ class NetController(_Stopping):
         u /= n
         from compiler.synthesis.approach import speed_cap     # numpy only; rare events
         task = model.task
-        unit = np.array([[u[0], u[1], u[2] / self.lever]])
-        cap = float(speed_cap(model, frozenset(), np.asarray(q, float)[None], unit,
-                              task.touch_speed, task.brake_time, self._cap_pairs)[0])
+        unit = np.array([[u[0], u[1], u[2] / self.lever]] * 2)
+        # the cap at q and where the command in force leaves the part after the loop's
+        # delay (the table rule's delay-aware cap, module docstring)
+        q0 = np.asarray(q, float)
+        Q = np.stack([q0, q0 + np.asarray(self._last, float) * self.lead])
+        cap = float(speed_cap(model, frozenset(), Q, unit, task.touch_speed, task.brake_time,
+                              self._cap_pairs).min())
         speed = min(self.speed, cap)
         return self._put((float(u[0]) * speed, float(u[1]) * speed,
                           float(u[2]) / self.lever * speed), None, "regain_move")

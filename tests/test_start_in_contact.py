@@ -43,4 +43,5 @@ def test_a_start_in_contact_is_recognised(compiled_table, monitor):
     # and the part moved along the plan (sliding on surface 5 toward the hole), not a hold
     q = r.samples["q"]
     assert abs(q[-1][0] - q[0][0]) > 1.0, "moved more than 1 mm in 50 ms at 37 cm/s"
-    assert all(tr is not None for _, _, tr in seen[:10])
+    # every decision made in the start state follows its plan
+    assert all(tr == ts.policy[start] for _, m, tr in seen if m == start)
