@@ -122,7 +122,8 @@ def test_table_file_keeps_the_pairs(tmp_path, corner):
         assert t.pairs == by_name[t.name].pairs
 
 
-def test_executor_carries_a_multi_pair_event_through_its_intermediate_state(compiled_table):
+def test_executor_carries_a_multi_pair_event_through_its_intermediate_state(compiled_table,
+                                                                             corner):
     """The block flush on the floor lands flush on the wall with one corner first:
     {a-12, a-13, b-12} is not a state of the net but the planned two-pair gain {a-12, b-12}
     -> {a-12, a-13, b-12, d-13} under way; the executor goes on with that gain's command
@@ -131,12 +132,10 @@ def test_executor_carries_a_multi_pair_event_through_its_intermediate_state(comp
     from runtime.tableset import TableSet
 
     ts = TableSet.load(compiled_table("corner_block", 8))
-    src = frozenset({"a-12", "b-12"})
-    mid = frozenset({"a-12", "a-13", "b-12"})
-    assert ts.targets[ts.policy[src]] == frozenset({"a-12", "a-13", "b-12", "d-13"})
+    src, mid = FLOOR, frozenset({"a-12", "a-13", "b-12"})
+    assert ts.targets[ts.policy[src]] == CORNER
     assert mid not in ts.policy
-    an = analyse(load_task(TASKS / "corner_block.yaml"))
-    q = tuple(float(v) for v in an.space.samples[src][0])
+    q = tuple(float(v) for v in corner[0].space.samples[src][0])
     c = table_controller(ts, speed=100.0)
     first = c.decide(Observation(src, q, 0.0))
     during = c.decide(Observation(mid, q, 0.001))
