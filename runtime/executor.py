@@ -63,7 +63,7 @@ Defined behaviour off the map, each counted in `events`:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import inf, sqrt
+from math import cos, inf, sin, sqrt
 
 import numpy as np
 
@@ -402,30 +402,34 @@ class NetController(_Stopping):
     def _regain_toward(self, marking, q) -> Decision:
         """A guarded move back onto the lost contacts of `marking`: along the sum of the
         directions that close each pair's segment distance fastest (in u-space), at the
-        approach-speed cap over every pair not in contact (compiler/synthesis/approach.py)."""
+        approach-speed cap over every pair not in contact (compiler/synthesis/approach.py),
+        at q and where the loop's delay leaves the part. In scalar code (the online
+        controllers' geometry, compiler/synthesis/scalar.py): a numpy call per pair would
+        cost more than the whole table decision."""
+        from compiler.synthesis.scalar import cap_one, geometry     # numpy-free, no cvxpy
         self._count("regain_move")
-        model = self._model
-        idx = [model.index[p] for p in marking]
-        _, grad = model.segment_gradients(np.asarray(q, float)[None], which=idx)
-        g = grad[0] * np.array([1.0, 1.0, 1.0 / self.lever])          # d dist / du
-        g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
-        u = -g.sum(0)
-        n = float(np.linalg.norm(u))
+        geom, lever = geometry(self._model), self.lever
+        x, y, a = float(q[0]), float(q[1]), float(q[2])
+        c, s = cos(a), sin(a)
+        ux = uy = ua = 0.0
+        for p in marking:
+            _, g = geom.segment(geom.index[p], c, s, x, y)
+            gx, gy, ga = g[0], g[1], g[2] / lever                  # d dist / du
+            n = sqrt(gx * gx + gy * gy + ga * ga) or 1e-12
+            ux, uy, ua = ux - gx / n, uy - gy / n, ua - ga / n
+        n = sqrt(ux * ux + uy * uy + ua * ua)
         if n <= 1e-9:
             return self._put((0.0, 0.0, 0.0), None, "hold")
-        u /= n
-        from compiler.synthesis.approach import speed_cap     # numpy only; rare events
-        task = model.task
-        unit = np.array([[u[0], u[1], u[2] / self.lever]] * 2)
-        # the cap at q and where the command in force leaves the part after the loop's
-        # delay (the table rule's delay-aware cap, module docstring)
-        q0 = np.asarray(q, float)
-        Q = np.stack([q0, q0 + np.asarray(self._last, float) * self.lead])
-        cap = float(speed_cap(model, frozenset(), Q, unit, task.touch_speed, task.brake_time,
-                              self._cap_pairs).min())
-        speed = min(self.speed, cap)
-        return self._put((float(u[0]) * speed, float(u[1]) * speed,
-                          float(u[2]) / self.lever * speed), None, "regain_move")
+        ux, uy, ua = ux / n, uy / n, ua / n
+        task, unit = self._model.task, (ux, uy, ua / lever)
+        lx, ly, la = self._last
+        lead = self.lead
+        speed = min(self.speed,
+                    cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
+                            task.brake_time, self._cap_pairs),
+                    cap_one(geom, _NOTHING, (x + lx * lead, y + ly * lead, a + la * lead),
+                            unit, task.touch_speed, task.brake_time, self._cap_pairs))
+        return self._put((ux * speed, uy * speed, ua / lever * speed), None, "regain_move")
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")
