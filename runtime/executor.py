@@ -71,6 +71,10 @@ from .tableset import stand_in
 
 SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
 SEAT_FLOOR = 10.0    # mm/s: the slowest seat move in the goal box (closes lost contacts)
+REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
+REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)
+REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 cm/s the floor
+#                      alone let the part follow a table 30 mm off its manifold)
 
 
 @dataclass(frozen=True)
@@ -282,7 +286,12 @@ class NetController(_Stopping):
         self._model = model               # ContactModel: the geometric regain (None: off)
         self._cap_pairs = cap_pairs       # pairs the regain's approach-speed cap checks
         self._off_since = None            # s: when an unplanned loss of contact began
-        self._regain_delay = max(0.02, min(regain, 2.0 / max(self.speed, 1e-9)))
+        self._regain_delay = max(REGAIN_FLOOR, min(regain, REGAIN_AFTER / max(self.speed, 1e-9)))
+        # where the floor is longer than REGAIN_AFTER of travel (above 100 mm/s), a lost
+        # pair's distance ends the wait instead (below it, an earlier regain turned the
+        # single peg's slow wrench-monitored runs into limit cycles at the hole's mouth)
+        self._regain_gap = (REGAIN_GAP if REGAIN_AFTER / max(self.speed, 1e-9) < REGAIN_FLOOR
+                            else inf)
         self._touched = False             # any contact seen yet (no contact before it is the
         #                                   approach, after it a loss)
         self._last_contact = None         # the last marking with contact that had a command
@@ -334,7 +343,9 @@ class NetController(_Stopping):
             if self._model is not None:
                 if self._off_since is None:
                     self._off_since = obs.t
-                elif obs.t - self._off_since > self._regain_delay:
+                elif (obs.t - self._off_since > self._regain_delay
+                      or (self._regain_gap != inf
+                          and self._gap(self._last_contact, q) > self._regain_gap)):
                     return self._regain_toward(self._last_contact, q)
             marking, mode = self._last_contact, "regain"
         if obs.marking:
@@ -398,6 +409,14 @@ class NetController(_Stopping):
         target = self._targets.get(tname, _NOTHING)
         contact = target if target < marking and target in self._policy else marking
         return tname, self._field_of(marking, tname), contact
+
+    def _gap(self, marking, q) -> float:
+        """mm: the largest segment distance of `marking`'s pairs at q (scalar geometry)."""
+        from compiler.synthesis.scalar import geometry     # numpy-free, no cvxpy
+        geom = geometry(self._model)
+        a = float(q[2])
+        c, s, x, y = cos(a), sin(a), float(q[0]), float(q[1])
+        return max(geom.segment(geom.index[p], c, s, x, y)[0] for p in marking)
 
     def _regain_toward(self, marking, q) -> Decision:
         """A guarded move back onto the lost contacts of `marking`: along the sum of the

@@ -4,8 +4,9 @@ For each pair the grid covers the configurations where the marking occurs (the s
 search's samples), padded, inside the compile region. At every node the max-min problem is
 solved exactly (synthesis.synthesize_batch's pipeline, relaxing when infeasible) at the
 node's image on the state's manifold (`Manifold`: where the state can occur); the node
-stores the unit command u = W qdot, the margin t, feasibility and which disabling rows were
-dropped. Each grid cell also gets a `smooth` flag: its eight corners are feasible and in
+stores the unit command u = W qdot, the margin t, feasibility, which disabling rows were
+dropped, and the approach-speed cap vmax of that command (at the node and at its image:
+the runtime also follows a table where the part is off its manifold). Each grid cell also gets a `smooth` flag: its eight corners are feasible and in
 the same regime -- relaxed the same way (`dropped`) and with the same rows set aside by the
 time-to-event guard (`aside`, not stored: the optimum jumps where either changes) -- and
 point within JUMP_DEG of each other (a backstop for jumps inside one regime: a vertex
@@ -158,7 +159,7 @@ def manifold_of(model, marking, samples, lever: float) -> Manifold:
 
 def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
                   recoverable=frozenset(), pairs=None, x_range=None, distinct=True,
-                  manifold: Manifold | None = None) -> dict:
+                  manifold: Manifold | None = None, node_cap: bool = True) -> dict:
     """The nodes of grid x-slices x_range = (i0, i1) (default all): arrays u (n, ny, na, 3),
     t, feasible, dropped, vmax, and the rows used. A block is the compiler's work unit;
     blocks of one table are put together by `assemble`.
@@ -167,6 +168,8 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
     distinct: solve each distinct projected configuration once (False: every node; the
     same arrays, slower -- the reference for tests and benchmarks).
     manifold: where the marking occurs (manifold_of); default CONTACT, ContactModel.project.
+    node_cap: the approach-speed cap `vmax` is the lower of the caps at the node and at its
+    projection, for the node's command (False: at the projection only, as before).
     """
     i0, i1 = x_range if x_range is not None else (0, grid.shape[0])
     ax, ay, aa = grid.axes()
@@ -186,8 +189,16 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
     res = run(model, control, Qu, lever, ExactBatch, recoverable)
     qdot = res.u * w_inverse(lever)
     task = model.task
-    vmax = np.minimum(speed_cap(model, control.marking, Qu, qdot, task.touch_speed,
-                                task.brake_time, pairs), STORED_CAP)
+    cap = speed_cap(model, control.marking, Qu, qdot, task.touch_speed, task.brake_time,
+                    pairs)[back]
+    if node_cap:
+        # the runtime follows a table off its manifold too (a contact lost for a few ms, a
+        # subset state, a monitor's error), and the cap is about the pairs near the part
+        # where it is: also at the node itself, for the command stored there. The
+        # projection's cap stays a bound (a node inside the fixture sees its pairs behind)
+        cap = np.minimum(cap, speed_cap(model, control.marking, nodes, qdot[back],
+                                        task.touch_speed, task.brake_time, pairs))
+    vmax = np.minimum(cap, STORED_CAP)
     shape = (i1 - i0,) + tuple(grid.shape[1:])
     bits = _bits(res.dropped)
     aside = _bits(~np.any(res.G != 0.0, axis=-1))
@@ -195,7 +206,7 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
             "t": res.t.astype(np.float32)[back].reshape(shape),
             "feasible": res.feasible[back].reshape(shape),
             "dropped": bits[back].reshape(shape),
-            "vmax": vmax.astype(np.float32)[back].reshape(shape),
+            "vmax": vmax.astype(np.float32).reshape(shape),
             "aside": aside[back].reshape(shape),
             "rows": res.control.rows}
 
