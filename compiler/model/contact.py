@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from compiler.model import geometry
-from compiler.model.pairs import J as _J, FixtureVertex, PairGeometry, WorkpieceVertex
+from compiler.model.pairs import FixtureVertex, PairGeometry, WorkpieceVertex
 from compiler.task.records import Pair, Task
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +59,7 @@ class ContactModel:
         self.tol_cone = 1e-9
         self.pieces_b = _pieces(task.workpiece)
         self.pieces_a = _pieces(task.fixture)
+        self._separation = geometry.Separation(self.pieces_b, self.pieces_a)
         wv = _vertices(task.workpiece)
         fv = _vertices(task.fixture)
         ws = _surfaces(task.workpiece)
@@ -173,22 +174,34 @@ class ContactModel:
         points' velocities (a few times faster: no (N, P, 3) gradient), for the
         approach-speed cap that is evaluated for every pair at every table node.
         """
+        # Written per coordinate on (N, P) arrays (R = [[c, -s], [s, c]] as
+        # geometry.rotation): the arithmetic of the vector form, operation for operation
+        # (scalar.Geometry.closing is the same for one pair), without its (N, P, 2) stacks.
         q = np.atleast_2d(np.asarray(q, float))
         qdot = np.atleast_2d(np.asarray(qdot, float))
-        pd, ad = qdot[:, None, :2], qdot[:, 2, None, None]
-        wv, fv = self._kinds(q, which)
+        iw, jf = self._split(which)
+        c, s = np.cos(q[:, 2])[:, None], np.sin(q[:, 2])[:, None]
+        x, y = q[:, 0, None], q[:, 1, None]
+        px, py, ad = qdot[:, 0, None], qdot[:, 1, None], qdot[:, 2, None]
         # workpiece vertex P on a fixed fixture segment: closing = -r_hat . P'
-        dist_w, rate_w = _segment_closing(wv.rel(), wv.u, wv.n, wv.L,
-                                          -(pd + ad * (wv.Rv @ _J.T)))
+        v0, v1 = self.w_v[iw, 0], self.w_v[iw, 1]
+        Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
+        d, u, n = self.w_d[iw], self.w_u[iw], self.w_n[iw]
+        dist_w, rate_w = _segment_closing(
+            (x + Rv0) - d[:, 0], (y + Rv1) - d[:, 1], u[:, 0], u[:, 1], n[:, 0], n[:, 1],
+            self.w_len[iw], -(px + ad * -Rv1), -(py + ad * Rv0))
         # fixed fixture vertex W on a workpiece segment: closing = r_hat . C', C the body
         # point at the foot of the perpendicular (or the segment's end). Measured from the
-        # world origin (W - D, not fv.rel()) as the tables were compiled: same rounding.
-        p = q[:, None, :2]
-        D = p + fv.point()
-        rel = fv.w - D
-        s = np.clip(np.einsum("...i,...i->...", rel, fv.u) / fv.L, 0.0, 1.0)
-        C = D + (s * fv.L)[..., None] * fv.u
-        dist_f, rate_f = _segment_closing(rel, fv.u, fv.n, fv.L, pd + ad * ((C - p) @ _J.T))
+        # world origin (W - D, not the segment's start) as the tables were compiled.
+        d, u, m, L = self.f_d[jf], self.f_u[jf], self.f_m[jf], self.f_len[jf]
+        U0, U1 = c * u[:, 0] - s * u[:, 1], s * u[:, 0] + c * u[:, 1]
+        N0, N1 = c * m[:, 0] - s * m[:, 1], s * m[:, 0] + c * m[:, 1]
+        D0, D1 = x + (c * d[:, 0] - s * d[:, 1]), y + (s * d[:, 0] + c * d[:, 1])
+        e0, e1 = self.f_w[jf, 0] - D0, self.f_w[jf, 1] - D1
+        f = np.clip((e0 * U0 + e1 * U1) / L, 0.0, 1.0)
+        C0, C1 = D0 + f * L * U0, D1 + f * L * U1
+        dist_f, rate_f = _segment_closing(e0, e1, U0, U1, N0, N1, L,
+                                          px + ad * -(C1 - y), py + ad * (C0 - x))
         dist = np.concatenate([dist_w, dist_f], 1)
         rate = np.concatenate([rate_w, rate_f], 1)
         if which is not None:
@@ -227,7 +240,7 @@ class ContactModel:
 
     def separation(self, q):
         """Signed workpiece-fixture separation (mm): negative is overlap (N,)."""
-        return geometry.separation(self.pieces_b, self.pieces_a, q)
+        return self._separation(q)
 
     def marking_at(self, q) -> frozenset:
         act = self.active(np.asarray(q, float)[None])[0]
@@ -260,20 +273,22 @@ def _solve_2x2(A, b):
         x[bad] = (np.linalg.pinv(A[bad]) @ b[bad, :, None])[..., 0]
     return x
 
-def _segment_closing(rel, u, n, L, vel):
-    """Distance of points rel (relative to segment starts; (N, P, 2)) to segments along u
-    with normal n and length L, and the rate vel . r_hat (vel (N, P, 2)): r_hat is n while
-    the point projects inside the segment (the signed h), the unit vector from the nearest
-    end beyond it."""
-    t = (rel * u).sum(-1) / L
-    h = (rel * n).sum(-1)
-    tc = np.clip(t, 0.0, 1.0)
-    r = rel - (tc * L)[..., None] * u
-    norm = np.sqrt(np.einsum("npi,npi->np", r, r))
+def _segment_closing(e0, e1, u0, u1, n0, n1, L, w0, w1):
+    """Distance of points e (relative to segment starts; coordinates (N, P)) to segments
+    along u with normal n and length L, and the rate w . r_hat (velocity w): r_hat is n
+    while the point projects inside the segment (the signed h), the unit vector from the
+    nearest end beyond it."""
+    t = (e0 * u0 + e1 * u1) / L
+    h = e0 * n0 + e1 * n1
+    tc = np.clip(t, 0.0, 1.0) * L
+    r0, r1 = e0 - tc * u0, e1 - tc * u1
+    norm = np.sqrt(r0 * r0 + r1 * r1)
     inside = (t >= 0) & (t <= 1)
-    rhat = np.where(inside[..., None], np.broadcast_to(n, r.shape),
-                    r / np.maximum(norm, 1e-300)[..., None])
-    return np.where(inside, h, norm), np.einsum("npi,npi->np", vel, rhat)
+    den = np.maximum(norm, 1e-300)
+    h0 = np.where(inside, n0, r0 / den)
+    h1 = np.where(inside, n1, r1 / den)
+    return np.where(inside, h, norm), w0 * h0 + w1 * h1
+
 
 def _vertices(body):
     """Convex vertices of a body with their position and the two edge directions (unit)."""

@@ -382,51 +382,13 @@ def neighbour_components(model, space: FreeSpace, marking, Q) -> list:
     return out
 
 
-class Separation:
-    """geometry.separation for one contact model, faster for the many small batches of
-    the state search: the fixture pieces' normals computed once, and every fixture piece
-    handled in one array operation per workpiece piece (pieces padded to a common size by
-    repeating their first vertex and normal, which changes no minimum or maximum). The
-    arithmetic of every dot product is geometry.separation's, so the results are the
-    same to the bit (tests/test_state_search.py checks it)."""
+class Separation(geometry.Separation):
+    """geometry.Separation for one contact model's pieces."""
 
     def __init__(self, model):
-        self.pieces_b = model.pieces_b
-        self.pieces_a = pa = model.pieces_a
-        m = max(len(p) for p in pa)
-        self.A = np.stack([np.concatenate([p, np.repeat(p[:1], m - len(p), 0)]) for p in pa])
-        na = [geometry.outward_normals(p) for p in pa]
-        self.NA = np.stack([np.concatenate([n, np.repeat(n[:1], m - len(n), 0)]) for n in na])
-
-    def __call__(self, q) -> np.ndarray:
-        q = np.atleast_2d(np.asarray(q, float))
-        if len(q) > 64:            # large batches: the plain loop is as fast
-            return geometry.separation(self.pieces_b, self.pieces_a, q)
-        worst = np.full(len(q), np.inf)
-        A, NA = self.A, self.NA                                  # (F, m, 2)
-        for pb in self.pieces_b:
-            wb = geometry.transform(pb, q)                       # (N, k, 2)
-            nb = np.roll(wb, -1, 1) - wb
-            nb = np.stack([nb[..., 1], -nb[..., 0]], -1)
-            nb /= np.linalg.norm(nb, axis=-1, keepdims=True)
-            rel = A[None, :, None, :, :] - wb[:, None, :, None, :]         # (N, F, k, m, 2)
-            s1 = np.einsum("nfkmd,nfkd->nfkm", rel, np.broadcast_to(
-                nb[:, None], (len(q), len(A)) + nb.shape[1:])).min(-1).max(-1)
-            rel2 = wb[:, None, None, :, :] - A[None, :, :, None, :]        # (N, F, m, k, 2)
-            s2 = np.einsum("nfmkd,fmd->nfmk", rel2, NA).min(-1).max(-1)
-            worst = np.minimum(worst, np.maximum(s1, s2).min(1))
-        return worst
-
-
-_SEPARATIONS: dict = {}
+        super().__init__(model.pieces_b, model.pieces_a)
 
 
 def separation(model, q) -> np.ndarray:
-    """model.separation(q), through a Separation kept for the model."""
-    key = id(model)
-    hit = _SEPARATIONS.get(key)
-    if hit is None or hit[0] is not model:
-        if len(_SEPARATIONS) > 8:
-            _SEPARATIONS.clear()
-        hit = _SEPARATIONS[key] = (model, Separation(model))
-    return hit[1](q)
+    """model.separation(q) (its pieces' normals computed once)."""
+    return model.separation(q)

@@ -147,6 +147,54 @@ def _merge(p, q):
     return None
 
 
+class Separation:
+    """separation() for fixed pieces: the fixture pieces padded to a common size (by
+    repeating their first vertex and normal, which changes no minimum or maximum) and
+    handled in one array operation per workpiece piece, their normals computed once.
+
+    The 2-vector dot products are written out (x * x' + y * y': the sum einsum makes, to
+    the bit, several times faster on a last axis of length 2)."""
+
+    CHUNK = 4096          # configurations per block (arrays of (CHUNK, F, k, m))
+
+    def __init__(self, pieces_b, pieces_a):
+        self.pieces_b = [np.asarray(p, float) for p in pieces_b]
+        pa = [np.asarray(p, float) for p in pieces_a]
+        m = max(len(p) for p in pa)
+        A = np.stack([np.concatenate([p, np.repeat(p[:1], m - len(p), 0)]) for p in pa])
+        NA = np.stack([np.concatenate([n, np.repeat(n[:1], m - len(n), 0)])
+                       for n in (outward_normals(p) for p in pa)])
+        self.ax, self.ay = A[..., 0], A[..., 1]                     # (F, m)
+        self.nax, self.nay = NA[..., 0], NA[..., 1]
+
+    def __call__(self, q) -> np.ndarray:
+        q = np.atleast_2d(np.asarray(q, float))
+        if len(q) <= self.CHUNK:
+            return self._block(q)
+        return np.concatenate([self._block(q[s:s + self.CHUNK])
+                               for s in range(0, len(q), self.CHUNK)])
+
+    def _block(self, q):
+        worst = np.full(len(q), np.inf)
+        ax, ay = self.ax[None, :, None, :], self.ay[None, :, None, :]      # (1, F, 1, m)
+        for pb in self.pieces_b:
+            wb = transform(pb, q)                                   # (N, k, 2)
+            nb = np.roll(wb, -1, 1) - wb
+            nb = np.stack([nb[..., 1], -nb[..., 0]], -1)
+            nb /= np.linalg.norm(nb, axis=-1, keepdims=True)
+            wx, wy = wb[:, None, :, None, 0], wb[:, None, :, None, 1]       # (N, 1, k, 1)
+            # axes of the workpiece piece: min over fixture vertices of (f - w_i) . n_i
+            s1 = ((ax - wx) * nb[:, None, :, None, 0]
+                  + (ay - wy) * nb[:, None, :, None, 1]).min(-1).max(-1)    # (N, F)
+            # axes of the fixture piece: min over workpiece vertices of (w - a_j) . n_j
+            wx, wy = wb[:, None, None, :, 0], wb[:, None, None, :, 1]       # (N, 1, 1, k)
+            s2 = ((wx - self.ax[None, :, :, None]) * self.nax[None, :, :, None]
+                  + (wy - self.ay[None, :, :, None]) * self.nay[None, :, :, None]
+                  ).min(-1).max(-1)                                 # (N, F)
+            worst = np.minimum(worst, np.maximum(s1, s2).min(1))
+        return worst
+
+
 def separation(pieces_b, pieces_a, q) -> np.ndarray:
     """Signed separation of the workpiece from the fixture at configurations q (N, 3).
 
@@ -154,23 +202,7 @@ def separation(pieces_b, pieces_a, q) -> np.ndarray:
     that much, zero = touching, negative = overlapping by at least that depth (the true
     penetration depth for the deepest piece pair). Returns shape (N,).
     """
-    q = np.atleast_2d(np.asarray(q, float))
-    worst = np.full(len(q), np.inf)
-    for pb in pieces_b:
-        wb = transform(pb, q)                                   # (N, k, 2)
-        nb = np.roll(wb, -1, 1) - wb
-        nb = np.stack([nb[..., 1], -nb[..., 0]], -1)
-        nb /= np.linalg.norm(nb, axis=-1, keepdims=True)
-        for pa in pieces_a:
-            na = outward_normals(pa)                            # (m, 2)
-            # axes of the workpiece piece: min over fixture vertices of (f - w_i) . n_i
-            rel = pa[None, None, :, :] - wb[:, :, None, :]      # (N, k, m, 2)
-            s1 = np.einsum("nkmd,nkd->nkm", rel, nb).min(-1).max(-1)
-            # axes of the fixture piece: min over workpiece vertices of (w - a_j) . n_j
-            rel2 = wb[:, None, :, :] - pa[None, :, None, :]     # (N, m, k, 2)
-            s2 = np.einsum("nmkd,md->nmk", rel2, na).min(-1).max(-1)
-            worst = np.minimum(worst, np.maximum(s1, s2))
-    return worst
+    return Separation(pieces_b, pieces_a)(q)
 
 
 def polygon_inertia(pts, density=1.0):

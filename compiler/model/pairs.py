@@ -16,15 +16,23 @@ from __future__ import annotations
 
 import numpy as np
 
-J = np.array([[0.0, -1.0], [1.0, 0.0]])
 
-
+# 2-vectors and 2x2 matrices written out: the sums einsum makes, to the bit, several times
+# faster on axes of length 2 (tests/test_compile_speed_equivalence.py)
 def _rot(R, x):
-    return np.einsum("...ij,...j->...i", R, x)
+    """R x for R (..., 2, 2) and x (..., 2), broadcast."""
+    x0, x1 = x[..., 0], x[..., 1]
+    return np.stack([R[..., 0, 0] * x0 + R[..., 0, 1] * x1,
+                     R[..., 1, 0] * x0 + R[..., 1, 1] * x1], -1)
 
 
 def _dot(x, y):
-    return np.einsum("...i,...i->...", x, y)
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1]
+
+
+def _perp(x):
+    """J x: (J R) x = J (R x) to the bit (J's entries are 0 and +-1)."""
+    return np.stack([-x[..., 1], x[..., 0]], -1)
 
 
 class PairGeometry:
@@ -79,7 +87,7 @@ class PairGeometry:
 
     def cone(self):
         """The smaller cosine between the vertex's two edges and the surface's normal."""
-        return np.einsum("...ki,...i->...k", self.edges, self.n).min(-1)
+        return _dot(self.edges, self.n[..., None, :]).min(-1)
 
     def end_distance(self, tc):
         """Distance from the vertex to the surface point at fraction tc, and its gradient in
@@ -108,15 +116,15 @@ class WorkpieceVertex(PairGeometry):
 
     @property
     def edges(self):
-        return np.einsum("...ij,...kj->...ki", self.R, self._edges)
+        return _rot(self.R[..., None, :, :], self._edges)
 
     def a(self):
-        JRv = _rot(J @ self.R, self._v)
+        JRv = _perp(self.Rv)
         n = np.broadcast_to(self.n, JRv.shape)
         return np.concatenate([n, _dot(JRv, self.n)[..., None]], -1)
 
     def _end_gradient(self, rh, end):
-        JRv = _rot(J @ self.R, self._v)
+        JRv = _perp(self.Rv)
         return np.concatenate([rh, _dot(rh, JRv)[..., None]], -1)
 
 
@@ -140,9 +148,9 @@ class FixtureVertex(PairGeometry):
         return _rot(self.R, self.d if x is None else x)
 
     def a(self):
-        JRm = _rot(J @ self.R, self._m)
+        JRm = _perp(self.n)
         return np.concatenate([-self.n, _dot(self.vertex, JRm)[..., None]], -1)
 
     def _end_gradient(self, rh, end):
-        JRe = _rot(J @ self.R, end)
+        JRe = _perp(_rot(self.R, end))
         return np.concatenate([-rh, -_dot(rh, JRe)[..., None]], -1)
