@@ -115,6 +115,7 @@ class Slice:
         self.events = ev[keep]
         self.box = box
         self.gaps = []            # per slab: (g, 6) lo0, hi0, lo1, hi1, lom, him
+        self._pad = None
         self.first = []           # per slab: global id of its first gap
         self._build(uf)
 
@@ -175,43 +176,65 @@ class Slice:
                     uf.union(pfirst + int(i), first + int(j))
             prev = (g, first)
 
+    def _padded(self):
+        """The gaps of every slab in one array (S, G, 6), NaN where a slab has fewer (no
+        comparison with NaN holds), and each slab's first gap id (S,)."""
+        if self._pad is None:
+            G = max([len(g) for g in self.gaps] + [1])
+            pad = np.full((len(self.gaps), G, 6), np.nan)
+            for k, g in enumerate(self.gaps):
+                pad[k, :len(g)] = g
+            self._pad = pad, np.array(self.first, int).reshape(-1)
+        return self._pad
+
     def locate(self, x, y):
         """Global gap id of the free point (x, y) at this slice's angle, or None."""
+        k = self.locate_many(np.array([x], float), np.array([y], float))[0]
+        return None if k < 0 else int(k)
+
+    def locate_many(self, x, y) -> np.ndarray:
+        """locate for arrays of points: gap ids, -1 for None (the same tests, point by
+        point: the slab of x, then its neighbours, the first gap holding y)."""
         ev = self.events
-        if not (ev[0] <= x <= ev[-1]):
-            return None
-        s = int(np.clip(np.searchsorted(ev, x, side="right") - 1, 0, len(ev) - 2))
-        for slab in (s, s - 1, s + 1):
-            if not 0 <= slab < len(self.gaps):
-                continue
-            g = self.gaps[slab]
-            x0, x1 = ev[slab], ev[slab + 1]
-            if not (x0 - 1e-12 <= x <= x1 + 1e-12) or not len(g):
-                continue
-            f = (x - x0) / (x1 - x0) if x1 > x0 else 0.5
-            lo = g[:, 0] + f * (g[:, 2] - g[:, 0])
-            hi = g[:, 1] + f * (g[:, 3] - g[:, 1])
-            hit = np.flatnonzero((lo < y) & (y < hi))
-            if len(hit):
-                return self.first[slab] + int(hit[0])
-        return None
+        out = np.full(len(x), -1)
+        if not len(self.gaps) or not len(x):
+            return out
+        gaps, first = self._padded()
+        inside = (ev[0] <= x) & (x <= ev[-1])
+        s = np.clip(np.searchsorted(ev, x, side="right") - 1, 0, len(ev) - 2)
+        for off in (0, -1, 1):
+            slab = s + off
+            todo = (out < 0) & inside & (slab >= 0) & (slab < len(self.gaps))
+            sl = np.where(todo, slab, 0)
+            x0, x1 = ev[sl], ev[sl + 1]
+            todo &= (x0 - 1e-12 <= x) & (x <= x1 + 1e-12)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f = np.where(x1 > x0, (x - x0) / (x1 - x0), 0.5)[:, None]
+            g = gaps[sl]                                              # (n, G, 6)
+            lo = g[..., 0] + f * (g[..., 2] - g[..., 0])
+            hi = g[..., 1] + f * (g[..., 3] - g[..., 1])
+            hit = (lo < y[:, None]) & (y[:, None] < hi) & todo[:, None]
+            found = hit.any(1)
+            out[found] = first[sl[found]] + hit[found].argmax(1)
+        return out
 
     def points(self):
         """Three points per gap, at a quarter, half and three quarters of its slab, each
-        midway between the gap's bounds: (n, 2), and the gaps' ids."""
-        pts, ids = [], []
+        midway between the gaps' bounds: (n, 2), and the gaps' ids (slab by slab, a
+        quarter, half and three quarters, gap by gap)."""
         ev = self.events
-        for s, g in enumerate(self.gaps):
-            if len(g):
-                for f in (0.25, 0.5, 0.75):
-                    x = ev[s] + f * (ev[s + 1] - ev[s])
-                    lo = g[:, 0] + f * (g[:, 2] - g[:, 0])
-                    hi = g[:, 1] + f * (g[:, 3] - g[:, 1])
-                    pts.append(np.stack([np.full(len(g), x), 0.5 * (lo + hi)], 1))
-                    ids.append(self.first[s] + np.arange(len(g)))
-        if not pts:
+        if not any(len(g) for g in self.gaps):
             return np.zeros((0, 2)), np.zeros(0, int)
-        return np.concatenate(pts), np.concatenate(ids)
+        gaps, first = self._padded()
+        f = np.array([0.25, 0.5, 0.75])[None, :, None]                   # (1, 3, 1)
+        x0, x1 = ev[:-1, None, None], ev[1:, None, None]
+        x = np.broadcast_to(x0 + f * (x1 - x0), (len(gaps), 3, gaps.shape[1]))
+        g = gaps[:, None]                                                # (S, 1, G, 6)
+        lo = g[..., 0] + f * (g[..., 2] - g[..., 0])
+        hi = g[..., 1] + f * (g[..., 3] - g[..., 1])
+        real = np.broadcast_to(~np.isnan(gaps[:, None, :, 0]), x.shape)
+        ids = np.broadcast_to(first[:, None, None] + np.arange(gaps.shape[1]), x.shape)
+        return np.stack([x[real], (0.5 * (lo + hi))[real]], 1), ids[real]
 
 
 def _crossings(S):
@@ -264,11 +287,10 @@ class FreeSpace:
                 continue
             q = np.concatenate([pts, np.full((len(pts), 1), src.alpha)], 1)
             sep = separation(self.model, q)
-            for (x, y), gid, c in zip(pts, ids, sep):
-                if c <= _TOL:
-                    continue
-                other = dst.locate(x, y)
-                if other is None:
+            others = dst.locate_many(pts[:, 0], pts[:, 1])
+            for (x, y), gid, c, other in zip(pts.tolist(), ids.tolist(), sep.tolist(),
+                                             others.tolist()):
+                if c <= _TOL or other < 0:
                     continue
                 if c > turn + _TOL:
                     self.uf.union(int(gid), other)

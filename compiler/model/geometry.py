@@ -175,23 +175,24 @@ class Separation:
                                for s in range(0, len(q), self.CHUNK)])
 
     def _block(self, q):
+        # configurations on the last axis (contiguous: numpy's fast inner loops), pieces,
+        # edges and vertices on the leading ones
         worst = np.full(len(q), np.inf)
-        ax, ay = self.ax[None, :, None, :], self.ay[None, :, None, :]      # (1, F, 1, m)
+        ax, ay = self.ax[:, None, :, None], self.ay[:, None, :, None]       # (F, 1, m, 1)
+        bx, by = self.ax[:, :, None, None], self.ay[:, :, None, None]       # (F, m, 1, 1)
+        nax, nay = self.nax[:, :, None, None], self.nay[:, :, None, None]
         for pb in self.pieces_b:
             wb = transform(pb, q)                                   # (N, k, 2)
-            nb = np.roll(wb, -1, 1) - wb
-            nb = np.stack([nb[..., 1], -nb[..., 0]], -1)
-            nb /= np.linalg.norm(nb, axis=-1, keepdims=True)
-            wx, wy = wb[:, None, :, None, 0], wb[:, None, :, None, 1]       # (N, 1, k, 1)
+            wx, wy = np.ascontiguousarray(wb[..., 0].T), np.ascontiguousarray(wb[..., 1].T)
+            ex, ey = np.roll(wx, -1, 0) - wx, np.roll(wy, -1, 0) - wy    # (k, N) edges
+            norm = np.sqrt(ey * ey + ex * ex)
+            nx, ny = ey / norm, -ex / norm                          # outward normals
             # axes of the workpiece piece: min over fixture vertices of (f - w_i) . n_i
-            s1 = ((ax - wx) * nb[:, None, :, None, 0]
-                  + (ay - wy) * nb[:, None, :, None, 1]).min(-1).max(-1)    # (N, F)
+            s1 = ((ax - wx[None, :, None]) * nx[None, :, None]
+                  + (ay - wy[None, :, None]) * ny[None, :, None]).min(2).max(1)   # (F, N)
             # axes of the fixture piece: min over workpiece vertices of (w - a_j) . n_j
-            wx, wy = wb[:, None, None, :, 0], wb[:, None, None, :, 1]       # (N, 1, 1, k)
-            s2 = ((wx - self.ax[None, :, :, None]) * self.nax[None, :, :, None]
-                  + (wy - self.ay[None, :, :, None]) * self.nay[None, :, :, None]
-                  ).min(-1).max(-1)                                 # (N, F)
-            worst = np.minimum(worst, np.maximum(s1, s2).min(1))
+            s2 = ((wx - bx) * nax + (wy - by) * nay).min(2).max(1)  # (F, N)
+            worst = np.minimum(worst, np.maximum(s1, s2).min(0))
         return worst
 
 

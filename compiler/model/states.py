@@ -198,17 +198,20 @@ def _sweep(model, alphas, flush, inside, arange, found, max_samples, stats, prog
     P = len(model.labels)
     iu, ju = np.triu_indices(P, 1)
     alo, ahi = arange
-    prev_doubles = None
     ks = np.empty((len(alphas), P))
 
     def valid(q, idx):
         h, t, cone = evaluate_pairs(model, q, idx)
         return ((t >= -model.tol_t) & (t <= 1 + model.tol_t) & (cone >= -model.tol_cone))
 
+    # every angle's candidates first, then the three-contact bisections of all angles in
+    # one batch, then the classification in angle order (each step is row-wise: the
+    # same values as angle by angle)
+    ev = model.evaluate(np.stack([np.zeros(len(alphas)), np.zeros(len(alphas)), alphas], 1))
+    ks[:] = ev.h
+    per_step, doubles = [], []
     for step, alpha in enumerate(alphas):
-        ev = model.evaluate(np.array([[0.0, 0.0, alpha]]))
-        N, k = ev.a[0, :, :2], ev.h[0]
-        ks[step] = k
+        N, k = ev.a[step, :, :2], ev.h[step]
         cands = [_singles(model, alpha)]
         if cuts:
             cands.append(_interval_singles(model, alpha, N, k, model.task.region
@@ -225,17 +228,19 @@ def _sweep(model, alphas, flush, inside, arange, found, max_samples, stats, prog
         keep = valid(q2, i2) & valid(q2, j2)
         q2, i2, j2 = q2[keep], i2[keep], j2[keep]
         cands.append(q2)
-        # three contacts: sign change of a third h along a two-contact curve
-        doubles = {(a, b): q for a, b, q in zip(i2.tolist(), j2.tolist(), q2)}
-        if prev_doubles is not None:
-            cands.append(_triples(model, prev_doubles, doubles, alphas[step - 1], alpha, flush))
-        prev_doubles = doubles
+        per_step.append(cands)
+        doubles.append({(a, b): q for a, b, q in zip(i2.tolist(), j2.tolist(), q2)})
+    # three contacts: sign change of a third h along a two-contact curve
+    for step, q3 in enumerate(_triples(model, doubles, alphas, flush), 1):
+        per_step[step].append(q3)
+    qs = []
+    for cands in per_step:
         q = np.concatenate([c for c in cands if len(c)]) if any(len(c) for c in cands) else np.zeros((0, 3))
         q = q[inside(q) & (q[:, 2] >= alo) & (q[:, 2] <= ahi)]
         stats["candidates"] += int(len(q))
-        _classify(model, q, found, max_samples, stats, known)
-        if progress is not None:
-            progress(step + 1, len(alphas))
+        qs.append(q)
+    report = (lambda step: progress(step + 1, len(alphas))) if progress is not None else None
+    _classify(model, qs, found, max_samples, stats, known, report)
     return ks
 
 
@@ -433,22 +438,32 @@ def _normals(model: ContactModel, idx, alpha):
     return out
 
 
-def _triples(model: ContactModel, before: dict, after: dict, a0: float, a1: float, flush):
-    common = [key for key in before if key in after]
-    if not common:
-        return np.zeros((0, 3))
-    q0 = np.array([before[key] for key in common])
-    q1 = np.array([after[key] for key in common])
-    h0 = _h_all(model, q0)
-    h1 = _h_all(model, q1)
-    rows, ks = np.nonzero((h0 * h1 < 0) & (np.abs(h0 - h1) < 0.5 * model.tol_overlap / 1e-8))
-    if len(rows) == 0:
-        return np.zeros((0, 3))
-    ij = np.array(common)[rows]
-    i, j = ij[:, 0], ij[:, 1]
-    lo = np.full(len(rows), a0)
-    hi = np.full(len(rows), a1)
-    s_lo = np.sign(h0[rows, ks])
+def _triples(model: ContactModel, doubles: list, alphas, flush) -> list:
+    """Three-contact candidates between every two neighbouring angles: where a third pair's
+    h changes sign along a two-contact curve (doubles[k]: pair indices -> q at alphas[k]),
+    bisected on alpha, all intervals in one batch. One (n, 3) array per interval."""
+    setups = []
+    for before, after, a0, a1 in zip(doubles, doubles[1:], alphas, alphas[1:]):
+        common = [key for key in before if key in after]
+        rows, ks = np.zeros(0, int), np.zeros(0, int)
+        if common:
+            q0 = np.array([before[key] for key in common])
+            q1 = np.array([after[key] for key in common])
+            h0 = _h_all(model, q0)
+            h1 = _h_all(model, q1)
+            rows, ks = np.nonzero((h0 * h1 < 0)
+                                  & (np.abs(h0 - h1) < 0.5 * model.tol_overlap / 1e-8))
+        if len(rows):
+            ij = np.array(common)[rows]
+            setups.append((ij[:, 0], ij[:, 1], ks, np.full(len(rows), a0),
+                           np.full(len(rows), a1), np.sign(h0[rows, ks])))
+        else:
+            setups.append(None)
+    counts = [0 if st is None else len(st[0]) for st in setups]
+    if not sum(counts):
+        return [np.zeros((0, 3)) for _ in setups]
+    i, j, ks, lo, hi, s_lo = (np.concatenate(c) for c in
+                              zip(*(st for st in setups if st is not None)))
     for _ in range(48):
         mid = 0.5 * (lo + hi)
         qm = _solve_double(model, i, j, mid)
@@ -462,36 +477,53 @@ def _triples(model: ContactModel, before: dict, after: dict, a0: float, a1: floa
     if len(flush):
         near = flush[np.abs(alpha[:, None] - flush[None, :]).argmin(1)]
         alpha = np.where(np.abs(alpha - near) < 1e-5, near, alpha)
-    return _solve_double(model, i, j, alpha)
+    q = _solve_double(model, i, j, alpha)
+    out = np.split(q, np.cumsum(counts)[:-1])
+    return [o if n else np.zeros((0, 3)) for o, n in zip(out, counts)]
 
 
-def _classify(model: ContactModel, q, found: dict, max_samples: int, stats: dict,
-              known=None) -> None:
-    """Candidates q by marking into found (no overlap); with `known`, markings in it are
-    left out."""
-    for start in range(0, len(q), 20000):
-        chunk = q[start:start + 20000]
-        if not len(chunk):
+def _classify(model: ContactModel, qs, found: dict, max_samples: int, stats: dict,
+              known=None, progress=None) -> None:
+    """Candidates by marking into found (no overlap); with `known`, markings in it are
+    left out. qs: one candidate array, or a list of them (the angles of a sweep, in
+    order: the samples kept are spread over each array's candidates; progress(k) after
+    the k-th). The overlap and the active sets are computed for all of them at once
+    (row-wise: the same values)."""
+    if isinstance(qs, np.ndarray):
+        qs = [qs]
+    allq = np.concatenate(qs) if qs else np.zeros((0, 3))
+    ok = _separation(model, allq) >= -model.tol_overlap
+    good = allq[ok]
+    act = np.concatenate([_active(model, good[s:s + 4096]) for s in range(0, len(good), 4096)]
+                         + [np.zeros((0, len(model.labels)), bool)])
+    start = at = 0                        # rows of allq and of act used so far
+    for k, q in enumerate(qs):
+        for s in range(0, len(q), 20000):
+            chunk = q[s:s + 20000]
+            free = ok[start:start + len(chunk)]
+            n = int(free.sum())
+            if n:
+                _bucket(model, chunk[free], act[at:at + n], found, max_samples, stats, known)
+            start, at = start + len(chunk), at + n
+        if progress is not None:
+            progress(k)
+
+
+def _bucket(model, chunk, act, found, max_samples, stats, known) -> None:
+    """Free candidates `chunk` with their active sets into found, by marking."""
+    stats["classified"] += int(len(chunk))
+    keys, inverse = np.unique(np.packbits(act, axis=1), axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    for u in range(len(keys)):
+        rows = np.flatnonzero(inverse == u)
+        marking = frozenset(model.labels[i] for i in np.flatnonzero(act[rows[0]]))
+        if not marking or (known is not None and marking in known):
             continue
-        sep = _separation(model, chunk)
-        ok = sep >= -model.tol_overlap
-        chunk = chunk[ok]
-        if not len(chunk):
-            continue
-        act = _active(model, chunk)
-        stats["classified"] += int(len(chunk))
-        keys, inverse = np.unique(np.packbits(act, axis=1), axis=0, return_inverse=True)
-        inverse = inverse.ravel()
-        for u in range(len(keys)):
-            rows = np.flatnonzero(inverse == u)
-            marking = frozenset(model.labels[i] for i in np.flatnonzero(act[rows[0]]))
-            if not marking or (known is not None and marking in known):
-                continue
-            # keep a bounded but *spread* set: candidates arrive in increasing alpha, so
-            # keeping the first ones would cover only the smallest angles
-            bucket = found.setdefault(marking, [])
-            pick = rows[np.linspace(0, len(rows) - 1, min(4 * max_samples, len(rows))).astype(int)]
-            bucket.extend(chunk[pick].tolist())
+        # keep a bounded but *spread* set: candidates arrive in increasing alpha, so
+        # keeping the first ones would cover only the smallest angles
+        bucket = found.setdefault(marking, [])
+        pick = rows[np.linspace(0, len(rows) - 1, min(4 * max_samples, len(rows))).astype(int)]
+        bucket.extend(chunk[pick].tolist())
 
 
 def _active(model: ContactModel, q) -> np.ndarray:
