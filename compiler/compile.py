@@ -52,7 +52,8 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster
     so an interrupted compile resumes (engine.Interrupted is raised on Ctrl-C)."""
     seconds = {}
     an = _analyse(task, seconds,
-                  progress=(lambda d, n: progress("contact states", d, n)) if progress else None)
+                  progress=(lambda d, n: progress("contact states", d, n)) if progress else None,
+                  workers=workers if cluster is None else 1)
     require_goal(an)                   # an unreachable goal: one line, exit 2, no work
 
     t0 = time.perf_counter()
@@ -72,13 +73,13 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster
     return CompileResult(task, an, plan, records, accuracy, seconds, shape)
 
 
-def _analyse(task: Task, seconds: dict, progress=None) -> Analysis:
+def _analyse(task: Task, seconds: dict, progress=None, workers: int = 1) -> Analysis:
     """compiler.model.analysis.analyse, timed in two stages: `search` (the contact model
     and the state search) and `net` (the Petri net, the initial marking, the reachability
     graph). The same steps in the same order; keep it in step with analyse()."""
     t0 = time.perf_counter()
     model = ContactModel(task)
-    space = enumerate_states(model, progress=progress)
+    space = enumerate_states(model, progress=progress, workers=workers)
     t1 = time.perf_counter()
     net = build_net(task, space)
     initial = model.marking_at(task.initial_pose)

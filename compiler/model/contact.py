@@ -174,40 +174,44 @@ class ContactModel:
         points' velocities (a few times faster: no (N, P, 3) gradient), for the
         approach-speed cap that is evaluated for every pair at every table node.
         """
-        # Written per coordinate on (N, P) arrays (R = [[c, -s], [s, c]] as
-        # geometry.rotation): the arithmetic of the vector form, operation for operation
-        # (scalar.Geometry.closing is the same for one pair), without its (N, P, 2) stacks.
+        # Written per coordinate on (P, N) arrays (R = [[c, -s], [s, c]] as
+        # geometry.rotation; configurations on the last axis, numpy's fast inner loops):
+        # the arithmetic of the vector form, operation for operation (scalar.Geometry.closing
+        # is the same for one pair), without its (N, P, 2) stacks.
         q = np.atleast_2d(np.asarray(q, float))
         qdot = np.atleast_2d(np.asarray(qdot, float))
         iw, jf = self._split(which)
-        c, s = np.cos(q[:, 2])[:, None], np.sin(q[:, 2])[:, None]
-        x, y = q[:, 0, None], q[:, 1, None]
-        px, py, ad = qdot[:, 0, None], qdot[:, 1, None], qdot[:, 2, None]
+        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+        x, y = q[:, 0], q[:, 1]
+        px, py, ad = qdot[:, 0], qdot[:, 1], qdot[:, 2]
+        col = lambda a: a[:, None]                                  # pair data: (P, 1)
         # workpiece vertex P on a fixed fixture segment: closing = -r_hat . P'
-        v0, v1 = self.w_v[iw, 0], self.w_v[iw, 1]
+        v0, v1 = col(self.w_v[iw, 0]), col(self.w_v[iw, 1])
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         d, u, n = self.w_d[iw], self.w_u[iw], self.w_n[iw]
         dist_w, rate_w = _segment_closing(
-            (x + Rv0) - d[:, 0], (y + Rv1) - d[:, 1], u[:, 0], u[:, 1], n[:, 0], n[:, 1],
-            self.w_len[iw], -(px + ad * -Rv1), -(py + ad * Rv0))
+            (x + Rv0) - col(d[:, 0]), (y + Rv1) - col(d[:, 1]), col(u[:, 0]), col(u[:, 1]),
+            col(n[:, 0]), col(n[:, 1]), col(self.w_len[iw]),
+            -(px + ad * -Rv1), -(py + ad * Rv0))
         # fixed fixture vertex W on a workpiece segment: closing = r_hat . C', C the body
         # point at the foot of the perpendicular (or the segment's end). Measured from the
         # world origin (W - D, not the segment's start) as the tables were compiled.
-        d, u, m, L = self.f_d[jf], self.f_u[jf], self.f_m[jf], self.f_len[jf]
-        U0, U1 = c * u[:, 0] - s * u[:, 1], s * u[:, 0] + c * u[:, 1]
-        N0, N1 = c * m[:, 0] - s * m[:, 1], s * m[:, 0] + c * m[:, 1]
-        D0, D1 = x + (c * d[:, 0] - s * d[:, 1]), y + (s * d[:, 0] + c * d[:, 1])
-        e0, e1 = self.f_w[jf, 0] - D0, self.f_w[jf, 1] - D1
+        d, u, m, L = self.f_d[jf], self.f_u[jf], self.f_m[jf], col(self.f_len[jf])
+        U0, U1 = c * col(u[:, 0]) - s * col(u[:, 1]), s * col(u[:, 0]) + c * col(u[:, 1])
+        N0, N1 = c * col(m[:, 0]) - s * col(m[:, 1]), s * col(m[:, 0]) + c * col(m[:, 1])
+        D0 = x + (c * col(d[:, 0]) - s * col(d[:, 1]))
+        D1 = y + (s * col(d[:, 0]) + c * col(d[:, 1]))
+        e0, e1 = col(self.f_w[jf, 0]) - D0, col(self.f_w[jf, 1]) - D1
         f = np.clip((e0 * U0 + e1 * U1) / L, 0.0, 1.0)
         C0, C1 = D0 + f * L * U0, D1 + f * L * U1
         dist_f, rate_f = _segment_closing(e0, e1, U0, U1, N0, N1, L,
                                           px + ad * -(C1 - y), py + ad * (C0 - x))
-        dist = np.concatenate([dist_w, dist_f], 1)
-        rate = np.concatenate([rate_w, rate_f], 1)
+        dist = np.concatenate([dist_w, dist_f], 0)
+        rate = np.concatenate([rate_w, rate_f], 0)
         if which is not None:
             inv = self._caller_order(which)
-            dist, rate = dist[:, inv], rate[:, inv]
-        return dist, rate
+            dist, rate = dist[inv], rate[inv]
+        return dist.T, rate.T
 
     def _caller_order(self, which):
         """Column permutation from (workpiece-vertex pairs, fixture-vertex pairs), the order
@@ -274,7 +278,7 @@ def _solve_2x2(A, b):
     return x
 
 def _segment_closing(e0, e1, u0, u1, n0, n1, L, w0, w1):
-    """Distance of points e (relative to segment starts; coordinates (N, P)) to segments
+    """Distance of points e (relative to segment starts; coordinate arrays) to segments
     along u with normal n and length L, and the rate w . r_hat (velocity w): r_hat is n
     while the point projects inside the segment (the signed h), the unit vector from the
     nearest end beyond it."""

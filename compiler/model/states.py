@@ -109,12 +109,17 @@ def _unique_rows(a):
 
 
 def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
-                     max_samples: int = 48, seed: int = 0, progress=None) -> StateSpace:
-    """Search the region for every realizable marking (see the module docstring)."""
+                     max_samples: int = 48, seed: int = 0, progress=None,
+                     workers: int = 1) -> StateSpace:
+    """Search the region for every realizable marking (see the module docstring).
+
+    workers > 1: the free-space components (which need only the angles) are built in a
+    second process while this one searches (the same result)."""
     region = model.task.region if region is None else region
     (xlo, xhi), (ylo, yhi), (alo, ahi) = region
     flush = flush_angles(model, alo, ahi)
     alphas = np.unique(np.concatenate([np.linspace(alo, ahi, n_alpha), flush]))
+    free = _FreeSpaceJob(model, region, alphas, workers > 1)
     found: dict = {}
     stats = {"alphas": int(len(alphas)), "candidates": 0, "classified": 0}
 
@@ -156,7 +161,7 @@ def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
     multi = multi_pair_events(model, markings, samples)
     stats["multi_pair_events"] = len(multi)
     initial = model.marking_at(model.task.initial_pose)
-    comps, start = _free_components(model, region, alphas, samples, initial, stats)
+    comps, start = _free_components(model, free.result(), samples, initial, stats)
     return StateSpace(tuple(markings), samples, places, stats, tuple(multi), initial,
                       comps, start)
 
@@ -164,15 +169,53 @@ def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
 UNKNOWN = -1               # a sample whose free neighbourhood could not be labelled
 
 
-def _free_components(model, region, alphas, samples, initial, stats):
+def _free_space(model, region, alphas):
+    """The free space at the search's angles and the initial and goal poses' (freespace.py)."""
+    from compiler.model.freespace import FreeSpace
+
+    task = model.task
+    return FreeSpace(model, region, np.concatenate([alphas, [task.initial_pose[2],
+                                                             task.goal_pose[2]]]))
+
+
+def _free_space_detached(model, region, alphas):
+    # in the second process: sent back without the model (the caller has it)
+    fs = _free_space(model, region, alphas)
+    fs.model = None
+    return fs
+
+
+class _FreeSpaceJob:
+    """_free_space, in a second process when `parallel` (falling back to this one if no
+    process can be started)."""
+
+    def __init__(self, model, region, alphas, parallel: bool):
+        self.model, self.args, self.future = model, (model, region, alphas), None
+        if parallel:
+            from concurrent.futures import ProcessPoolExecutor
+            from compiler.engine import _ignore_sigint
+            try:
+                pool = ProcessPoolExecutor(1, initializer=_ignore_sigint)
+                self.future = pool.submit(_free_space_detached, *self.args)
+                pool.shutdown(wait=False)          # its one process ends with the job
+            except OSError:
+                self.future = None
+
+    def result(self):
+        if self.future is None:
+            return _free_space(*self.args)
+        fs = self.future.result()
+        fs.model = self.model
+        return fs
+
+
+def _free_components(model, fs, samples, initial, stats):
     """Each marking's free-space components (freespace.py): the components next to its
     samples (UNKNOWN where that cannot be told; every component for no contact), and the
     initial pose's."""
-    from compiler.model.freespace import FreeSpace, neighbour_component, neighbour_components
+    from compiler.model.freespace import neighbour_component, neighbour_components
 
     task = model.task
-    fs = FreeSpace(model, region, np.concatenate([alphas, [task.initial_pose[2],
-                                                           task.goal_pose[2]]]))
     comps = {}
     for m, Q in samples.items():
         if not m:
