@@ -72,8 +72,9 @@ events (how often the controller met each case; runtime/executor.py):
   seat           the goal's contacts are made but the part is not yet at the goal pose:
                  move straight into the goal pose's tolerance box
   goal           the goal's contacts at the goal pose: stop
-  regain_move    contact lost (unplanned) for longer than 2 mm of travel: a guarded move
-                 back onto the last contact state's pairs, at the approach-speed cap
+  regain_move    contact lost (unplanned) for longer than 2 mm of travel (above 100 mm/s:
+                 a lost pair 1 mm apart): a guarded move back onto the last contact
+                 state's pairs, at the approach-speed cap
   in_progress    a state between the source and target of the multi-pair event being
                  commanded (one end of an edge landed flush first): its command goes on
   subset_state   a state outside the policy that contains a policy state (an extra wall

@@ -64,6 +64,10 @@ class ComplianceController(_Stopping):
         self.entry[axis] = start[axis]
         self.phase = "align"
 
+    def reset(self):
+        super().reset()
+        self.phase = "align"
+
     def expected(self, marking):
         return None
 

@@ -158,6 +158,7 @@ class TableSource:
     def __init__(self, tables):
         self.tables = tables
         self._table = {m: e.table for m, e in tables.entries.items()}
+        self._regain = {m: e.regain for m, e in tables.entries.items()}
 
     def covers(self, marking) -> bool:
         return marking in self._table
@@ -176,6 +177,11 @@ class TableSource:
     def field(self, marking, transition):
         """The field of (marking, transition): command() and cap() in Python floats."""
         return self._table[marking]
+
+    def regain_cap(self, marking):
+        """The cap of a regain move onto a policy marking's pairs, tabulated
+        (compiler/tables/regain.py): a Table answering covers(x, y, a) and cap_at."""
+        return self._regain[marking]
 
 
 class _SourceField:
@@ -212,8 +218,17 @@ class _Stopping:
         self._goal = tuple(float(v) for v in goal_pose)
         self._tol = None if goal_tolerance is None else tuple(float(v) for v in goal_tolerance)
         self.events: dict = {}
+        self._reset_stopping()
+
+    def _reset_stopping(self):
         self._seating = False
         self._last = (0.0, 0.0, 0.0)          # last command sent (mm/s, mm/s, rad/s)
+
+    def reset(self):
+        """Start a new insertion: forget the last one's state (caches and event counts
+        stay). Replaying recorded observations (runtime/latency.py) resets before each
+        pass, so that a pass does not begin with the previous one's contacts."""
+        self._reset_stopping()
 
     def _count(self, what):
         self.events[what] = self.events.get(what, 0) + 1
@@ -278,33 +293,38 @@ class NetController(_Stopping):
         self.backoff = backoff            # s of reversing after an unknown state
         self.regain = regain              # s of keeping the last command after losing contact
         self.lead = float(lead)           # s: the loop's delay, see the module docstring
-        self._backoff_until = -1.0
-        self._reverse = (0.0, 0.0, 0.0)
-        self._backing = False
-        self._lost_since = None
-        self._kept = (0.0, 0.0, 0.0)
         self._model = model               # ContactModel: the geometric regain (None: off)
+        self._regain_cap = getattr(source, "regain_cap", None)  # tabulated, if any
         self._cap_pairs = cap_pairs       # pairs the regain's approach-speed cap checks
-        self._off_since = None            # s: when an unplanned loss of contact began
         self._regain_delay = max(REGAIN_FLOOR, min(regain, REGAIN_AFTER / max(self.speed, 1e-9)))
         # where the floor is longer than REGAIN_AFTER of travel (above 100 mm/s), a lost
         # pair's distance ends the wait instead (below it, an earlier regain turned the
         # single peg's slow wrench-monitored runs into limit cycles at the hole's mouth)
         self._regain_gap = (REGAIN_GAP if REGAIN_AFTER / max(self.speed, 1e-9) < REGAIN_FLOOR
                             else inf)
-        self._touched = False             # any contact seen yet (no contact before it is the
-        #                                   approach, after it a loss)
-        self._last_contact = None         # the last marking with contact that had a command
         self._policy, self._targets = plan.policy, plan.targets
         self._subs: dict = {}             # stand_in() per marking seen (a pure function)
         self._covers = source.covers
         self._field_of = getattr(source, "field", None) or (
             lambda marking, transition: _SourceField(source, marking, transition))
         self._routes: dict = {}           # marking -> _route(marking, its transition)
-        self._acting = None               # the policy marking whose command was sent last
         # policy marking -> (S & T, S | T) when its planned transition is a multi-pair event
         # S -> T (the markings in between are that event under way), else None
         self._multi = {m: _between(m, plan.targets.get(t)) for m, t in plan.policy.items()}
+        self.reset()
+
+    def reset(self):
+        super().reset()
+        self._backoff_until = -1.0
+        self._reverse = (0.0, 0.0, 0.0)
+        self._backing = False
+        self._lost_since = None
+        self._kept = (0.0, 0.0, 0.0)
+        self._off_since = None            # s: when an unplanned loss of contact began
+        self._touched = False             # any contact seen yet (no contact before it is the
+        #                                   approach, after it a loss)
+        self._last_contact = None         # the last marking with contact that had a command
+        self._acting = None               # the policy marking whose command was sent last
 
     def expected(self, marking):
         """The marking the controller is steering toward from `marking` (None off-plan)."""
@@ -424,7 +444,9 @@ class NetController(_Stopping):
         approach-speed cap over every pair not in contact (compiler/synthesis/approach.py),
         at q and where the loop's delay leaves the part. In scalar code (the online
         controllers' geometry, compiler/synthesis/scalar.py): a numpy call per pair would
-        cost more than the whole table decision."""
+        cost more than the whole table decision. The cap, every pair's geometry twice, is
+        looked up where the source tabulates it (the table source:
+        compiler/tables/regain.py) and both points are on its grid."""
         from compiler.synthesis.scalar import cap_one, geometry     # numpy-free, no cvxpy
         self._count("regain_move")
         geom, lever = geometry(self._model), self.lever
@@ -440,14 +462,19 @@ class NetController(_Stopping):
         if n <= 1e-9:
             return self._put((0.0, 0.0, 0.0), None, "hold")
         ux, uy, ua = ux / n, uy / n, ua / n
-        task, unit = self._model.task, (ux, uy, ua / lever)
         lx, ly, la = self._last
         lead = self.lead
-        speed = min(self.speed,
-                    cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
-                            task.brake_time, self._cap_pairs),
-                    cap_one(geom, _NOTHING, (x + lx * lead, y + ly * lead, a + la * lead),
-                            unit, task.touch_speed, task.brake_time, self._cap_pairs))
+        px, py, pa = x + lx * lead, y + ly * lead, a + la * lead
+        tab = self._regain_cap(marking) if self._regain_cap is not None else None
+        if tab is not None and tab.covers(x, y, a) and tab.covers(px, py, pa):
+            speed = min(self.speed, tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
+        else:
+            task, unit = self._model.task, (ux, uy, ua / lever)
+            speed = min(self.speed,
+                        cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
+                                task.brake_time, self._cap_pairs),
+                        cap_one(geom, _NOTHING, (px, py, pa), unit, task.touch_speed,
+                                task.brake_time, self._cap_pairs))
         return self._put((ux * speed, uy * speed, ua / lever * speed), None, "regain_move")
 
     def _regain(self, t) -> Decision:

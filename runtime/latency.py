@@ -110,11 +110,18 @@ def time_decisions(controller, observations, repeats: int = 3) -> LatencyProfile
     decisions, a different one in every pass, with garbage collection and BLAS threads
     off), which a real-time controller's dedicated core does not suffer. What the decision
     itself costs -- a hard relaxation in one state, a fallback -- recurs in every pass and
-    stays in the profile."""
+    stays in the profile.
+
+    Each pass starts from a reset controller (its `reset()`, where it has one): a pass
+    that began in the last one's contact state would take the approach for a loss of
+    contact and time regain moves no insertion makes."""
+    reset = getattr(controller, "reset", lambda: None)
+    reset()
     for obs in observations:
         controller.decide(obs)
     best = [float("inf")] * len(observations)
     for _ in range(repeats):
+        reset()
         for k, obs in enumerate(observations):
             t0 = time.perf_counter()
             controller.decide(obs)

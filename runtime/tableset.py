@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from compiler.tables.interp import Table
 from compiler.tables.tablefile import TableFile, read_table_file
 
@@ -33,6 +35,8 @@ class Entry:
     target: frozenset        # the marking it leads to
     table: Table             # the velocity field for (marking, transition)
     rows: tuple              # the inequality rows (dicts), rows[0] enabling
+    regain: Table            # the cap of a regain move back onto the marking's pairs
+    #                          (compiler/tables/regain.py): its cap_at
 
 
 class TableSet:
@@ -49,7 +53,8 @@ class TableSet:
         for rec in tf.tables:
             self.entries[rec.marking] = Entry(
                 rec.marking, rec.transition, targets.get(rec.transition, frozenset()),
-                Table.from_arrays(rec.lo, rec.hi, rec.arrays), tuple(rec.rows))
+                Table.from_arrays(rec.lo, rec.hi, rec.arrays), tuple(rec.rows),
+                _regain_table(rec))
         self.lever = float(tf.meta["lever_mm"])
         self.cost_to_go = {frozenset(p["from"]): float(p["cost_to_go"]) for p in tf.plan["policy"]}
         task = tf.task()                                   # numpy, yaml, pydantic: no solver
@@ -60,3 +65,12 @@ class TableSet:
     @classmethod
     def load(cls, path, task_file=None) -> "TableSet":
         return cls(read_table_file(path, task_file=task_file))
+
+
+def _regain_table(rec) -> Table:
+    """A record's regain cap as a Table for its cap_at (no command: u zero, margin 1,
+    nothing dropped; compiler/tables/regain.py)."""
+    a = rec.arrays
+    f = a["regain_feasible"]
+    return Table(rec.lo, rec.hi, np.zeros(f.shape + (3,)), np.ones(f.shape), f,
+                 np.zeros(f.shape, np.uint32), a["regain_smooth"], a["regain_vmax"])

@@ -6,7 +6,8 @@ solved exactly (synthesis.synthesize_batch's pipeline, relaxing when infeasible)
 node's image on the state's manifold (`Manifold`: where the state can occur); the node
 stores the unit command u = W qdot, the margin t, feasibility, which disabling rows were
 dropped, and the approach-speed cap vmax of that command (at the node and at its image:
-the runtime also follows a table where the part is off its manifold). Each grid cell also gets a `smooth` flag: its eight corners are feasible and in
+the runtime also follows a table where the part is off its manifold); and the cap of the
+state's regain move at the node (compiler/tables/regain.py). Each grid cell also gets a `smooth` flag: its eight corners are feasible and in
 the same regime -- relaxed the same way (`dropped`) and with the same rows set aside by the
 time-to-event guard (`aside`, not stored: the optimum jumps where either changes) -- and
 point within JUMP_DEG of each other (a backstop for jumps inside one regime: a vertex
@@ -22,7 +23,9 @@ import numpy as np
 from compiler.synthesis.approach import STORED_CAP, speed_cap
 from compiler.synthesis.controls import DiscreteControl, w_inverse
 from compiler.synthesis.pipeline import ExactBatch, run
+from compiler.tables.regain import corner_cells, regain_nodes
 
+REGAIN = ("regain_feasible", "regain_vmax")     # compiler/tables/regain.py
 JUMP_DEG = 20.0          # 60 was tried as a backstop only: the single peg's insertions fell
 #                          (interpolating across a jump of 20-60 deg averages two commands)
 
@@ -200,6 +203,8 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
                                         task.touch_speed, task.brake_time, pairs))
     vmax = np.minimum(cap, STORED_CAP)
     shape = (i1 - i0,) + tuple(grid.shape[1:])
+    regain = {k: v.reshape(shape + v.shape[1:])
+              for k, v in regain_nodes(model, control.marking, nodes, lever, pairs).items()}
     bits = _bits(res.dropped)
     aside = _bits(~np.any(res.G != 0.0, axis=-1))
     return {"u": res.u.astype(np.float32)[back].reshape(shape + (3,)),
@@ -208,6 +213,7 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
             "dropped": bits[back].reshape(shape),
             "vmax": vmax.astype(np.float32).reshape(shape),
             "aside": aside[back].reshape(shape),
+            **regain,
             "rows": res.control.rows}
 
 
@@ -231,9 +237,12 @@ def _distinct_rows(Q: np.ndarray):
 def assemble(blocks) -> dict:
     """Blocks of one table, in x order -> its arrays, with the smooth flags."""
     keys = ("u", "t", "feasible", "dropped", "vmax") + (("aside",) if all("aside" in b for b in blocks) else ())
+    keys += REGAIN if all(REGAIN[0] in b for b in blocks) else ()
     arrays = {k: np.concatenate([b[k] for b in blocks], 0) for k in keys}
     arrays["smooth"] = smooth_cells(arrays["u"], arrays["feasible"], arrays["dropped"],
                                     aside=arrays.get("aside"))
+    if REGAIN[0] in arrays:
+        arrays["regain_smooth"] = corner_cells(arrays["regain_feasible"])
     return arrays
 
 

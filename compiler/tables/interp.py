@@ -51,6 +51,7 @@ class Table:
                                   for i in (0, 1) for j in (0, 1) for k in (0, 1)])
         self._strides = np.array([ny * na, na, 1])
         self._lo = [float(v) for v in self.lo]
+        self._hi = [float(v) for v in self.hi]
         self._inv = [1.0 / float(v) for v in self.step]
         self._top = [int(n) - 1 for n in self.shape]
         self._sx, self._sy = ny * na, na
@@ -68,6 +69,11 @@ class Table:
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._prepare_scalar()
+
+    def covers(self, x, y, a) -> bool:
+        """Whether (x, y, a) is on the grid (lookup() would not clamp it)."""
+        (lx, ly, la), (hx, hy, ha) = self._lo, self._hi
+        return lx <= x <= hx and ly <= y <= hy and la <= a <= ha
 
     @classmethod
     def from_arrays(cls, lo, hi, arrays) -> "Table":

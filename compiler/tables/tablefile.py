@@ -38,10 +38,11 @@ from compiler.errors import TableError
 from compiler.model.petri import NULL_PLACE, PetriNet, Transition
 
 FORMAT = "deca-table"
-FORMAT_VERSION = 4
+FORMAT_VERSION = 5
 SEAL_SIZE = 512                      # bytes of HDF5 user block holding the seal
 SEAL_MAGIC = b"deca-table-seal "
-ARRAYS = ("u", "t", "feasible", "dropped", "smooth", "vmax")
+ARRAYS = ("u", "t", "feasible", "dropped", "smooth", "vmax",
+          "regain_feasible", "regain_vmax", "regain_smooth")
 
 
 @dataclass(frozen=True)
@@ -251,7 +252,7 @@ def read_table_file(path, task_file=None) -> TableFile:
                     except OSError as exc:
                         raise TableError(f"{path}: corrupt data in /tables/{key}/{name} "
                                          f"({str(exc).splitlines()[0]}): recompile") from None
-                for name in ("feasible", "smooth"):
+                for name in ("feasible", "smooth", "regain_feasible", "regain_smooth"):
                     arrays[name] = arrays[name].astype(bool)
                 tables.append(TableRecord(frozenset(attrs["marking"]), attrs["transition"],
                                           attrs["rows"], tuple(attrs["lo"]), tuple(attrs["hi"]),
