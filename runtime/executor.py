@@ -295,6 +295,7 @@ class NetController(_Stopping):
         self.lead = float(lead)           # s: the loop's delay, see the module docstring
         self._model = model               # ContactModel: the geometric regain (None: off)
         self._regain_cap = getattr(source, "regain_cap", None)  # tabulated, if any
+        self._geom = None                 # its scalar geometry, built on first use
         self._cap_pairs = cap_pairs       # pairs the regain's approach-speed cap checks
         self._regain_delay = max(REGAIN_FLOOR, min(regain, REGAIN_AFTER / max(self.speed, 1e-9)))
         # where the floor is longer than REGAIN_AFTER of travel (above 100 mm/s), a lost
@@ -430,13 +431,24 @@ class NetController(_Stopping):
         contact = target if target < marking and target in self._policy else marking
         return tname, self._field_of(marking, tname), contact
 
+    def _geometry(self):
+        """The contact model's scalar geometry (compiler/synthesis/scalar.py), built once."""
+        if self._geom is None:
+            from compiler.synthesis.scalar import geometry     # numpy-free, no cvxpy
+            self._geom = geometry(self._model)
+        return self._geom
+
     def _gap(self, marking, q) -> float:
         """mm: the largest segment distance of `marking`'s pairs at q (scalar geometry)."""
-        from compiler.synthesis.scalar import geometry     # numpy-free, no cvxpy
-        geom = geometry(self._model)
+        geom = self._geom or self._geometry()
         a = float(q[2])
         c, s, x, y = cos(a), sin(a), float(q[0]), float(q[1])
-        return max(geom.segment(geom.index[p], c, s, x, y)[0] for p in marking)
+        gap = 0.0
+        for p in marking:
+            d = geom.segment(geom.index[p], c, s, x, y)[0]
+            if d > gap:
+                gap = d
+        return gap
 
     def _regain_toward(self, marking, q) -> Decision:
         """A guarded move back onto the lost contacts of `marking`: along the sum of the
@@ -447,9 +459,8 @@ class NetController(_Stopping):
         cost more than the whole table decision. The cap, every pair's geometry twice, is
         looked up where the source tabulates it (the table source:
         compiler/tables/regain.py) and both points are on its grid."""
-        from compiler.synthesis.scalar import cap_one, geometry     # numpy-free, no cvxpy
         self._count("regain_move")
-        geom, lever = geometry(self._model), self.lever
+        geom, lever = self._geom or self._geometry(), self.lever
         x, y, a = float(q[0]), float(q[1]), float(q[2])
         c, s = cos(a), sin(a)
         ux = uy = ua = 0.0
@@ -469,6 +480,7 @@ class NetController(_Stopping):
         if tab is not None and tab.covers(x, y, a) and tab.covers(px, py, pa):
             speed = min(self.speed, tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
         else:
+            from compiler.synthesis.scalar import cap_one              # numpy-free, no cvxpy
             task, unit = self._model.task, (ux, uy, ua / lever)
             speed = min(self.speed,
                         cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
