@@ -48,10 +48,13 @@ Defined behaviour off the map, each counted in `events`:
                   speed (compiler/synthesis/approach.py).
   regain_move     an unplanned loss of contact that lasts longer than the time to travel
                   2 mm at the commanded speed (20 ms to `regain` s; 5 ms at 150 cm/s was
-                  measured to turn brief bounces into impacts): a guarded move back onto
-                  the last contact state's pairs, along the sum of the directions that close
-                  each pair's segment distance fastest, at the approach-speed cap (needs the
-                  contact model: run.build_controller passes it; without it, as below).
+                  measured to turn brief bounces into impacts) or, where that floor is
+                  longer than 2 mm of travel (above 100 mm/s), once a lost pair is
+                  REGAIN_GAP (1 mm) apart: a guarded move back onto the last contact
+                  state's pairs, along the sum of the directions that close each pair's
+                  segment distance fastest, at the approach-speed cap (needs the contact
+                  model: run.build_controller passes it; without it, as below). The table
+                  source has the cap tabulated (compiler/tables/regain.py).
   lost_contact    no contact after a contact was made (a bounce, or the part dropped off
                   an edge into the hole): the command of the state the plan is in, at the
                   current q: the last contact state if its planned transition is a gain
