@@ -131,3 +131,26 @@ def test_closing_is_the_einsum_form_to_the_bit(model):
     dist, rate = model.closing(q, qdot)
     want_d, want_r = _einsum_closing(model, q, qdot)
     assert np.array_equal(dist, want_d) and np.array_equal(rate, want_r)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=NAMES)
+def test_rowwise_projection_is_each_row_alone(model):
+    """ContactModel.project(rowwise=True) of a batch: every row as if projected alone."""
+    rng = np.random.default_rng(7)
+    q = _random_q(model, 60, rng)
+    for k in (1, 2, 3):
+        marking = frozenset(model.labels[i] for i in rng.choice(len(model.labels), k,
+                                                                 replace=False))
+        got = model.project(marking, q, rowwise=True)
+        want = np.concatenate([model.project(marking, qk[None]) for qk in q])
+        assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=NAMES)
+def test_active_with_gathered_cone_is_the_full_one(model):
+    from compiler.model.states import _active
+    rng = np.random.default_rng(8)
+    # configurations with contacts: a vertex put on a surface, as the search does
+    from compiler.model.states import _singles
+    q = np.concatenate([_singles(model, a) for a in rng.uniform(*model.task.region[2], 20)])
+    assert np.array_equal(_active(model, q), model.active(q))

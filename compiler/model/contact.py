@@ -35,11 +35,6 @@ class ContactEval:
     cone: np.ndarray     # (N, P) 1: the smaller cosine between the vertex's two edges and
                          #   the surface's outward normal (>= 0: the body lies outside)
 
-    def columns(self, cols) -> "ContactEval":
-        """The same evaluation, pairs (columns) taken in the order `cols`."""
-        return ContactEval(self.h[:, cols], self.a[:, cols], self.t[:, cols],
-                           self.cone[:, cols])
-
     def __getitem__(self, name: str) -> np.ndarray:
         # the dict this record replaced: compiler/synthesis/controls.py (not the contact
         # model's to edit) still reads ev["a"] and ev["h"]; new code uses the attributes
@@ -106,12 +101,18 @@ class ContactModel:
 
         `which` restricts to a subset of pair indices (array), in that order.
         """
+        return ContactEval(*self._fields(q, which, ("h", "a", "t", "cone")))
+
+    def _fields(self, q, which, names):
+        """The named ContactEval arrays only (the same values: each is computed on its own;
+        the cone margin, which rotates every vertex's edges, costs the most)."""
         q = np.atleast_2d(np.asarray(q, float))
-        parts = [(g.h(), g.a(), g.t(), g.cone()) for g in self._kinds(q, which)]
-        ev = ContactEval(*(np.concatenate([w, f], 1) for w, f in zip(*parts)))
+        parts = [[getattr(g, name)() for name in names] for g in self._kinds(q, which)]
+        out = [np.concatenate([w, f], 1) for w, f in zip(*parts)]
         if which is not None:  # restore the caller's order
-            ev = ev.columns(self._caller_order(which))
-        return ev
+            inv = self._caller_order(which)
+            out = [x[:, inv] for x in out]
+        return out
 
     def segment_gradients(self, q, which=None):
         """Distance of each pair's vertex to its surface *segment* and its gradient.
@@ -124,9 +125,8 @@ class ContactModel:
         grad (N, P, 3)).
         """
         q = np.atleast_2d(np.asarray(q, float))
-        ev = self.evaluate(q, which)
-        h, a, t = ev.h, ev.a.copy(), ev.t
-        idx = np.arange(len(self.labels)) if which is None else np.asarray(which)
+        h, a, t = self._fields(q, which, ("h", "a", "t"))       # a: a new array
+        idx = np.arange(len(self.labels)) if which is None else np.asarray(which, int)
         out = (t < 0) | (t > 1)
         if not out.any():
             return h, a
@@ -138,32 +138,40 @@ class ContactModel:
             dist[n_i[rows], k_j[rows]], a[n_i[rows], k_j[rows]] = g.end_distance(tc[rows])
         return dist, a
 
-    def project(self, marking, q, iters: int = 8):
+    def project(self, marking, q, iters: int = 8, rowwise: bool = False):
         """Configurations q (N, 3) moved onto the contact manifold of `marking` (every pair's
         h = 0), by Gauss-Newton steps in x and y (alpha kept) for one or two pairs, and
         minimum-norm steps in (x, y, l alpha) for three or more (the state is then a point
         or a curve in q). Used to evaluate a state's command where the state can occur: a
-        grid node off the manifold gets the command of the nearest configuration on it."""
+        grid node off the manifold gets the command of the nearest configuration on it.
+
+        The steps stop when every row is within tol_h; rowwise: each row stops on its own
+        (every row as if projected alone)."""
         q = np.atleast_2d(np.asarray(q, float)).copy()
         if not marking:
             return q
         idx = [self.index[p] for p in sorted(marking)]
         xy_only = len(idx) <= 2
         scale = np.array([1.0, 1.0, self.task.lever])
+        rows = np.arange(len(q)) if rowwise else slice(None)     # the rows still moving
         for _ in range(iters):
-            ev = self.evaluate(q, idx)
-            h, a = ev.h, ev.a                                    # (N, k), (N, k, 3)
-            if np.abs(h).max() < self.tol_h:
+            h, a = self._fields(q[rows], idx, ("h", "a"))        # (n, k), (n, k, 3)
+            if rowwise:
+                moving = ~(np.abs(h).max(1) < self.tol_h)
+                rows, h, a = rows[moving], h[moving], a[moving]
+                if not len(rows):
+                    break
+            elif np.abs(h).max() < self.tol_h:
                 break
             if xy_only and len(idx) == 1:                         # closed form: a h / |a|^2
                 g = a[:, 0, :2]
-                q[:, :2] -= g * (h[:, :1] / np.maximum((g * g).sum(1, keepdims=True), 1e-300))
+                q[rows, :2] -= g * (h[:, :1] / np.maximum((g * g).sum(1, keepdims=True), 1e-300))
             elif xy_only:
-                q[:, :2] -= _solve_2x2(a[..., :2], h)
+                q[rows, :2] -= _solve_2x2(a[..., :2], h)
             else:
                 aw = a / scale                                    # in u = W q coordinates
                 step = np.linalg.pinv(aw) @ h[..., None]
-                q -= step[..., 0] / scale
+                q[rows] -= step[..., 0] / scale
         return q
 
     def closing(self, q, qdot, which=None):
@@ -216,7 +224,7 @@ class ContactModel:
     def _caller_order(self, which):
         """Column permutation from (workpiece-vertex pairs, fixture-vertex pairs), the order
         _split evaluates them in, back to the order of `which`."""
-        which = np.asarray(which)
+        which = np.asarray(which, int)
         order = np.concatenate([np.flatnonzero(which < self.n_w), np.flatnonzero(which >= self.n_w)])
         inv = np.empty_like(order)
         inv[order] = np.arange(len(order))
@@ -225,15 +233,15 @@ class ContactModel:
     def _split(self, which):
         if which is None:
             return slice(None), slice(None)
-        which = np.asarray(which)
+        which = np.asarray(which, int)
         return which[which < self.n_w], which[which >= self.n_w] - self.n_w
 
     def h(self, q, which=None):
-        return self.evaluate(q, which).h
+        return self._fields(q, which, ("h",))[0]
 
     def gradients(self, q, which=None):
         """a_i(q) = dh_i/dq (eq. 10), shape (N, P, 3)."""
-        return self.evaluate(q, which).a
+        return self._fields(q, which, ("a",))[0]
 
     def active(self, q, which=None, tol_h=None):
         """Boolean (N, P): the pair is in contact at q (see the module docstring)."""

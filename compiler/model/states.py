@@ -571,13 +571,21 @@ def _bucket(model, chunk, act, found, max_samples, stats, known) -> None:
 
 def _active(model: ContactModel, q) -> np.ndarray:
     """ContactModel.active(q) for every pair, without the gradients evaluate also makes
-    (the same arithmetic: the pair classes' h, t and cone)."""
-    wv, fv = model._kinds(np.asarray(q, float))
+    (the same arithmetic: the pair classes' h, t and cone), the cone margin only where h
+    and t already hold (it costs the most; gathered, the same values)."""
+    q = np.asarray(q, float)
+    wv, fv = model._kinds(q)
     h = np.concatenate([wv.h(), fv.h()], 1)
     t = np.concatenate([wv.t(), fv.t()], 1)
-    cone = np.concatenate([wv.cone(), fv.cone()], 1)
-    return ((np.abs(h) <= model.tol_h) & (t >= -model.tol_t) & (t <= 1 + model.tol_t)
-            & (cone >= -model.tol_cone))
+    act = (np.abs(h) <= model.tol_h) & (t >= -model.tol_t) & (t <= 1 + model.tol_t)
+    n_i, k_j = np.nonzero(act)
+    if len(n_i):
+        cone = np.empty(len(n_i))
+        for rows, g in PairGeometry.gathered(model, geometry.rotation(q[n_i, 2]),
+                                             q[n_i, :2], k_j):
+            cone[rows] = g.cone()
+        act[n_i, k_j] = cone >= -model.tol_cone
+    return act
 
 
 def _null(model, region, found, max_samples, seed, stats) -> None:
@@ -599,10 +607,10 @@ def _flush_families(model: ContactModel, flush, inside, found: dict, max_samples
     marking each. One candidate at the middle of every interval (a tight fit's seated state
     lives on an interval a few hundredths of a mm long, between two walls), and one at
     every cut."""
+    qs = []                  # each angle's candidates, classified in angle order at the end
     for alpha in flush:
         ev = model.evaluate(np.array([[0.0, 0.0, alpha]]))
         N, k = ev.a[0, :, :2], ev.h[0]
-        P = len(N)
         cross = N[:, None, 0] * N[None, :, 1] - N[:, None, 1] * N[None, :, 0]
         same = (N @ N.T)
         coincident = (np.abs(cross) < 1e-9) & (np.abs(k[:, None] - np.sign(same) * k[None, :])
@@ -628,8 +636,8 @@ def _flush_families(model: ContactModel, flush, inside, found: dict, max_samples
         q = np.concatenate([p, np.full((len(p), 1), alpha)], 1)
         q = q[inside(q)]
         stats["candidates"] += int(len(q))
-        _classify(model, q, found, max_samples, stats)
-        del P
+        qs.append(q)
+    _classify(model, qs, found, max_samples, stats)
 
 
 def _singles_at(model: ContactModel, alpha: float, rows, t: float) -> np.ndarray:
@@ -700,9 +708,14 @@ def _sphere(n):
 def _event_at(model, small, big, Q, dirs, w) -> bool:
     keep = [model.index[p] for p in sorted(small)]
     lose = [model.index[p] for p in sorted(big - small)]
-    for q in Q:
-        a_keep = model.gradients(q[None], keep)[0] / w if keep else np.zeros((0, 3))
-        a_lose = model.gradients(q[None], lose)[0] / w
+    # every sample's trial steps first (the gradients of all samples at once), then all
+    # the trials projected and classified together (each row as on its own)
+    g_keep = model.gradients(Q, keep) / w if keep else None
+    g_lose = model.gradients(Q, lose) / w
+    trials = []
+    for r, q in enumerate(Q):
+        a_keep = g_keep[r] if keep else np.zeros((0, 3))
+        a_lose = g_lose[r]
         # directions (in u = W q) along the kept pairs' manifold: project the sphere
         if len(keep):
             basis = np.linalg.svd(a_keep)[2][np.linalg.matrix_rank(a_keep):]
@@ -717,9 +730,10 @@ def _event_at(model, small, big, Q, dirs, w) -> bool:
         for i in order:
             if margin[i] <= 1e-9:
                 break
-            q1 = q + MULTI_STEP * cand[i] / w
-            q1 = model.project(small, q1[None])[0]
-            if (_separation(model, q1[None])[0] >= -model.tol_overlap
-                    and model.marking_at(q1) == small):
-                return True
-    return False
+            trials.append(q + MULTI_STEP * cand[i] / w)
+    if not trials:
+        return False
+    q1 = model.project(small, np.array(trials), rowwise=True)
+    target = np.array([lab in small for lab in model.labels])
+    same = (model.active(q1) == target).all(1)
+    return bool((same & (_separation(model, q1) >= -model.tol_overlap)).any())
