@@ -21,7 +21,7 @@ from compiler.synthesis.controls import discrete_control
 from compiler.tables.interp import Table
 from compiler.task.records import Task, marking_list
 from compiler.model.petri import PetriNet, Transition, build_net
-from compiler.plan.planner import Plan, plan as make_plan, require_plan
+from compiler.plan.planner import Plan, guarded_moves, plan as make_plan, require_plan
 from compiler.model.analysis import require_goal
 from compiler.synthesis.pipeline import synthesize_batch
 from compiler.tables.tablefile import TableRecord, write_table_file
@@ -51,15 +51,21 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster
     or a Client; compiler/engine.py). journal: an engine.Journal keeping finished blocks,
     so an interrupted compile resumes (engine.Interrupted is raised on Ctrl-C)."""
     seconds = {}
-    an = _analyse(task, seconds,
-                  progress=(lambda d, n: progress("contact states", d, n)) if progress else None,
-                  workers=workers if cluster is None else 1)
-    require_goal(an)                   # an unreachable goal: one line, exit 2, no work
+    # with local workers, one of them works beside the state search: the free-space
+    # components and the planner's guarded moves need only the contact model
+    background = _background() if workers > 1 and cluster is None else None
+    try:
+        an, guarded = _analyse(task, seconds, progress=(lambda d, n: progress(
+            "contact states", d, n)) if progress else None, executor=background)
+        require_goal(an)               # an unreachable goal: one line, exit 2, no work
 
-    t0 = time.perf_counter()
-    plan = make_plan(an)
-    require_plan(an, plan)             # nor a plan that does not reach it
-    seconds["plan"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        plan = make_plan(an, guarded=guarded.result() if guarded is not None else None)
+        require_plan(an, plan)         # nor a plan that does not reach it
+        seconds["plan"] = time.perf_counter() - t0
+    finally:
+        if background is not None:
+            background.shutdown(wait=False, cancel_futures=True)
 
     t0 = time.perf_counter()
     shape = tuple(grid) if grid else task.grid
@@ -73,20 +79,38 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster
     return CompileResult(task, an, plan, records, accuracy, seconds, shape)
 
 
-def _analyse(task: Task, seconds: dict, progress=None, workers: int = 1) -> Analysis:
+def _background():
+    """One worker process for the jobs beside the state search, or None if none starts."""
+    from concurrent.futures import ProcessPoolExecutor
+    from compiler.engine import _ignore_sigint
+    try:
+        return ProcessPoolExecutor(1, initializer=_ignore_sigint)
+    except OSError:
+        return None
+
+
+def _analyse(task: Task, seconds: dict, progress=None, executor=None):
     """compiler.model.analysis.analyse, timed in two stages: `search` (the contact model
     and the state search) and `net` (the Petri net, the initial marking, the reachability
-    graph). The same steps in the same order; keep it in step with analyse()."""
+    graph). The same steps in the same order; keep it in step with analyse(). With an
+    executor, the planner's guarded moves and the search's free space run on it. Returns
+    (analysis, the guarded moves' future or None)."""
     t0 = time.perf_counter()
     model = ContactModel(task)
-    space = enumerate_states(model, progress=progress, workers=workers)
+    guarded = None
+    if executor is not None:
+        try:
+            guarded = executor.submit(guarded_moves, model)
+        except (OSError, RuntimeError):
+            guarded = None
+    space = enumerate_states(model, progress=progress, executor=executor)
     t1 = time.perf_counter()
     net = build_net(task, space)
     initial = model.marking_at(task.initial_pose)
     graph = net.reachability_graph(initial)
     t2 = time.perf_counter()
     seconds["search"], seconds["net"] = t1 - t0, t2 - t1
-    return Analysis(task, model, space, net, initial, graph, t2 - t0)
+    return Analysis(task, model, space, net, initial, graph, t2 - t0), guarded
 
 
 # --- tables as work units ----------------------------------------------------------------

@@ -289,17 +289,29 @@ def _segment_closing(e0, e1, u0, u1, n0, n1, L, w0, w1):
     """Distance of points e (relative to segment starts; coordinate arrays) to segments
     along u with normal n and length L, and the rate w . r_hat (velocity w): r_hat is n
     while the point projects inside the segment (the signed h), the unit vector from the
-    nearest end beyond it."""
-    t = (e0 * u0 + e1 * u1) / L
-    h = e0 * n0 + e1 * n1
-    tc = np.clip(t, 0.0, 1.0) * L
-    r0, r1 = e0 - tc * u0, e1 - tc * u1
-    norm = np.sqrt(r0 * r0 + r1 * r1)
+    nearest end beyond it. Overwrites e0, e1, w0 and w1 (the caller's temporaries): the
+    operations of the plain expressions, in place, with fewer arrays to allocate."""
+    t = e0 * u0
+    tmp = e1 * u1
+    t += tmp
+    t /= L                                             # (e0 u0 + e1 u1) / L
+    h = np.multiply(e0, n0)
+    h += np.multiply(e1, n1, out=tmp)                  # e0 n0 + e1 n1
     inside = (t >= 0) & (t <= 1)
-    den = np.maximum(norm, 1e-300)
-    h0 = np.where(inside, n0, r0 / den)
-    h1 = np.where(inside, n1, r1 / den)
-    return np.where(inside, h, norm), w0 * h0 + w1 * h1
+    np.clip(t, 0.0, 1.0, out=t)
+    t *= L
+    e0 -= np.multiply(t, u0, out=tmp)                  # r = e - tc L u
+    e1 -= np.multiply(t, u1, out=tmp)
+    norm = np.multiply(e0, e0, out=t)
+    norm += np.multiply(e1, e1, out=tmp)
+    np.sqrt(norm, out=norm)
+    den = np.maximum(norm, 1e-300, out=tmp)
+    e0 /= den
+    e1 /= den
+    w0 *= np.where(inside, n0, e0)
+    w1 *= np.where(inside, n1, e1)
+    w0 += w1
+    return np.where(inside, h, norm), w0
 
 
 def _vertices(body):

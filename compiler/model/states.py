@@ -110,16 +110,16 @@ def _unique_rows(a):
 
 def enumerate_states(model: ContactModel, region=None, n_alpha: int = 121,
                      max_samples: int = 48, seed: int = 0, progress=None,
-                     workers: int = 1) -> StateSpace:
+                     executor=None) -> StateSpace:
     """Search the region for every realizable marking (see the module docstring).
 
-    workers > 1: the free-space components (which need only the angles) are built in a
-    second process while this one searches (the same result)."""
+    executor (a concurrent.futures process pool): the free-space components, which need
+    only the angles, are built on it while this process searches (the same result)."""
     region = model.task.region if region is None else region
     (xlo, xhi), (ylo, yhi), (alo, ahi) = region
     flush = flush_angles(model, alo, ahi)
     alphas = np.unique(np.concatenate([np.linspace(alo, ahi, n_alpha), flush]))
-    free = _FreeSpaceJob(model, region, alphas, workers > 1)
+    free = _FreeSpaceJob(model, region, alphas, executor)
     found: dict = {}
     stats = {"alphas": int(len(alphas)), "candidates": 0, "classified": 0}
 
@@ -186,19 +186,15 @@ def _free_space_detached(model, region, alphas):
 
 
 class _FreeSpaceJob:
-    """_free_space, in a second process when `parallel` (falling back to this one if no
-    process can be started)."""
+    """_free_space, on `executor` if one is given (else, or if it fails to start the job,
+    in this process when the result is asked for)."""
 
-    def __init__(self, model, region, alphas, parallel: bool):
+    def __init__(self, model, region, alphas, executor=None):
         self.model, self.args, self.future = model, (model, region, alphas), None
-        if parallel:
-            from concurrent.futures import ProcessPoolExecutor
-            from compiler.engine import _ignore_sigint
+        if executor is not None:
             try:
-                pool = ProcessPoolExecutor(1, initializer=_ignore_sigint)
-                self.future = pool.submit(_free_space_detached, *self.args)
-                pool.shutdown(wait=False)          # its one process ends with the job
-            except OSError:
+                self.future = executor.submit(_free_space_detached, *self.args)
+            except (OSError, RuntimeError):       # no process to run it: do it here
                 self.future = None
 
     def result(self):

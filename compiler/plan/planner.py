@@ -70,11 +70,18 @@ class Plan:
     starts: np.ndarray = None  # the initial box's sample configurations
 
 
-def null_support(an: Analysis) -> dict:
-    """First contacts of guarded moves from the initial box: target marking -> configurations."""
-    starts = initial_box(an.task, GUARDED_STARTS)
-    qc, marks, ray = first_contacts(an.model, starts, sphere_directions(GUARDED_DIRECTIONS),
-                                    an.task.lever)
+def guarded_moves(model):
+    """The guarded moves from the initial box: (starts, first_contacts's (q, markings,
+    ray)). Needs only the contact model: compile runs it beside the state search."""
+    starts = initial_box(model.task, GUARDED_STARTS)
+    return starts, first_contacts(model, starts, sphere_directions(GUARDED_DIRECTIONS),
+                                  model.task.lever)
+
+
+def null_support(an: Analysis, guarded=None) -> dict:
+    """First contacts of guarded moves from the initial box: target marking -> configurations.
+    guarded: guarded_moves(an.model), if already computed."""
+    starts, (qc, marks, ray) = guarded if guarded is not None else guarded_moves(an.model)
     out: dict = {}
     counts: dict = {}     # (marking, direction) -> starts that reach it first
     for q, m, r in zip(qc, marks, ray):
@@ -88,10 +95,10 @@ def null_support(an: Analysis) -> dict:
     return {m: np.array(v) for m, v in out.items()}, starts, robust
 
 
-def support(an: Analysis):
+def support(an: Analysis, guarded=None):
     """Configurations per marking for costs and tables (null: the guarded-move region)."""
     sup = {m: an.space.samples[m] for m in an.graph.nodes if m in an.space.samples}
-    hits, starts, robust = null_support(an)
+    hits, starts, robust = null_support(an, guarded)
     null = frozenset()
     if null in an.graph:
         sup[null] = np.vstack([starts] + list(hits.values())) if hits else starts
@@ -146,9 +153,10 @@ def _reaches_goal(an: Analysis) -> frozenset:
     return frozenset(nx.ancestors(an.graph, goal) | {goal})
 
 
-def plan(an: Analysis) -> Plan:
-    """Optimal event trajectory and contingency policy from the edge costs."""
-    sup, hits = support(an)
+def plan(an: Analysis, guarded=None) -> Plan:
+    """Optimal event trajectory and contingency policy from the edge costs. guarded:
+    guarded_moves(an.model), if already computed."""
+    sup, hits = support(an, guarded)
     edges = edge_costs(an, sup=sup, hits=hits)
     goal, initial = an.task.goal_marking, an.initial
     g = nx.DiGraph()

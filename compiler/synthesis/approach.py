@@ -28,7 +28,8 @@ import numpy as np
 
 IMPACT_WINDOW = 1e-3     # s: the damage criterion's force average (runtime.world.peak_window)
 IMPACT_SHARE = 0.5       # fraction of the damage force an impact at touch_speed may reach
-BLOCK = 4096             # configurations per block (all pairs at once: (BLOCK, pairs, 3))
+BLOCK = 2048             # configurations per block (all pairs at once: (pairs, BLOCK) arrays
+#                          that stay in cache; 4096 was 10% slower)
 NO_CAP = np.inf
 STORED_CAP = 1.0e5       # mm/s: "no cap" as stored in a table (finite, so it interpolates)
 BEHIND = 0.05            # mm: a pair this far behind its surface's line is not approaching
