@@ -178,16 +178,21 @@ def run(model, control: DiscreteControl, Q, lever, bk, recoverable=frozenset(), 
     seconds += time.perf_counter() - t0
     if guard:                                 # rows set aside accumulate over the passes
         aside = np.zeros(G.shape[:2], bool)
+        # only the instances with rows newly set aside are re-solved and checked again:
+        # every step is row-wise, so the others' answers would come out the same
+        todo = np.arange(len(Q))
         for _ in range(GUARD_PASSES):
-            late = not_first(model, kc, Q, lever, u, seg) & ~aside
-            if not late.any():
+            part = None if seg is None else (seg[0][todo], seg[1][todo])
+            late = not_first(model, kc, Q[todo], lever, u[todo], part) & ~aside[todo]
+            todo = todo[late.any(1)]
+            if not len(todo):
                 break
-            aside |= late
+            aside[todo] |= late[late.any(1)]
             t0 = time.perf_counter()
-            t, u, dropped = solve_relaxed(bk, kc, np.where(aside[..., None], 0.0, G),
-                                          recoverable, tol)
+            t[todo], u[todo], dropped[todo] = solve_relaxed(
+                bk, kc, np.where(aside[todo, :, None], 0.0, G[todo]), recoverable, tol)
             seconds += time.perf_counter() - t0
-            dropped &= ~aside
+            dropped[todo] &= ~aside[todo]
         G = np.where(aside[..., None], 0.0, G)
     feasible = t > tol
     if objective == "posture":
