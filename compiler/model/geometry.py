@@ -166,6 +166,11 @@ class Separation:
                        for n in (outward_normals(p) for p in pa)])
         self.ax, self.ay = A[..., 0], A[..., 1]                     # (F, m)
         self.nax, self.nay = NA[..., 0], NA[..., 1]
+        # bounding circles (centre: the vertices' mean) for no_overlap
+        self._ca = np.array([p.mean(0) for p in pa])
+        self._ra = np.array([np.linalg.norm(p - p.mean(0), axis=1).max() for p in pa])
+        self._cb = [p.mean(0) for p in self.pieces_b]
+        self._rb = [float(np.linalg.norm(p - p.mean(0), axis=1).max()) for p in self.pieces_b]
 
     def __call__(self, q) -> np.ndarray:
         q = np.atleast_2d(np.asarray(q, float))
@@ -175,25 +180,48 @@ class Separation:
                                for s in range(0, len(q), self.CHUNK)])
 
     def _block(self, q):
-        # configurations on the last axis (contiguous: numpy's fast inner loops), pieces,
-        # edges and vertices on the leading ones
         worst = np.full(len(q), np.inf)
+        for pb in self.pieces_b:
+            worst = np.minimum(worst, self._piece(pb, q).min(0))
+        return worst
+
+    def _piece(self, pb, q):
+        """(F, N): the separating-axis value of workpiece piece pb against every fixture
+        piece at configurations q; configurations on the last axis (contiguous: numpy's
+        fast inner loops), pieces, edges and vertices on the leading ones."""
         ax, ay = self.ax[:, None, :, None], self.ay[:, None, :, None]       # (F, 1, m, 1)
         bx, by = self.ax[:, :, None, None], self.ay[:, :, None, None]       # (F, m, 1, 1)
         nax, nay = self.nax[:, :, None, None], self.nay[:, :, None, None]
-        for pb in self.pieces_b:
-            wb = transform(pb, q)                                   # (N, k, 2)
-            wx, wy = np.ascontiguousarray(wb[..., 0].T), np.ascontiguousarray(wb[..., 1].T)
-            ex, ey = np.roll(wx, -1, 0) - wx, np.roll(wy, -1, 0) - wy    # (k, N) edges
-            norm = np.sqrt(ey * ey + ex * ex)
-            nx, ny = ey / norm, -ex / norm                          # outward normals
-            # axes of the workpiece piece: min over fixture vertices of (f - w_i) . n_i
-            s1 = ((ax - wx[None, :, None]) * nx[None, :, None]
-                  + (ay - wy[None, :, None]) * ny[None, :, None]).min(2).max(1)   # (F, N)
-            # axes of the fixture piece: min over workpiece vertices of (w - a_j) . n_j
-            s2 = ((wx - bx) * nax + (wy - by) * nay).min(2).max(1)  # (F, N)
-            worst = np.minimum(worst, np.maximum(s1, s2).min(0))
-        return worst
+        wb = transform(pb, q)                                       # (N, k, 2)
+        wx, wy = np.ascontiguousarray(wb[..., 0].T), np.ascontiguousarray(wb[..., 1].T)
+        ex, ey = np.roll(wx, -1, 0) - wx, np.roll(wy, -1, 0) - wy    # (k, N) edges
+        norm = np.sqrt(ey * ey + ex * ex)
+        nx, ny = ey / norm, -ex / norm                              # outward normals
+        # axes of the workpiece piece: min over fixture vertices of (f - w_i) . n_i
+        s1 = ((ax - wx[None, :, None]) * nx[None, :, None]
+              + (ay - wy[None, :, None]) * ny[None, :, None]).min(2).max(1)   # (F, N)
+        # axes of the fixture piece: min over workpiece vertices of (w - a_j) . n_j
+        s2 = ((wx - bx) * nax + (wy - by) * nay).min(2).max(1)      # (F, N)
+        return np.maximum(s1, s2)
+
+    def no_overlap(self, q, tol: float) -> np.ndarray:
+        """(N,) bool: self(q) >= -tol, evaluating only the workpiece pieces whose bounding
+        circle comes near some fixture piece's. Two convex pieces with disjoint circles are
+        disjoint, so an edge normal separates them and their value is > 0: leaving them
+        out changes no answer (the state search classifies candidates with this)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        ok = np.ones(len(q), bool)
+        for pb, cb, rb in zip(self.pieces_b, self._cb, self._rb):
+            c = transform(cb[None], q)[:, 0]                        # (N, 2) circle centres
+            gap = np.hypot(c[:, None, 0] - self._ca[:, 0], c[:, None, 1] - self._ca[:, 1])
+            rows = np.flatnonzero(ok & (gap <= rb + self._ra + CIRCLE_MARGIN).any(1))
+            for s in range(0, len(rows), self.CHUNK):
+                r = rows[s:s + self.CHUNK]
+                ok[r] = self._piece(pb, q[r]).min(0) >= -tol
+        return ok
+
+
+CIRCLE_MARGIN = 1e-3      # mm: bounding circles nearer than this count as touching
 
 
 def separation(pieces_b, pieces_a, q) -> np.ndarray:

@@ -327,17 +327,13 @@ def wedge_angles(model: ContactModel, alphas, ks, flush) -> np.ndarray:
     # both vertices on their segments somewhere along the common line
     p0 = np.stack([_singles_at(model, a, [r], 0.0)[0] for a, r in zip(alpha, i)]) if len(i) else np.zeros((0, 2))
     p1 = np.stack([_singles_at(model, a, [r], 1.0)[0] for a, r in zip(alpha, i)]) if len(i) else np.zeros((0, 2))
-    ok = np.zeros(len(alpha), bool)
-    for k, (a, r) in enumerate(zip(alpha, j)):
-        t0 = _fraction(model, r, np.array([*p0[k], a]))
-        t1 = _fraction(model, r, np.array([*p1[k], a]))
-        lo_t, hi_t = min(t0, t1), max(t0, t1)
-        ok[k] = lo_t <= 1 + 1e-9 and hi_t >= -1e-9
+    # pair j's contact fraction at both ends (one row per end and coincidence)
+    ends = np.concatenate([np.concatenate([p0, alpha[:, None]], 1),
+                           np.concatenate([p1, alpha[:, None]], 1)])
+    t = evaluate_pairs(model, ends, np.concatenate([j, j]).astype(int))[1]
+    t0, t1 = t[:len(alpha)], t[len(alpha):]
+    ok = (np.minimum(t0, t1) <= 1 + 1e-9) & (np.maximum(t0, t1) >= -1e-9)
     return np.unique(np.round(alpha[ok], 15))
-
-
-def _fraction(model, idx, q):
-    return float(evaluate_pairs(model, q[None], np.array([idx]))[1][0])
 
 
 def _window_angles(alphas, critical, alo, ahi) -> np.ndarray:
@@ -531,7 +527,7 @@ def _classify(model: ContactModel, qs, found: dict, max_samples: int, stats: dic
     if isinstance(qs, np.ndarray):
         qs = [qs]
     allq = np.concatenate(qs) if qs else np.zeros((0, 3))
-    ok = _separation(model, allq) >= -model.tol_overlap
+    ok = model._separation.no_overlap(allq, model.tol_overlap)
     good = allq[ok]
     act = np.concatenate([_active(model, good[s:s + 4096]) for s in range(0, len(good), 4096)]
                          + [np.zeros((0, len(model.labels)), bool)])
