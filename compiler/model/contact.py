@@ -15,6 +15,7 @@ paper's {b-5, 1-e}, not every pair whose h happens to vanish there.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -180,30 +181,34 @@ class ContactModel:
 
         The same quantity as -segment_gradients(q)[1] . qdot, computed directly from the
         points' velocities (a few times faster: no (N, P, 3) gradient), for the
-        approach-speed cap that is evaluated for every pair at every table node.
-        """
+        approach-speed cap that is evaluated for every pair at every table node. In two
+        steps: closing_geometry (q only) and closing_rate (the velocities)."""
+        geom = self.closing_geometry(q, which)
+        return geom.dist.T, closing_rate(geom, qdot).T
+
+    def closing_geometry(self, q, which=None) -> "ClosingGeometry":
+        """What closing needs of configurations q (N, 3) before any velocity."""
         # Written per coordinate on (P, N) arrays (R = [[c, -s], [s, c]] as
         # geometry.rotation; configurations on the last axis, numpy's fast inner loops):
         # the arithmetic of the vector form, operation for operation (scalar.Geometry.closing
         # is the same for one pair), without its (N, P, 2) stacks.
         q = np.atleast_2d(np.asarray(q, float))
-        qdot = np.atleast_2d(np.asarray(qdot, float))
         iw, jf = self._split(which)
         c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
         x, y = q[:, 0], q[:, 1]
-        px, py, ad = qdot[:, 0], qdot[:, 1], qdot[:, 2]
         col = lambda a: a[:, None]                                  # pair data: (P, 1)
-        # workpiece vertex P on a fixed fixture segment: closing = -r_hat . P'
+        # workpiece vertex P on a fixed fixture segment: closing = -r_hat . P', with
+        # P' = p' + alpha' J R v
         v0, v1 = col(self.w_v[iw, 0]), col(self.w_v[iw, 1])
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         d, u, n = self.w_d[iw], self.w_u[iw], self.w_n[iw]
-        dist_w, rate_w = _segment_closing(
+        dist_w, h0_w, h1_w = _segment_closing(
             (x + Rv0) - col(d[:, 0]), (y + Rv1) - col(d[:, 1]), col(u[:, 0]), col(u[:, 1]),
-            col(n[:, 0]), col(n[:, 1]), col(self.w_len[iw]),
-            -(px + ad * -Rv1), -(py + ad * Rv0))
+            col(n[:, 0]), col(n[:, 1]), col(self.w_len[iw]))
         # fixed fixture vertex W on a workpiece segment: closing = r_hat . C', C the body
-        # point at the foot of the perpendicular (or the segment's end). Measured from the
-        # world origin (W - D, not the segment's start) as the tables were compiled.
+        # point at the foot of the perpendicular (or the segment's end), C' = p' + alpha'
+        # J (C - p). Measured from the world origin (W - D, not the segment's start) as
+        # the tables were compiled.
         d, u, m, L = self.f_d[jf], self.f_u[jf], self.f_m[jf], col(self.f_len[jf])
         U0, U1 = c * col(u[:, 0]) - s * col(u[:, 1]), s * col(u[:, 0]) + c * col(u[:, 1])
         N0, N1 = c * col(m[:, 0]) - s * col(m[:, 1]), s * col(m[:, 0]) + c * col(m[:, 1])
@@ -212,14 +217,13 @@ class ContactModel:
         e0, e1 = col(self.f_w[jf, 0]) - D0, col(self.f_w[jf, 1]) - D1
         f = np.clip((e0 * U0 + e1 * U1) / L, 0.0, 1.0)
         C0, C1 = D0 + f * L * U0, D1 + f * L * U1
-        dist_f, rate_f = _segment_closing(e0, e1, U0, U1, N0, N1, L,
-                                          px + ad * -(C1 - y), py + ad * (C0 - x))
-        dist = np.concatenate([dist_w, dist_f], 0)
-        rate = np.concatenate([rate_w, rate_f], 0)
+        dist_f, h0_f, h1_f = _segment_closing(e0, e1, U0, U1, N0, N1, L)
+        sign = np.concatenate([np.full((len(dist_w), 1), -1.0), np.ones((len(dist_f), 1))])
+        geom = ClosingGeometry(sign, *(np.concatenate(pair, 0) for pair in (
+            (dist_w, dist_f), (h0_w, h0_f), (h1_w, h1_f), (-Rv1, -(C1 - y)), (Rv0, C0 - x))))
         if which is not None:
-            inv = self._caller_order(which)
-            dist, rate = dist[inv], rate[inv]
-        return dist.T, rate.T
+            geom = geom.rows(self._caller_order(which))
+        return geom
 
     def _caller_order(self, which):
         """Column permutation from (workpiece-vertex pairs, fixture-vertex pairs), the order
@@ -285,11 +289,42 @@ def _solve_2x2(A, b):
         x[bad] = (np.linalg.pinv(A[bad]) @ b[bad, :, None])[..., 0]
     return x
 
-def _segment_closing(e0, e1, u0, u1, n0, n1, L, w0, w1):
+class ClosingGeometry(NamedTuple):
+    """ContactModel.closing_geometry: per pair (rows, P) and configuration (columns, N)."""
+
+    sign: np.ndarray      # (P, 1): -1 for a workpiece vertex (it moves), +1 for a fixture
+                          #   vertex (the surface moves under it)
+    dist: np.ndarray      # (P, N) mm: the segment distance
+    h0: np.ndarray        # (P, N): r_hat, the direction in which the distance grows
+    h1: np.ndarray
+    l0: np.ndarray        # (P, N) mm/rad: J (vertex - p) or J (C - p), the moving point's
+    l1: np.ndarray        #   velocity per unit alpha-dot
+
+    def rows(self, idx) -> "ClosingGeometry":
+        """These pairs (rows idx, in that order)."""
+        return ClosingGeometry(*(a[idx] for a in self))
+
+
+def closing_rate(geom: ClosingGeometry, qdot) -> np.ndarray:
+    """(P, N): the closing rate r_hat . (moving point's velocity) along qdot (N, 3), the
+    sign as ContactModel.closing writes it: -(p' + a' l) . r_hat or (p' + a' l) . r_hat."""
+    qdot = np.atleast_2d(np.asarray(qdot, float))
+    px, py, ad = qdot[:, 0], qdot[:, 1], qdot[:, 2]
+    w0 = px + ad * geom.l0
+    w1 = py + ad * geom.l1
+    w0 *= geom.sign                                    # -x is x * -1.0, exactly
+    w1 *= geom.sign
+    w0 *= geom.h0
+    w1 *= geom.h1
+    w0 += w1
+    return w0
+
+
+def _segment_closing(e0, e1, u0, u1, n0, n1, L):
     """Distance of points e (relative to segment starts; coordinate arrays) to segments
-    along u with normal n and length L, and the rate w . r_hat (velocity w): r_hat is n
-    while the point projects inside the segment (the signed h), the unit vector from the
-    nearest end beyond it. Overwrites e0, e1, w0 and w1 (the caller's temporaries): the
+    along u with normal n and length L, and the unit vector r_hat along which it grows: n
+    while the point projects inside the segment (the distance is then the signed h), from
+    the nearest end beyond it. Overwrites e0 and e1 (the caller's temporaries): the
     operations of the plain expressions, in place, with fewer arrays to allocate."""
     t = e0 * u0
     tmp = e1 * u1
@@ -308,10 +343,7 @@ def _segment_closing(e0, e1, u0, u1, n0, n1, L, w0, w1):
     den = np.maximum(norm, 1e-300, out=tmp)
     e0 /= den
     e1 /= den
-    w0 *= np.where(inside, n0, e0)
-    w1 *= np.where(inside, n1, e1)
-    w0 += w1
-    return np.where(inside, h, norm), w0
+    return np.where(inside, h, norm), np.where(inside, n0, e0), np.where(inside, n1, e1)
 
 
 def _vertices(body):

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from compiler.model.contact import closing_rate
+
 IMPACT_WINDOW = 1e-3     # s: the damage criterion's force average (runtime.world.peak_window)
 IMPACT_SHARE = 0.5       # fraction of the damage force an impact at touch_speed may reach
 BLOCK = 2048             # configurations per block (all pairs at once: (pairs, BLOCK) arrays
@@ -53,17 +55,36 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
     Q = np.atleast_2d(np.asarray(Q, float))
     qdot = np.atleast_2d(np.asarray(qdot, float))
     allowed_labels = set(model.labels if pairs is None else pairs)
-    apart = [k for k, lab in enumerate(model.labels)
-             if lab not in marking and lab in allowed_labels]
+    checked = [k for k, lab in enumerate(model.labels) if lab in allowed_labels]
+    apart = [r for r, k in enumerate(checked) if model.labels[k] not in marking]
     cap = np.full(len(Q), NO_CAP)
     if not apart:
         return cap
-    for s in range(0, len(Q), BLOCK):
-        q, v = Q[s:s + BLOCK], qdot[s:s + BLOCK]
-        dist, rate = model.closing(q, v, which=apart)
+    blocks = _geometry(model, Q, checked)
+    for s, geom in zip(range(0, len(Q), BLOCK), blocks):
+        if len(apart) < len(checked):
+            geom = geom.rows(apart)
+        dist, rate = geom.dist.T, closing_rate(geom, qdot[s:s + BLOCK]).T
         allowed = (touch_speed + np.maximum(dist, 0.0) / brake_time) / np.maximum(rate, 1e-300)
         # a vertex behind the surface's line (projecting inside the segment) is not closing
         # on it: it is on the far side of the body, or the pair is one the cone rule rules out
         allowed = np.where((rate > 1e-9) & (dist > -BEHIND), allowed, NO_CAP)
         cap[s:s + BLOCK] = allowed.min(1)
     return cap
+
+
+# The pairs' closing geometry at the configurations of the last call: a table node's
+# command cap and its regain cap (compiler/tables/regain.py) are asked at the same
+# configurations for the same pairs, with other commands. Reused only for the very same
+# model, pairs and configurations (compared value for value), so it changes no result.
+_LAST: list = [None, None, None, None]        # model, pair indices, Q, block geometries
+
+
+def _geometry(model, Q, checked) -> list:
+    m, idx, q0, blocks = _LAST
+    if m is model and idx == checked and q0.shape == Q.shape and np.array_equal(q0, Q):
+        return blocks
+    blocks = [model.closing_geometry(Q[s:s + BLOCK], which=checked)
+              for s in range(0, len(Q), BLOCK)]
+    _LAST[:] = [model, checked, Q.copy(), blocks]
+    return blocks
