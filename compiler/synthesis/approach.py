@@ -56,20 +56,18 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
     qdot = np.atleast_2d(np.asarray(qdot, float))
     allowed_labels = set(model.labels if pairs is None else pairs)
     checked = [k for k, lab in enumerate(model.labels) if lab in allowed_labels]
-    apart = [r for r, k in enumerate(checked) if model.labels[k] not in marking]
+    apart = np.array([model.labels[k] not in marking for k in checked], bool)[:, None]
     cap = np.full(len(Q), NO_CAP)
-    if not apart:
+    if not apart.any():
         return cap
-    blocks = _geometry(model, Q, checked)
-    for s, geom in zip(range(0, len(Q), BLOCK), blocks):
-        if len(apart) < len(checked):
-            geom = geom.rows(apart)
-        dist, rate = geom.dist.T, closing_rate(geom, qdot[s:s + BLOCK]).T
+    for s, geom in zip(range(0, len(Q), BLOCK), _geometry(model, Q, checked)):
+        # (pairs, configurations); the marking's pairs are left out by the mask
+        dist, rate = geom.dist, closing_rate(geom, qdot[s:s + BLOCK])
         allowed = (touch_speed + np.maximum(dist, 0.0) / brake_time) / np.maximum(rate, 1e-300)
         # a vertex behind the surface's line (projecting inside the segment) is not closing
         # on it: it is on the far side of the body, or the pair is one the cone rule rules out
-        allowed = np.where((rate > 1e-9) & (dist > -BEHIND), allowed, NO_CAP)
-        cap[s:s + BLOCK] = allowed.min(1)
+        allowed = np.where((rate > 1e-9) & (dist > -BEHIND) & apart, allowed, NO_CAP)
+        cap[s:s + BLOCK] = allowed.min(0)
     return cap
 
 
