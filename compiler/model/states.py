@@ -248,27 +248,34 @@ def _sweep(model, alphas, flush, inside, arange, found, max_samples, stats, prog
     # same values as angle by angle)
     ev = model.evaluate(np.stack([np.zeros(len(alphas)), np.zeros(len(alphas)), alphas], 1))
     ks[:] = ev.h
+    # two contacts: N_i p = -k_i, N_j p = -k_j, for every angle (in groups of angles)
+    q2s, i2s, j2s = [], [], []
+    for a0 in range(0, len(alphas), 32):
+        N, k = ev.a[a0:a0 + 32, :, :2], ev.h[a0:a0 + 32]            # (A, P, 2), (A, P)
+        det = N[:, iu, 0] * N[:, ju, 1] - N[:, iu, 1] * N[:, ju, 0]
+        a_idx, m_idx = np.nonzero(np.abs(det) > 1e-9)               # angle by angle
+        i2, j2, d2 = iu[m_idx], ju[m_idx], det[a_idx, m_idx]
+        px = (-k[a_idx, i2] * N[a_idx, j2, 1] + k[a_idx, j2] * N[a_idx, i2, 1]) / d2
+        py = (-N[a_idx, i2, 0] * k[a_idx, j2] + N[a_idx, j2, 0] * k[a_idx, i2]) / d2
+        q2 = np.stack([px, py, alphas[a0 + a_idx]], 1)
+        keep = inside(q2)
+        q2, i2, j2, a_idx = q2[keep], i2[keep], j2[keep], a_idx[keep]
+        keep = valid(q2, i2) & valid(q2, j2)
+        q2, i2, j2, a_idx = q2[keep], i2[keep], j2[keep], a_idx[keep]
+        cut = np.cumsum(np.bincount(a_idx, minlength=len(N)))[:-1]
+        q2s += np.split(q2, cut)
+        i2s += np.split(i2, cut)
+        j2s += np.split(j2, cut)
     per_step, doubles = [], []
     for step, alpha in enumerate(alphas):
-        N, k = ev.a[step, :, :2], ev.h[step]
         cands = [_singles(model, alpha)]
         if cuts:
-            cands.append(_interval_singles(model, alpha, N, k, model.task.region
-                                           if region is None else region))
-        # two contacts: N_i p = -k_i, N_j p = -k_j
-        det = N[iu, 0] * N[ju, 1] - N[iu, 1] * N[ju, 0]
-        ok = np.abs(det) > 1e-9
-        i2, j2, d2 = iu[ok], ju[ok], det[ok]
-        px = (-k[i2] * N[j2, 1] + k[j2] * N[i2, 1]) / d2
-        py = (-N[i2, 0] * k[j2] + N[j2, 0] * k[i2]) / d2
-        q2 = np.stack([px, py, np.full_like(px, alpha)], 1)
-        keep = inside(q2)
-        q2, i2, j2 = q2[keep], i2[keep], j2[keep]
-        keep = valid(q2, i2) & valid(q2, j2)
-        q2, i2, j2 = q2[keep], i2[keep], j2[keep]
-        cands.append(q2)
+            cands.append(_interval_singles(model, alpha, ev.a[step, :, :2], ev.h[step],
+                                           model.task.region if region is None else region))
+        cands.append(q2s[step])
         per_step.append(cands)
-        doubles.append({(a, b): q for a, b, q in zip(i2.tolist(), j2.tolist(), q2)})
+        doubles.append({(a, b): q for a, b, q in zip(i2s[step].tolist(), j2s[step].tolist(),
+                                                     q2s[step])})
     # three contacts: sign change of a third h along a two-contact curve
     for step, q3 in enumerate(_triples(model, doubles, alphas, flush), 1):
         per_step[step].append(q3)
