@@ -130,7 +130,7 @@ def controlled_transitions(an: Analysis, plan: Plan, marking) -> list:
 
 
 BLOCK_NODES = 8192       # grid nodes per work unit (x-slices of one table)
-UNIT_FORMAT = 5          # bump when TableUnit or table_unit's result changes meaning
+UNIT_FORMAT = 6          # bump when TableUnit or table_unit's result changes meaning
 
 
 def _marking_key(m):

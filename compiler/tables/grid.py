@@ -5,9 +5,8 @@ search's samples), padded, inside the compile region. At every node the max-min 
 solved exactly (synthesis.synthesize_batch's pipeline, relaxing when infeasible) at the
 node's image on the state's manifold (`Manifold`: where the state can occur); the node
 stores the unit command u = W qdot, the margin t, feasibility, which disabling rows were
-dropped, and the approach-speed cap vmax of that command (at the node and at its image:
-the runtime also follows a table where the part is off its manifold); and the cap of the
-state's regain move at the node (compiler/tables/regain.py). Each grid cell also gets a `smooth` flag: its eight corners are feasible and in
+dropped, and the approach-speed cap vmax of that command; and the cap of the state's
+regain move at the node itself (compiler/tables/regain.py). Each grid cell also gets a `smooth` flag: its eight corners are feasible and in
 the same regime -- relaxed the same way (`dropped`) and with the same rows set aside by the
 time-to-event guard (`aside`, not stored: the optimum jumps where either changes) -- and
 point within JUMP_DEG of each other (a backstop for jumps inside one regime: a vertex
@@ -162,7 +161,7 @@ def manifold_of(model, marking, samples, lever: float) -> Manifold:
 
 def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
                   recoverable=frozenset(), pairs=None, x_range=None, distinct=True,
-                  manifold: Manifold | None = None, node_cap: bool = True) -> dict:
+                  manifold: Manifold | None = None) -> dict:
     """The nodes of grid x-slices x_range = (i0, i1) (default all): arrays u (n, ny, na, 3),
     t, feasible, dropped, vmax, and the rows used. A block is the compiler's work unit;
     blocks of one table are put together by `assemble`.
@@ -171,8 +170,6 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
     distinct: solve each distinct projected configuration once (False: every node; the
     same arrays, slower -- the reference for tests and benchmarks).
     manifold: where the marking occurs (manifold_of); default CONTACT, ContactModel.project.
-    node_cap: the approach-speed cap `vmax` is the lower of the caps at the node and at its
-    projection, for the node's command (False: at the projection only, as before).
     """
     i0, i1 = x_range if x_range is not None else (0, grid.shape[0])
     ax, ay, aa = grid.axes()
@@ -192,16 +189,11 @@ def compute_block(model, control: DiscreteControl, grid: GridSpec, lever: float,
     res = run(model, control, Qu, lever, ExactBatch, recoverable)
     qdot = res.u * w_inverse(lever)
     task = model.task
-    cap = speed_cap(model, control.marking, Qu, qdot, task.touch_speed, task.brake_time,
-                    pairs)[back]
-    if node_cap:
-        # the runtime follows a table off its manifold too (a contact lost for a few ms, a
-        # subset state, a monitor's error), and the cap is about the pairs near the part
-        # where it is: also at the node itself, for the command stored there. The
-        # projection's cap stays a bound (a node inside the fixture sees its pairs behind)
-        cap = np.minimum(cap, speed_cap(model, control.marking, nodes, qdot[back],
-                                        task.touch_speed, task.brake_time, pairs))
-    vmax = np.minimum(cap, STORED_CAP)
+    # the cap at the image, like the command (the lower of it and the cap at the node itself
+    # was measured: the single peg unchanged, the dual peg 84 + 85 of 90 instead of 90 + 90
+    # at 37 and 150 cm/s -- slower in {a-11}, it landed flat on three pairs at once)
+    vmax = np.minimum(speed_cap(model, control.marking, Qu, qdot, task.touch_speed,
+                                task.brake_time, pairs), STORED_CAP)[back]
     shape = (i1 - i0,) + tuple(grid.shape[1:])
     regain = {k: v.reshape(shape + v.shape[1:])
               for k, v in regain_nodes(model, control.marking, nodes, lever, pairs).items()}

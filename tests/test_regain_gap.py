@@ -1,0 +1,39 @@
+"""Above 100 mm/s the regain starts once a lost pair is 1 mm apart (runtime/executor.py
+REGAIN_GAP), not only after the 20 ms floor, which at 150 cm/s is 30 mm of travel.
+
+The single peg at 150 cm/s, seed 71: after a bounce at the hole's corner the executor
+followed the last contact state's table off its manifold for the whole floor and the peg
+wedged in the hole at 178 N; with the gap rule it is brought back onto its contacts and
+inserts."""
+from __future__ import annotations
+
+import pytest
+
+from runtime import executor
+from runtime.run import LatencyConfig, RunConfig, run_insertion
+from runtime.tableset import TableSet
+
+SEED = 71
+
+
+@pytest.fixture(scope="module")
+def single_table(compiled_table):
+    return TableSet.load(compiled_table("single_peg", 24))
+
+
+def _run(tables):
+    cfg = RunConfig(speed=1500.0, seed=SEED, record=False, latency=LatencyConfig(fixed=3e-6))
+    return run_insertion(tables, cfg)
+
+
+def test_a_corner_bounce_at_150_cm_s_is_regained_before_the_peg_wedges(single_table):
+    r = _run(single_table)
+    assert r.success, (r.cause, r.detail)
+    assert r.peak_force_n < single_table.task.damage_force
+
+
+def test_waiting_the_20_ms_floor_alone_wedges_it(single_table, monkeypatch):
+    monkeypatch.setattr(executor, "REGAIN_GAP", float("inf"))
+    r = _run(single_table)
+    assert not r.success and r.cause == "damage"
+    assert r.peak_force_n > 150.0
