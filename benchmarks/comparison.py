@@ -1,6 +1,6 @@
 """The table-vs-online comparison behind the README's figure and table, in one command.
 
-    python benchmarks/comparison.py [--table tables/dual_peg.h5] [--trials 10] [--quick]
+    python benchmarks/comparison.py [--table tables/dual_peg.h5] [--trials 10] [--quick] [--json]
 
 Every controller (table, online-exact, online-daqp, online = cvxpy + Clarabel, compliance)
 inserts the dual peg at 10-1000 cm/s from 20, 30 and 45 deg with seeded position errors,
@@ -179,6 +179,8 @@ def main(argv=None):
                     help="keep the steps whose JSON an earlier run wrote")
     ap.add_argument("--quick", action="store_true",
                     help="a smoke run: two speeds, one seed, two scales, into /tmp")
+    ap.add_argument("--json", action="store_true",
+                    help="print every step's report as one JSON object instead of the markdown")
     args = ap.parse_args(argv)
     global SPEEDS, SEARCH_SPEEDS, SEARCH_SCALES, OUT, IMG
     if args.quick:
@@ -214,7 +216,11 @@ def main(argv=None):
     tol = step("delay_tolerance", lambda: tolerance(args.table, args.trials))
     md = markdown(cpu1, slow, search, tol, paper)
     (OUT / "comparison.md").write_text(md)
-    print(md)
+    if args.json:
+        print(json.dumps({"compare_cpu1": cpu1, "scale_search": search, "compare_slow": slow,
+                          "compare_paper_scale": paper, "delay_tolerance": tol}, indent=1))
+    else:
+        print(md)
 
 
 if __name__ == "__main__":
