@@ -65,7 +65,8 @@ def compile_task(task: Task, grid=None, workers: int = 1, progress=None, cluster
         seconds["plan"] = time.perf_counter() - t0
     finally:
         if background is not None:
-            background.shutdown(wait=False, cancel_futures=True)
+            # joined before the tables fork their pool (no thread of it left running)
+            background.shutdown(wait=True, cancel_futures=True)
 
     t0 = time.perf_counter()
     shape = tuple(grid) if grid else task.grid

@@ -170,23 +170,19 @@ def test_no_overlap_is_the_separation_test(model):
 
 
 @pytest.mark.parametrize("model", MODELS[:3], ids=NAMES[:3])
-def test_speed_cap_reuses_geometry_without_changing_it(model):
-    """speed_cap at the configurations of the last call (its closing geometry reused) is
-    the cap computed afresh, for another marking and other commands."""
+def test_speed_cap_is_the_closing_formula(model):
+    """speed_cap (closing_geometry, closing_rate, the marking masked) against the cap
+    formula on the einsum form of ContactModel.closing."""
     from compiler.synthesis import approach
     rng = np.random.default_rng(10)
     q = _random_q(model, 5000, rng)
-    qd1, qd2 = (rng.normal(size=(5000, 3)) * [1.0, 1.0, 0.02] for _ in range(2))
+    qd = rng.normal(size=(5000, 3)) * [1.0, 1.0, 0.02]
     pairs = model.labels[::3]
     marking = frozenset(pairs[:2])
-    approach._LAST[:] = [None] * 4
-    fresh = approach.speed_cap(model, marking, q, qd2, 50.0, 0.04, pairs)
-    approach.speed_cap(model, frozenset(), q, qd1, 50.0, 0.04, pairs)
-    again = approach.speed_cap(model, marking, q, qd2, 50.0, 0.04, pairs)
-    assert np.array_equal(again, fresh)
-    d, r = _einsum_closing(model, q, qd2)
+    got = approach.speed_cap(model, marking, q, qd, 50.0, 0.04, pairs)
+    d, r = _einsum_closing(model, q, qd)
     cols = [model.index[p] for p in pairs if p not in marking]
     d, r = d[:, cols], r[:, cols]
     want = np.where((r > 1e-9) & (d > -approach.BEHIND),
                     (50.0 + np.maximum(d, 0.0) / 0.04) / np.maximum(r, 1e-300), np.inf).min(1)
-    assert np.array_equal(fresh, want)
+    assert np.array_equal(got, want)

@@ -60,8 +60,9 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
     cap = np.full(len(Q), NO_CAP)
     if not apart.any():
         return cap
-    for s, geom in zip(range(0, len(Q), BLOCK), _geometry(model, Q, checked)):
+    for s in range(0, len(Q), BLOCK):
         # (pairs, configurations); the marking's pairs are left out by the mask
+        geom = model.closing_geometry(Q[s:s + BLOCK], which=checked)
         dist, rate = geom.dist, closing_rate(geom, qdot[s:s + BLOCK])
         allowed = (touch_speed + np.maximum(dist, 0.0) / brake_time) / np.maximum(rate, 1e-300)
         # a vertex behind the surface's line (projecting inside the segment) is not closing
@@ -69,20 +70,3 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
         allowed = np.where((rate > 1e-9) & (dist > -BEHIND) & apart, allowed, NO_CAP)
         cap[s:s + BLOCK] = allowed.min(0)
     return cap
-
-
-# The pairs' closing geometry at the configurations of the last call: a table node's
-# command cap and its regain cap (compiler/tables/regain.py) are asked at the same
-# configurations for the same pairs, with other commands. Reused only for the very same
-# model, pairs and configurations (compared value for value), so it changes no result.
-_LAST: list = [None, None, None, None]        # model, pair indices, Q, block geometries
-
-
-def _geometry(model, Q, checked) -> list:
-    m, idx, q0, blocks = _LAST
-    if m is model and idx == checked and q0.shape == Q.shape and np.array_equal(q0, Q):
-        return blocks
-    blocks = [model.closing_geometry(Q[s:s + BLOCK], which=checked)
-              for s in range(0, len(Q), BLOCK)]
-    _LAST[:] = [model, checked, Q.copy(), blocks]
-    return blocks
