@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from runtime.run import MonitorConfig, RunConfig, build_controller, run_insertion, setup_of
+from runtime.run import (LatencyConfig, MonitorConfig, RunConfig, build_controller,
+                         run_insertion, setup_of)
 from runtime.tableset import TableSet
 
 
@@ -18,7 +19,10 @@ def single(compiled_table):
 
 def _run(single, seed, regain=True):
     ts, setup = single
-    cfg = RunConfig(speed=100.0, seed=seed, monitor=MonitorConfig(kind="wrench"), record=False)
+    # a fixed decision time: the measured one (the default) follows the machine's load, and
+    # on a loaded machine seed 1 took another path, with no regain
+    cfg = RunConfig(speed=100.0, seed=seed, monitor=MonitorConfig(kind="wrench"), record=False,
+                    latency=LatencyConfig(fixed=3e-6))
     ctl = build_controller("table", setup, cfg, 0.0025)
     if not regain:
         ctl._model = None                      # the rule without the contact model
