@@ -1,6 +1,6 @@
 """The table file: one HDF5 file per task, written atomically, verified on load.
 
-Layout (format version 4):
+Layout (format version 5):
   bytes 0-511      HDF5 user block: the seal, "deca-table-seal <sha256 of bytes 512..end>\n";
                    checked BEFORE the HDF5 library parses anything, because libhdf5 can
                    crash the process (a segfault, not an exception) on some corrupt
@@ -12,7 +12,9 @@ Layout (format version 4):
   /net/json        places, transitions, reachable markings
   /plan/json       optimal event trajectory, contingency policy, edge costs, dead ends
   /tables/NNN      attrs: marking, transition, rows, lo, hi, shape
-                   datasets u, t, feasible, dropped, smooth, vmax (chunked, lzf, Fletcher-32)
+                   datasets u, t, feasible, dropped, smooth, vmax (chunked, lzf, Fletcher-32);
+                   since format 5 also regain_feasible, regain_vmax, regain_smooth: the
+                   state's regain cap at the nodes (compiler/tables/regain.py)
 
 Fletcher-32 checksums catch corrupted chunks when read; content_sha256, a SHA-256 over
 every dataset's bytes and every table's attributes, catches any other change (tampering,
