@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from compiler.synthesis import scalar
@@ -141,6 +141,9 @@ def test_geometry_at_random_configurations(name, job, sample, jitter, u):
 @given(name=st.sampled_from(TASKS), job=st.integers(0, 10_000), sample=st.integers(0, 10_000),
        jitter=st.tuples(*[st.floats(-1, 1)] * 3),
        objective=st.sampled_from(["posture", "maxmin"]))
+# two equal rows (2-f and c-8, corner on corner) made four rows in a plane pass the batch
+# relaxation's tetrahedron test: a false conflict, and t3 dropped besides t10
+@example(name="single_peg", job=1, sample=434, jitter=(0.0, 0.0, -0.25), objective="maxmin")
 def test_scalar_pipeline_makes_the_batch_decision(name, job, sample, jitter, objective):
     """synthesize(solver="exact") and online(solver="exact") -- the scalar path -- against
     synthesize_batch: same dropped set and feasibility, u and t within 1e-9; and the cap of

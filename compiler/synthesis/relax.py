@@ -31,7 +31,7 @@ import numpy as np
 
 from compiler.synthesis.controls import ENABLING, ZERO_ROW
 from compiler.synthesis.maxmin import solve_block, support_table, supports_of
-from compiler.synthesis.tolerances import CERT, DEGEN_AREA, FOOT_IN, SLACK
+from compiler.synthesis.tolerances import CERT, DEGEN_AREA, DEGEN_VOLUME, FOOT_IN, SLACK
 
 
 def prepare(control, G, recoverable):
@@ -72,7 +72,8 @@ def _conflicts(G, valid):
     the relaxation need not solve it. Conflicts: segments and triangles at distance
     <= CERT from the origin with the foot inside (to FOOT_IN), computed in coordinates, and
     tetrahedra whose four barycentric signs agree (0 strictly inside, or within rounding
-    of a face -- then t* is at rounding level too). Returns (masks (F,) int64, conf (n, F)).
+    of a face -- then t* is at rounding level too, and the face is a triangle conflict).
+    Returns (masks (F,) int64, conf (n, F)).
     """
     n, m, _ = G.shape
     sets, masks, trip = _conflict_index(m)
@@ -113,7 +114,11 @@ def _conflicts(G, valid):
                 cols = [trip[tuple(q[r] for r in range(4) if r != drop)] for q in quads]
                 sg.append(sign * det[:, cols])
             sg = np.stack(sg)                                        # (4, n, C4)
-            conf_q = (sg > 0).all(0) | (sg < 0).all(0)
+            # strictly: four signs that agree at rounding level are a flat set (two equal
+            # rows, e.g. the single peg's 2-f and c-8 at a corner-on-corner configuration),
+            # not the origin inside, and the false conflict dropped a row it did not need
+            # to; the origin near a face is that face's triangle conflict above
+            conf_q = (sg > DEGEN_VOLUME).all(0) | (sg < -DEGEN_VOLUME).all(0)
             parts.append(conf_q)
     conf = np.concatenate(parts, axis=1)
     if valid is not None and not valid.all():

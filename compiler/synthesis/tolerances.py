@@ -38,6 +38,9 @@ CERT = 1e-11          # a row set within this distance of the origin certifies i
                       # (CERT + rounding < TOL: a drop set keeping it cannot become feasible)
 FOOT_IN = 1e-12       # a conflict's foot counts as inside its segment/triangle to this
 DEGEN_AREA = 1e-24    # squared normal length below which a triangle is degenerate (no conflict)
+DEGEN_VOLUME = 1e-12  # |[g_i, g_j, g_k]| of unit rows below which a tetrahedron's sign test is
+                      # rounding (four rows in a plane: no conflict; a face near 0 is caught
+                      # as a triangle)
 
 # --- kept contacts (keep.py) -------------------------------------------------------------
 RANK_SV = 1e-9        # singular value of the kept contacts' unit normals that counts for rank
