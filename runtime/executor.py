@@ -70,6 +70,8 @@ from math import cos, inf, sin, sqrt
 
 import numpy as np
 
+from compiler.tables.regain import regain_direction_one
+
 from .tableset import stand_in
 
 SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
@@ -465,17 +467,10 @@ class NetController(_Stopping):
         self._count("regain_move")
         geom, lever = self._geom or self._geometry(), self.lever
         x, y, a = float(q[0]), float(q[1]), float(q[2])
-        c, s = cos(a), sin(a)
-        ux = uy = ua = 0.0
-        for p in marking:
-            _, g = geom.segment(geom.index[p], c, s, x, y)
-            gx, gy, ga = g[0], g[1], g[2] / lever                  # d dist / du
-            n = sqrt(gx * gx + gy * gy + ga * ga) or 1e-12
-            ux, uy, ua = ux - gx / n, uy - gy / n, ua - ga / n
-        n = sqrt(ux * ux + uy * uy + ua * ua)
-        if n <= 1e-9:
+        u = regain_direction_one(geom, marking, x, y, a, lever)
+        if u is None:
             return self._put((0.0, 0.0, 0.0), None, "hold")
-        ux, uy, ua = ux / n, uy / n, ua / n
+        ux, uy, ua = u
         lx, ly, la = self._last
         lead = self.lead
         px, py, pa = x + lx * lead, y + ly * lead, a + la * lead

@@ -6,12 +6,11 @@ the computed one. Also: replaying observations resets the controller between pas
 the decision-time profile holds no regain moves the insertion did not make."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from compiler.synthesis.scalar import cap_one, geometry
+from compiler.tables.regain import regain_direction_one
 from runtime.latency import time_decisions
 from runtime.run import RunConfig, build_controller, reference_observations, setup_of
 from runtime.tableset import TableSet
@@ -28,18 +27,12 @@ def single(compiled_table):
 
 
 def _scalar_regain(ctl, marking, q):
-    """The executor's scalar regain direction (unit, u-space) and its cap at q."""
+    """The executor's scalar regain direction (unit, u-space) and its cap at q, computed
+    by cap_one (scalar.py) -- independently of the table's vectorised speed_cap."""
     geom, lever = geometry(ctl._model), ctl.lever
-    x, y, a = q
-    c, s = math.cos(a), math.sin(a)
-    u = np.zeros(3)
-    for p in marking:
-        _, g = geom.segment(geom.index[p], c, s, x, y)
-        gu = np.array([g[0], g[1], g[2] / lever])
-        u -= gu / (np.linalg.norm(gu) or 1e-12)
-    u /= np.linalg.norm(u)
+    u = np.array(regain_direction_one(geom, marking, *q, lever))
     task = ctl._model.task
-    cap = cap_one(geom, NOTHING, (x, y, a), (u[0], u[1], u[2] / lever), task.touch_speed,
+    cap = cap_one(geom, NOTHING, tuple(q), (u[0], u[1], u[2] / lever), task.touch_speed,
                   task.brake_time, ctl._cap_pairs)
     return u, cap
 

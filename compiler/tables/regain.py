@@ -13,6 +13,8 @@ numpy only.
 """
 from __future__ import annotations
 
+from math import cos, sin, sqrt
+
 import numpy as np
 
 from compiler.synthesis.approach import STORED_CAP, speed_cap
@@ -20,9 +22,28 @@ from compiler.synthesis.approach import STORED_CAP, speed_cap
 _NOTHING = frozenset()
 
 
+def regain_direction_one(geom, marking, x: float, y: float, a: float, lever: float):
+    """The unit regain direction in u-space at one configuration, in Python floats
+    (geom: compiler.synthesis.scalar.geometry of the contact model): the sum of the unit
+    directions that close each of `marking`'s pairs' segment distance fastest, normalised;
+    None where they cancel. What the executor's regain_move follows; regain_direction is
+    the same, vectorised."""
+    c, s = cos(a), sin(a)
+    ux = uy = ua = 0.0
+    for p in marking:
+        _, g = geom.segment(geom.index[p], c, s, x, y)
+        gx, gy, ga = g[0], g[1], g[2] / lever                  # d dist / du
+        n = sqrt(gx * gx + gy * gy + ga * ga) or 1e-12
+        ux, uy, ua = ux - gx / n, uy - gy / n, ua - ga / n
+    n = sqrt(ux * ux + uy * uy + ua * ua)
+    if n <= 1e-9:
+        return None
+    return ux / n, uy / n, ua / n
+
+
 def regain_direction(model, marking, nodes, lever: float) -> np.ndarray:
     """(N, 3) unit regain directions in u-space at configurations `nodes` (N, 3), zero
-    where the closing directions cancel: the executor's scalar regain_move, vectorised."""
+    where the closing directions cancel: regain_direction_one, vectorised."""
     nodes = np.atleast_2d(np.asarray(nodes, float))
     idx = [model.index[p] for p in sorted(marking)]
     if not idx:                                                  # no contact: nothing to regain
@@ -42,6 +63,9 @@ def regain_nodes(model, marking, nodes, lever: float, pairs=None) -> dict:
     (compiler/synthesis/approach.py; no pair in contact)."""
     u = regain_direction(model, marking, nodes, lever)
     feasible = np.any(u != 0.0, axis=1)
+    if not feasible.any():                  # no contact to regain (the null state's table)
+        return {"regain_feasible": feasible,
+                "regain_vmax": np.full(len(u), STORED_CAP, np.float32)}
     unit = u.copy()
     unit[:, 2] /= lever                                          # qdot per unit speed
     task = model.task
