@@ -161,8 +161,7 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
     """The controller `name` for this run (see CONTROLLERS)."""
     tables, task = setup.tables, setup.task
     if name == "compliance":
-        from .world import WristParams
-        return ComplianceController(tables, task, cfg.speed, WristParams().stiffness,
+        return ComplianceController(tables, task, cfg.speed, task.wrist.stiffness,
                                     cfg.tick + lead)
     if name == "table":
         source = TableSource(tables)

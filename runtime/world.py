@@ -57,7 +57,8 @@ import pymunk
 
 from compiler.model import geometry
 from compiler.model.contact import ContactModel
-from compiler.task.records import Task
+from compiler.synthesis.impact import mass_properties, wrist_gains
+from compiler.task.records import Task, Wrist
 
 from .pymunk_contacts import read_arbiter, shape_key
 
@@ -65,13 +66,9 @@ _N = 1e-3            # N per pymunk force unit (kg mm / s^2)
 WORKPIECE, FIXTURE = 1, 2
 
 
-@dataclass(frozen=True)
-class WristParams:
-    """The compliant wrist between the robot and frame b of the workpiece."""
-
-    stiffness: float = 5.0            # N/mm, in x and y
-    angular_stiffness: float | None = None  # N mm/rad; None: stiffness * lever^2
-    damping_ratio: float = 0.7        # of each axis with the part's mass / inertia
+# the wrist is the task's (task.wrist, compiler/task/records.py): the compiler's force model
+# of a landing and this simulator share it; a World may be given another for a study
+WristParams = Wrist
 
 
 @dataclass(frozen=True)
@@ -108,7 +105,7 @@ class World:
     """A planar pymunk simulation of one task: robot, compliant wrist, workpiece, fixture."""
 
     def __init__(self, task: Task, dt: float | None = None, iterations: int | None = None,
-                 seed: int = 0, wrist: WristParams = WristParams(),
+                 seed: int = 0, wrist: Wrist | None = None,
                  settings: WorldSettings = WorldSettings()):
         if dt is not None or iterations is not None:
             settings = WorldSettings(**{**settings.__dict__,
@@ -122,7 +119,7 @@ class World:
         self.seed = seed
         self.servo_accel = math.inf        # mm/s^2 of the robot's velocity ramp (see above)
         self.model = ContactModel(task)
-        self.wrist = wrist
+        self.wrist = task.wrist if wrist is None else wrist
         self._build_space()
         self._build_labels()
         self._wrist_gains()
@@ -196,14 +193,7 @@ class World:
         self._cos = math.cos(math.radians(2.0))  # normal match within 2 degrees
 
     def _wrist_gains(self):
-        w, task = self.wrist, self.task
-        k = w.stiffness * 1e3                               # N/mm -> kg/s^2
-        kr = (w.angular_stiffness if w.angular_stiffness is not None
-              else w.stiffness * task.lever ** 2) * 1e3      # N mm/rad -> kg mm^2/s^2
-        inertia = task.inertia                               # about the grip (frame b)
-        self._k, self._kr = k, kr
-        self._c = 2.0 * w.damping_ratio * math.sqrt(k * task.mass)
-        self._cr = 2.0 * w.damping_ratio * math.sqrt(kr * inertia)
+        self._k, self._kr, self._c, self._cr = wrist_gains(self.task, self.wrist)
 
     # --- the executor's API -------------------------------------------------------------
     def reset(self, q0=None):
@@ -494,22 +484,6 @@ class World:
         st = self.settings
         act = _loose_active(self.model, self.q, st.truth_tol, idx, st.truth_gap)
         return [lab for lab, a in zip(cands, act) if a]
-
-
-def mass_properties(task: Task):
-    """(centre of gravity in frame b (mm), moment of inertia about it (kg mm^2)): uniform
-    density over the workpiece polygons, task.inertia moved by the parallel-axis theorem."""
-    area, cx, cy = 0.0, 0.0, 0.0
-    for poly in task.workpiece.polygons:
-        pts = np.array(poly.vertices, float)
-        x, y = pts[:, 0], pts[:, 1]
-        xn, yn = np.roll(x, -1), np.roll(y, -1)
-        cr = x * yn - xn * y
-        cx += float(np.sum((x + xn) * cr)) / 6.0
-        cy += float(np.sum((y + yn) * cr)) / 6.0
-        area += geometry.signed_area(pts)
-    cog = (cx / area, cy / area)
-    return cog, task.inertia - task.mass * (cog[0] ** 2 + cog[1] ** 2)
 
 
 def _loose_active(model: ContactModel, q, tol_h, idx=None, gap=None):

@@ -56,6 +56,9 @@ fixture:                        # frame a
 contact:
   friction: 0.2                 # Coulomb coefficient, peg on fixture (assumed)
   damage_force: 50              # N: a contact force above this damages the part (assumed)
+  force_bound: true             # cap the approach by the predicted landing force too: for a
+  #                               0.1 kg part the wrist's damping and spring over the robot's
+  #                               3 ms reaction, not the part's momentum, make most of it
 
 lever: auto                     # l of eq. (21): farthest vertex from frame b's origin
 

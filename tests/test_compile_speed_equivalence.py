@@ -171,15 +171,16 @@ def test_no_overlap_is_the_separation_test(model):
 
 @pytest.mark.parametrize("model", MODELS[:3], ids=NAMES[:3])
 def test_speed_cap_is_the_closing_formula(model):
-    """speed_cap (closing_geometry, closing_rate, the marking masked) against the cap
-    formula on the einsum form of ContactModel.closing."""
+    """speed_cap's closing-speed bound (closing_geometry, closing_rate, the marking masked;
+    the force bound off) against the cap formula on the einsum form of
+    ContactModel.closing."""
     from compiler.synthesis import approach
     rng = np.random.default_rng(10)
     q = _random_q(model, 5000, rng)
     qd = rng.normal(size=(5000, 3)) * [1.0, 1.0, 0.02]
     pairs = model.labels[::3]
     marking = frozenset(pairs[:2])
-    got = approach.speed_cap(model, marking, q, qd, 50.0, 0.04, pairs)
+    got = approach.speed_cap(model, marking, q, qd, 50.0, 0.04, pairs, force=False)
     d, r = _einsum_closing(model, q, qd)
     cols = [model.index[p] for p in pairs if p not in marking]
     d, r = d[:, cols], r[:, cols]

@@ -27,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 
 from compiler.model.contact import closing_rate
+from compiler.synthesis.impact import (IMPACT_SHARE, IMPACT_WINDOW, force_bound, force_rate,
+                                       impedance_of, inverse_mass)
 
-IMPACT_WINDOW = 1e-3     # s: the damage criterion's force average (runtime.world.peak_window)
-IMPACT_SHARE = 0.5       # fraction of the damage force an impact at touch_speed may reach
 BLOCK = 2048             # configurations per block (all pairs at once: (pairs, BLOCK) arrays
 #                          that stay in cache; 4096 was 10% slower)
 NO_CAP = np.inf
@@ -44,7 +44,7 @@ def default_touch_speed(damage_force: float, mass: float) -> float:
 
 
 def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
-              pairs=None) -> np.ndarray:
+              pairs=None, force: bool = True) -> np.ndarray:
     """(N,) mm/s: the largest speed at which the unit-speed commands qdot (N, 3; mm/s, mm/s,
     rad/s per mm/s of speed) may be followed at Q (N, 3), for the pairs not in `marking`.
     NO_CAP where nothing closes.
@@ -60,6 +60,8 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
     cap = np.full(len(Q), NO_CAP)
     if not apart.any():
         return cap
+    kept = sorted(model.index[p] for p in marking if p in model.index)
+    force = force and model.task.force_bound
     for s in range(0, len(Q), BLOCK):
         # (pairs, configurations); the marking's pairs are left out by the mask
         geom = model.closing_geometry(Q[s:s + BLOCK], which=checked)
@@ -67,6 +69,33 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
         allowed = (touch_speed + np.maximum(dist, 0.0) / brake_time) / np.maximum(rate, 1e-300)
         # a vertex behind the surface's line (projecting inside the segment) is not closing
         # on it: it is on the far side of the body, or the pair is one the cone rule rules out
-        allowed = np.where((rate > 1e-9) & (dist > -BEHIND) & apart, allowed, NO_CAP)
+        closing = (rate > 1e-9) & (dist > -BEHIND) & apart
+        allowed = np.where(closing, allowed, NO_CAP)
+        if force:
+            _force_cap(model, kept, checked, Q[s:s + BLOCK], qdot[s:s + BLOCK], dist, rate,
+                       closing, allowed, brake_time)
         cap[s:s + BLOCK] = allowed.min(0)
     return cap
+
+
+def _force_cap(model, kept, checked, Q, U, dist, rate, closing, allowed, brake_time):
+    """Lower `allowed` (pairs, N) in place to the force bound (impact.py) where it can
+    decide the cap: the bound is at least d / (brake_time rate), so a pair whose distance
+    term alone exceeds the closing-speed cap of its configuration is left out (exactly)."""
+    cap = allowed.min(0)
+    far = np.maximum(dist, 0.0) / (brake_time * np.maximum(rate, 1e-300))
+    pj, n = np.nonzero(closing & (far < cap[None]))
+    if not len(n):
+        return
+    imp = impedance_of(model)
+    # closing rows = -gradient of the segment distance, per configuration
+    idx = sorted(set(kept) | {checked[k] for k in set(pj.tolist())})
+    col = {p: c for c, p in enumerate(idx)}
+    at, where = np.unique(n, return_inverse=True)                 # the configurations used
+    _, g = model.segment_gradients(Q[at], which=idx)              # (N', len(idx), 3)
+    rows_kept = -g[:, [col[p] for p in kept], :]                  # (N', k, 3)
+    land = -g[where, [col[checked[k]] for k in pj], :]            # (E, 3)
+    A = np.concatenate([rows_kept[where], land[:, None, :]], 1)   # (E, k + 1, 3)
+    kappa = force_rate(imp, A, U[n], inverse_mass(imp, Q[n, 2]))
+    allowed[pj, n] = np.minimum(allowed[pj, n], force_bound(imp, kappa, dist[pj, n],
+                                                            rate[pj, n], brake_time))

@@ -60,6 +60,7 @@ from compiler.synthesis.approach import speed_cap as _speed_cap_batch
 from compiler.synthesis.controls import ENABLING, ZERO_ROW
 from compiler.synthesis.fast import ExactOne, maxmin_one_conflict, posture_one
 from compiler.synthesis.guard import GUARD_PASSES, GUARD_SLACK
+from compiler.synthesis.impact import force_rate_one, impedance
 from compiler.synthesis.keep import PRESS, keeping_contacts, kept_pairs
 from compiler.synthesis.maxmin import maxmin_exact
 from compiler.synthesis.posture import POSTURE_BAND, POSTURE_RHO, POSTURE_WEIGHT
@@ -95,6 +96,7 @@ class Geometry:
                                    float(model.f_len[j])))
         self.tol_h = float(model.tol_h)
         self.lever = float(model.task.lever)
+        self.impedance = impedance(model.task) if model.task.force_bound else None
         self._plans: dict = {}
         self._caps: dict = {}
         self._sorted: dict = {}
@@ -243,9 +245,9 @@ def _cap_groups(geom, apart):
     for i in apart:
         w, v0, v1, d0, d1, u0, u1, n0, n1, L = geom.pairs[i]
         if w:
-            by_v.setdefault((v0, v1), []).append((d0, d1, u0, u1, n0, n1, L))
+            by_v.setdefault((v0, v1), []).append((d0, d1, u0, u1, n0, n1, L, i))
         else:
-            by_s.setdefault((d0, d1, u0, u1, n0, n1, L), []).append((v0, v1))
+            by_s.setdefault((d0, d1, u0, u1, n0, n1, L), []).append((v0, v1, i))
     return (tuple((v, tuple(s)) for v, s in by_v.items()),
             tuple((s, tuple(v)) for s, v in by_s.items()))
 
@@ -429,7 +431,7 @@ def add_press_one(u, t, inward, press):
     return (v[0] * scale, v[1] * scale, v[2] * scale), (t * scale if on else t)
 
 
-def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None) -> float:
+def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=True) -> float:
     """approach.speed_cap for one configuration q and unit-speed command qd (3-tuples)."""
     wv, fs = geom.cap_plan(marking, pairs)
     x, y, al = q
@@ -437,11 +439,12 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None) -> float:
     px, py, ad = qd
     cap = NO_CAP
     behind = -BEHIND
+    near = []                                     # (distance term, dist, rate, pair)
     for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         P0, P1 = x + Rv0, y + Rv1
         w0, w1 = -(px + ad * -Rv1), -(py + ad * Rv0)
-        for d0, d1, u0, u1, n0, n1, L in surfaces:
+        for d0, d1, u0, u1, n0, n1, L, i in surfaces:
             e0, e1 = P0 - d0, P1 - d1
             t = (e0 * u0 + e1 * u1) / L
             if 0.0 <= t <= 1.0:
@@ -458,14 +461,16 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None) -> float:
                 if rate <= 1e-9:
                     continue
             if dist > behind:
-                allowed = (touch_speed + (dist if dist > 0.0 else 0.0) / brake_time) / rate
+                dpos = dist if dist > 0.0 else 0.0
+                allowed = (touch_speed + dpos / brake_time) / rate
                 if allowed < cap:
                     cap = allowed
+                near.append((dpos / (brake_time * rate), dpos, rate, i))
     for (d0, d1, u0, u1, n0, n1, L), vertices in fs:   # a workpiece surface, rotated once
         U0, U1 = c * u0 - s * u1, s * u0 + c * u1
         N0, N1 = c * n0 - s * n1, s * n0 + c * n1
         D0, D1 = x + (c * d0 - s * d1), y + (s * d0 + c * d1)
-        for v0, v1 in vertices:
+        for v0, v1, i in vertices:
             e0, e1 = v0 - D0, v1 - D1
             t = (e0 * U0 + e1 * U1) / L
             if 0.0 <= t <= 1.0:
@@ -486,10 +491,40 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None) -> float:
                 if rate <= 1e-9:
                     continue
             if dist > behind:
-                allowed = (touch_speed + (dist if dist > 0.0 else 0.0) / brake_time) / rate
+                dpos = dist if dist > 0.0 else 0.0
+                allowed = (touch_speed + dpos / brake_time) / rate
                 if allowed < cap:
                     cap = allowed
+                near.append((dpos / (brake_time * rate), dpos, rate, i))
+    if force and near and geom.impedance is not None:
+        cap = _force_cap_one(geom, marking, q, qd, near, cap, brake_time)
     return cap
+
+
+def _force_cap_one(geom, marking, q, qd, near, cap, brake_time):
+    """approach._force_cap for one configuration: the pairs whose distance term is below
+    the closing-speed cap, nearest first, each lowered to impact.py's force bound."""
+    imp = geom.impedance
+    x, y, al = q
+    c, s = math.cos(al), math.sin(al)
+    kept = None
+    for far, dpos, rate, i in sorted(near):
+        if far >= cap:
+            break
+        if kept is None:
+            kept = [_closing_row(geom, k, c, s, x, y) for k in geom.sorted_pairs(marking)]
+        kappa = force_rate_one(imp, kept + [_closing_row(geom, i, c, s, x, y)], qd, al)
+        if kappa > 0.0:
+            bound = imp.limit / kappa + far
+            if bound < cap:
+                cap = bound
+    return cap
+
+
+def _closing_row(geom, i, c, s, x, y):
+    """Pair i's closing speed per q-dot: minus its segment-distance gradient."""
+    _, g = geom.segment(i, c, s, x, y)
+    return (-g[0], -g[1], -g[2])
 
 
 def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,

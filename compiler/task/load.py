@@ -17,7 +17,7 @@ from pydantic import ValidationError
 from compiler.model import geometry
 from compiler.errors import TaskError
 from compiler.synthesis.approach import default_touch_speed
-from compiler.task.records import Body, ListedTransition, Polygon, Task
+from compiler.task.records import Body, ListedTransition, Polygon, Task, Wrist
 from compiler.task.schema import TaskSpec
 from compiler.task.units import Units
 from compiler.task.yamlio import Document, read_yaml
@@ -92,6 +92,14 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         raise doc.error(("contact",), "the default touch_speed, 0.5 * damage_force * 1 ms / "
                         "mass, overflows: give contact.touch_speed")
 
+    w = spec.wrist
+    wrist = Wrist(
+        stiffness=(float(w.stiffness) * units.newton / mm if w.stiffness is not None
+                   else Wrist.stiffness),
+        angular_stiffness=(float(w.angular_stiffness) * units.newton * mm
+                           if w.angular_stiffness is not None else None),
+        damping_ratio=float(w.damping_ratio))
+
     net = spec.net
     places = tuple(net.places) if net and net.places is not None else None
     transitions = None
@@ -127,6 +135,8 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         region=region, grid=tuple(spec.compile.grid),
         net_mode=net.mode if net else "restrict", net_places=places,
         net_transitions=transitions, lines=dict(doc.lines),
+        wrist=wrist, reaction_time=float(spec.contact.reaction_time),
+        force_bound=bool(spec.contact.force_bound),
     )
     return _check_against_geometry(task, doc)
 

@@ -43,6 +43,16 @@ class Pair:
 
 
 @dataclass(frozen=True)
+class Wrist:
+    """The compliant wrist between the robot's grip and frame b: the simulator's coupling and
+    the compiler's model of the force after a contact (compiler/synthesis/impact.py)."""
+
+    stiffness: float = 5.0            # N/mm, in x and y
+    angular_stiffness: float | None = None  # N mm/rad; None: stiffness * lever^2
+    damping_ratio: float = 0.7        # of each axis with the part's mass / inertia
+
+
+@dataclass(frozen=True)
 class ListedTransition:
     """A transition named in the task file (as in the paper's Table 3)."""
 
@@ -83,6 +93,11 @@ class Task:
     net_places: tuple | None = None        # pair labels listed in the file
     net_transitions: tuple | None = None   # (ListedTransition, ...)
     lines: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
+    wrist: Wrist = Wrist()
+    reaction_time: float = 0.003  # s: the robot keeps its last command this long after a
+    #                               contact (interface delay + a control tick)
+    force_bound: bool = False     # the approach cap also bounds the predicted force of a
+    #                               landing (compiler/synthesis/impact.py)
 
     def q_out(self, q) -> list:
         """q in the task file's units, for reports."""

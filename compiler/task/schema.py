@@ -63,6 +63,14 @@ class ContactSpec(Raw):
     damage_force: Pos
     touch_speed: Pos | None = None     # length unit / s; None: derived (compiler/synthesis/approach.py)
     brake_time: Pos = 0.04             # s
+    reaction_time: Pos = 0.003         # s: the robot keeps its command this long after a contact
+    force_bound: bool = False          # also cap by the predicted landing force (impact.py)
+
+
+class WristSpec(Raw):
+    stiffness: Pos | None = None        # force unit / length unit, x and y; None: 5 N/mm
+    angular_stiffness: Pos | None = None  # force unit * length unit / rad; None: stiffness * lever^2
+    damping_ratio: Pos = 0.7            # of each axis with the part's mass / inertia
 
 
 class InitialSpec(Raw):
@@ -109,6 +117,7 @@ class TaskSpec(Raw):
     workpiece: WorkpieceSpec
     fixture: FixtureSpec
     contact: ContactSpec
+    wrist: WristSpec = WristSpec()
     lever: Union[Pos, Literal["auto"]] = "auto"
     initial: InitialSpec
     goal: GoalSpec
