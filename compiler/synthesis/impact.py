@@ -21,10 +21,11 @@ closing-speed bound is:
 
 For a point mass meeting one surface kappa is m / tau + c + k T per unit closing speed:
 the momentum term alone (the default touch speed's model) misses the wrist's damping and
-spring, which for a 0.1 kg part on the default wrist are half as large again. With a
-contact kept, the squeeze is multiplied by the lever the kept contact makes: the single
-peg pivoting on corner 2 onto the right wall ({2-h} -> {2-h, b-6}) meets 1.4-2x the force
-of its closing speed's impact.
+spring, which for a 0.1 kg part on the default wrist add 46 N s/m (31 of damping, 15 of
+spring over 3 ms) to the momentum's 100. With a contact kept, the squeeze acts through
+the lever the kept contact makes: at the single peg's pivot on corner 2 onto the right
+wall ({2-h} -> {2-h, b-6}, seed 16 at 150 cm/s) the model gives 3-7 N of impulse and
+26-34 N of squeeze.
 
 numpy only.
 """

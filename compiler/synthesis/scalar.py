@@ -439,7 +439,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
     px, py, ad = qd
     cap = NO_CAP
     behind = -BEHIND
-    near = []                                     # (distance term, dist, rate, pair)
+    near = [] if geom.impedance is not None else None   # (distance term, pair)
     for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         P0, P1 = x + Rv0, y + Rv1
@@ -465,7 +465,8 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                 allowed = (touch_speed + dpos / brake_time) / rate
                 if allowed < cap:
                     cap = allowed
-                near.append((dpos / (brake_time * rate), dpos, rate, i))
+                if near is not None:
+                    near.append((dpos / (brake_time * rate), i))
     for (d0, d1, u0, u1, n0, n1, L), vertices in fs:   # a workpiece surface, rotated once
         U0, U1 = c * u0 - s * u1, s * u0 + c * u1
         N0, N1 = c * n0 - s * n1, s * n0 + c * n1
@@ -495,20 +496,21 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                 allowed = (touch_speed + dpos / brake_time) / rate
                 if allowed < cap:
                     cap = allowed
-                near.append((dpos / (brake_time * rate), dpos, rate, i))
-    if force and near and geom.impedance is not None:
-        cap = _force_cap_one(geom, marking, q, qd, near, cap, brake_time)
+                if near is not None:
+                    near.append((dpos / (brake_time * rate), i))
+    if force and near:
+        cap = _force_cap_one(geom, marking, q, qd, near, cap)
     return cap
 
 
-def _force_cap_one(geom, marking, q, qd, near, cap, brake_time):
+def _force_cap_one(geom, marking, q, qd, near, cap):
     """approach._force_cap for one configuration: the pairs whose distance term is below
     the closing-speed cap, nearest first, each lowered to impact.py's force bound."""
     imp = geom.impedance
     x, y, al = q
     c, s = math.cos(al), math.sin(al)
     kept = None
-    for far, dpos, rate, i in sorted(near):
+    for far, i in sorted(near):
         if far >= cap:
             break
         if kept is None:
