@@ -40,8 +40,8 @@ from compiler.model import geometry
 
 IMPACT_WINDOW = 1e-3     # s: the damage criterion's force average (runtime.world.peak_window)
 IMPACT_SHARE = 0.5       # fraction of the damage force a landing may reach
-PINV_RCOND = 1e-3        # rows whose correlation matrix has an eigenvalue ratio below this
-#                          are one constraint (two rows within ~2.5 degrees)
+PINV_RCOND = 1e-2        # S's eigenvalues below this share of its largest are dropped: the
+#                          rigid split of force between near-dependent rows is ill-posed
 
 
 class Impedance(NamedTuple):
@@ -141,7 +141,7 @@ def force_rate(imp: Impedance, A, u, Minv):
         Ak = A[:, :k]
         AkM = Ak @ Minv
         Sk = AkM @ np.swapaxes(Ak, -1, -2)
-        qb = u - (np.swapaxes(AkM, -1, -2) @ (_pinv_scaled(Sk)
+        qb = u - (np.swapaxes(AkM, -1, -2) @ (_pinv_psd(Sk)
                                                @ (Ak @ u[..., None])))[..., 0]
     closing = np.einsum("ei,ei->e", A[:, k], qb)           # the landing pair's closing rate
     AM = A @ Minv                                          # (E, P, 3)
@@ -150,18 +150,8 @@ def force_rate(imp: Impedance, A, u, Minv):
                          + [imp.cr + imp.kr * imp.reaction])  # (C + K T) q-dot: kg mm/s^2
     rhs = AM @ push[..., None]                             # (E, P, 1)
     rhs[:, k, 0] += closing / IMPACT_WINDOW
-    lam = (_pinv_scaled(S) @ rhs)[..., 0] * 1e-3   # kg mm/s^2 -> N
+    lam = (_pinv_psd(S) @ rhs)[..., 0] * 1e-3   # kg mm/s^2 -> N
     return np.where(closing > 1e-9, np.maximum(lam.max(-1), 0.0), 0.0)
-
-
-def _pinv_scaled(S):
-    """D^-1/2 pinv(R) D^-1/2 with R = D^-1/2 S D^-1/2, D = diag(S): the rank test on the
-    rows' correlations (their angles in the metric of M^-1), not on S's mixed units
-    (1/kg for a translation, 1/(kg mm^2) per mm^2 of lever for a rotation)."""
-    d = np.sqrt(np.einsum("eii->ei", S))
-    inv = np.where(d > 0.0, 1.0 / np.where(d > 0.0, d, 1.0), 0.0)
-    R = S * inv[:, :, None] * inv[:, None, :]
-    return _pinv_psd(R) * inv[:, :, None] * inv[:, None, :]
 
 
 def _pinv_psd(S):
@@ -200,29 +190,82 @@ def force_rate_one(imp: Impedance, rows, u, alpha) -> float:
     """force_rate for one instance in plain floats (the online controllers' and the regain
     move's cap, at every decision): rows (3-tuples, the landing pair's last), u (3-tuple).
     A system too close to singular for the closed forms goes to force_rate itself."""
-    mi = _inverse_mass_one(imp, alpha)
-    k = len(rows) - 1
-    MA = [_mv(mi, a) for a in rows]
-    qb = u
-    if k:
-        P = _pinv_small_scaled([[_dot(rows[i], MA[j]) for j in range(k)] for i in range(k)])
-        if P is None:
-            return _force_rate_numpy(imp, rows, u, alpha)
-        Au = [_dot(rows[i], u) for i in range(k)]
-        y = [sum(P[i][j] * Au[j] for j in range(k)) for i in range(k)]
-        qb = tuple(u[r] - sum(MA[i][r] * y[i] for i in range(k)) for r in range(3))
-    closing = _dot(rows[k], qb)
+    return landing_force_rate(Kept.of(imp, rows[:-1], u, alpha), rows[-1])
+
+
+class Kept(NamedTuple):
+    """What force_rate_one needs of the kept pairs, computed once for all the pairs that
+    may land at one configuration: M^-1, the kept rows, M^-1 of them, the command less what
+    they block (q_b; None if the kept system needs the SVD), (C + K T) q_b, and the kept
+    block of S and of the squeeze's right-hand side."""
+
+    imp: Impedance
+    alpha: float
+    u: tuple
+    mi: tuple
+    rows: list
+    MA: list
+    qb: tuple | None
+    push: tuple
+    S: list
+    rhs: list
+
+    @classmethod
+    def of(cls, imp: Impedance, rows, u, alpha) -> "Kept":
+        mi = _inverse_mass_one(imp, alpha)
+        rows = list(rows)
+        k = len(rows)
+        MA = [_mv(mi, a) for a in rows]
+        S = [[_dot(rows[i], MA[j]) for j in range(k)] for i in range(k)]
+        qb = u
+        if k:
+            P = _pinv_small(S)
+            if P is None:
+                qb = None
+            else:
+                Au = [_dot(rows[i], u) for i in range(k)]
+                y = [sum(P[i][j] * Au[j] for j in range(k)) for i in range(k)]
+                qb = tuple(u[r] - sum(MA[i][r] * y[i] for i in range(k)) for r in range(3))
+        lin, ang = imp.c + imp.k * imp.reaction, imp.cr + imp.kr * imp.reaction
+        push = (0.0, 0.0, 0.0) if qb is None else (qb[0] * lin, qb[1] * lin, qb[2] * ang)
+        return cls(imp, alpha, u, mi, rows, MA, qb, push, S, [_dot(m, push) for m in MA])
+
+
+def landing_force_rate(kept: Kept, row) -> float:
+    """force_rate_one for the kept pairs `kept` and the landing pair's closing row: the
+    one- and two-row systems (no contact kept, or one) in closed form inline, as they are
+    the common ones at every decision."""
+    qb = kept.qb
+    if qb is None:
+        return _force_rate_numpy(kept.imp, kept.rows + [row], kept.u, kept.alpha)
+    closing = row[0] * qb[0] + row[1] * qb[1] + row[2] * qb[2]
     if not closing > 1e-9:
         return 0.0
-    P = _pinv_small_scaled([[_dot(rows[i], MA[j]) for j in range(k + 1)]
-                            for i in range(k + 1)])
-    if P is None:
-        return _force_rate_numpy(imp, rows, u, alpha)
-    lin, ang = imp.c + imp.k * imp.reaction, imp.cr + imp.kr * imp.reaction
-    push = (qb[0] * lin, qb[1] * lin, qb[2] * ang)
-    rhs = [_dot(MA[i], push) for i in range(k + 1)]
-    rhs[k] += closing / IMPACT_WINDOW
-    lam = max(sum(P[i][j] * rhs[j] for j in range(k + 1)) for i in range(k + 1)) * 1e-3
+    m = kept.mi
+    mj = (m[0][0] * row[0] + m[0][1] * row[1] + m[0][2] * row[2],
+          m[1][0] * row[0] + m[1][1] * row[1] + m[1][2] * row[2],
+          m[2][0] * row[0] + m[2][1] * row[1] + m[2][2] * row[2])
+    p = kept.push
+    rj = mj[0] * p[0] + mj[1] * p[1] + mj[2] * p[2] + closing / IMPACT_WINDOW
+    sjj = row[0] * mj[0] + row[1] * mj[1] + row[2] * mj[2]
+    k = len(kept.rows)
+    if k == 0:
+        lam = rj / sjj if sjj > 0.0 else 0.0
+    elif k == 1:
+        r0 = kept.rows[0]
+        P = _pinv_small([[kept.S[0][0], r0[0] * mj[0] + r0[1] * mj[1] + r0[2] * mj[2]],
+                         [0.0, sjj]])
+        r = kept.rhs[0]
+        lam = max(P[0][0] * r + P[0][1] * rj, P[1][0] * r + P[1][1] * rj)
+    else:
+        S = [list(line) + [_dot(a, mj)] for line, a in zip(kept.S, kept.rows)]
+        S.append([line[k] for line in S] + [sjj])
+        P = _pinv_small(S)
+        if P is None:
+            return _force_rate_numpy(kept.imp, kept.rows + [row], kept.u, kept.alpha)
+        rhs = kept.rhs + [rj]
+        lam = max(sum(P[i][j] * rhs[j] for j in range(k + 1)) for i in range(k + 1))
+    lam *= 1e-3                                            # kg mm/s^2 -> N
     return lam if lam > 0.0 else 0.0
 
 
@@ -252,16 +295,6 @@ def _inverse_mass_one(imp, alpha):
     return ((im + Y * Y / ic, -X * Y / ic, Y / ic),
             (-X * Y / ic, im + X * X / ic, -X / ic),
             (Y / ic, -X / ic, 1.0 / ic))
-
-
-def _pinv_small_scaled(S):
-    """_pinv_scaled for one matrix (lists), None as _pinv_small."""
-    n = len(S)
-    inv = [1.0 / math.sqrt(S[i][i]) if S[i][i] > 0.0 else 0.0 for i in range(n)]
-    P = _pinv_small([[S[i][j] * inv[i] * inv[j] for j in range(n)] for i in range(n)])
-    if P is None:
-        return None
-    return [[P[i][j] * inv[i] * inv[j] for j in range(n)] for i in range(n)]
 
 
 def _pinv_small(S):
