@@ -482,9 +482,9 @@ class NetController(_Stopping):
             task, unit = self._model.task, (ux, uy, ua / lever)
             speed = min(self.speed,
                         cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
-                                task.brake_time, self._cap_pairs),
+                                task.brake_time, self._cap_pairs, ceiling=self.speed),
                         cap_one(geom, _NOTHING, (px, py, pa), unit, task.touch_speed,
-                                task.brake_time, self._cap_pairs))
+                                task.brake_time, self._cap_pairs, ceiling=self.speed))
         return self._put((ux * speed, uy * speed, ua / lever * speed), None, "regain_move")
 
     def _regain(self, t) -> Decision:

@@ -33,7 +33,8 @@ SOLVERS = {"online": "clarabel", "online-exact": "exact", "online-daqp": "daqp"}
 class OnlineSource:
     """Commands solved at q now; `name` is the controller's name in reports."""
 
-    def __init__(self, tables, task, model, net, solver: str, pairs=None, recoverable=()):
+    def __init__(self, tables, task, model, net, solver: str, pairs=None, recoverable=(),
+                 ceiling: float = float("inf")):
         from compiler.synthesis import scalar
         from compiler.synthesis.controls import discrete_control
         from compiler.synthesis.pipeline import online
@@ -45,6 +46,9 @@ class OnlineSource:
         self.task, self.model, self.net = task, model, net
         self.recoverable = frozenset(recoverable)
         self.pairs = pairs
+        # mm/s: the controller never commands more, so the cap is computed as min(cap,
+        # ceiling) -- the same speed, without examining the pairs too far to matter
+        self.ceiling = float(ceiling)
         self._boxes = {m: (e.table.lo, e.table.hi) for m, e in tables.entries.items()}
         # the geometry of one configuration in scalar code (compiler/synthesis/scalar.py:
         # the same arithmetic as the vectorised contact model, tested against it)
@@ -86,4 +90,5 @@ class OnlineSource:
     def _cap(self, marking, q, qdot) -> float:
         return float(self._cap_one(self._geom, marking, tuple(float(v) for v in q),
                                    tuple(float(v) for v in qdot), self.task.touch_speed,
-                                   self.task.brake_time, self.pairs))
+                                   self.task.brake_time, self.pairs,
+                                   ceiling=self.ceiling))

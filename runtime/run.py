@@ -172,7 +172,7 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
         an = setup.analysis
         source = OnlineSource(tables, task, an.model, setup.net, SOLVERS[name],
                               pairs=sorted(set().union(*an.space.markings)),
-                              recoverable=frozenset(an.graph.nodes))
+                              recoverable=frozenset(an.graph.nodes), ceiling=cfg.speed)
     else:
         raise ValueError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
     return NetController(Plan.of(tables), source, cfg.speed,

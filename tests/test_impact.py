@@ -132,6 +132,26 @@ def test_the_force_bound_only_lowers_the_cap_and_scalar_equals_batch(single):
             assert one == pytest.approx(capped[k], rel=1e-9)
 
 
+def test_a_speed_ceiling_gives_the_same_speed(single):
+    """cap_one(..., ceiling=c) is min(cap_one(...), c) exactly: the online controllers
+    pass their commanded speed to skip the pairs too far to matter, and must lose nothing."""
+    task, model = single
+    geom = scalar.geometry(model)
+    rng = np.random.default_rng(5)
+    lo = np.array([r[0] for r in task.region])
+    hi = np.array([r[1] for r in task.region])
+    for marking in (frozenset(), frozenset({"2-h"}), frozenset({"1-e", "b-5"})):
+        for _ in range(200):
+            q = tuple(rng.uniform(lo, hi))
+            u = rng.normal(size=3) * [1.0, 1.0, 1.0 / task.lever]
+            u = tuple(u / np.linalg.norm(u * [1.0, 1.0, task.lever]))
+            ceiling = float(rng.choice([100.0, 370.0, 1500.0, 4000.0]))
+            free = scalar.cap_one(geom, marking, q, u, task.touch_speed, task.brake_time)
+            got = scalar.cap_one(geom, marking, q, u, task.touch_speed, task.brake_time,
+                                 ceiling=ceiling)
+            assert got == min(free, ceiling)
+
+
 def test_the_force_bound_is_off_unless_the_task_asks():
     task = load_task(TASKS / "dual_peg.yaml")
     assert not task.force_bound and task.reaction_time == pytest.approx(0.003)

@@ -60,7 +60,7 @@ from compiler.synthesis.approach import speed_cap as _speed_cap_batch
 from compiler.synthesis.controls import ENABLING, ZERO_ROW
 from compiler.synthesis.fast import ExactOne, maxmin_one_conflict, posture_one
 from compiler.synthesis.guard import GUARD_PASSES, GUARD_SLACK
-from compiler.synthesis.impact import force_rate_one, impedance
+from compiler.synthesis.impact import Kept, impedance, landing_force_rate
 from compiler.synthesis.keep import PRESS, keeping_contacts, kept_pairs
 from compiler.synthesis.maxmin import maxmin_exact
 from compiler.synthesis.posture import POSTURE_BAND, POSTURE_RHO, POSTURE_WEIGHT
@@ -431,13 +431,16 @@ def add_press_one(u, t, inward, press):
     return (v[0] * scale, v[1] * scale, v[2] * scale), (t * scale if on else t)
 
 
-def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=True) -> float:
-    """approach.speed_cap for one configuration q and unit-speed command qd (3-tuples)."""
+def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=True,
+            ceiling=NO_CAP) -> float:
+    """approach.speed_cap for one configuration q and unit-speed command qd (3-tuples),
+    as min(cap, ceiling): a caller that will never command more than `ceiling` (mm/s)
+    gets the same speed, and the pairs too far to matter below it are not examined."""
     wv, fs = geom.cap_plan(marking, pairs)
     x, y, al = q
     c, s = math.cos(al), math.sin(al)
     px, py, ad = qd
-    cap = NO_CAP
+    cap = ceiling
     behind = -BEHIND
     near = [] if geom.impedance is not None else None   # (distance term, pair)
     for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
@@ -514,8 +517,9 @@ def _force_cap_one(geom, marking, q, qd, near, cap):
         if far >= cap:
             break
         if kept is None:
-            kept = [_closing_row(geom, k, c, s, x, y) for k in geom.sorted_pairs(marking)]
-        kappa = force_rate_one(imp, kept + [_closing_row(geom, i, c, s, x, y)], qd, al)
+            kept = Kept.of(imp, [_closing_row(geom, k, c, s, x, y)
+                                 for k in geom.sorted_pairs(marking)], qd, al)
+        kappa = landing_force_rate(kept, _closing_row(geom, i, c, s, x, y))
         if kappa > 0.0:
             bound = imp.limit / kappa + far
             if bound < cap:
