@@ -1,10 +1,12 @@
 """Above 100 mm/s the regain starts once a lost pair is 1 mm apart (runtime/executor.py
 REGAIN_GAP), not only after the 20 ms floor, which at 150 cm/s is 30 mm of travel.
 
-The single peg at 150 cm/s, seed 71: after a bounce at the hole's corner the executor
-followed the last contact state's table off its manifold for the whole floor and the peg
-wedged in the hole at 178 N; with the gap rule it is brought back onto its contacts and
-inserts."""
+The single peg at 150 cm/s, seed 241: after a bounce at the hole's corner the executor
+follows the last contact state's table off its manifold for the whole floor and the peg
+wedges in the hole at 180 N; with the gap rule it is brought back onto its contacts and
+inserts. (Seed 71 showed it before the single peg's force bound; with the bound its bounce
+no longer wedges. Without the gap rule 16 of seeds 0-299 fail, 7 of them over the damage
+limit; with it, 1.)"""
 from __future__ import annotations
 
 import pytest
@@ -13,7 +15,7 @@ from runtime import executor
 from runtime.run import LatencyConfig, RunConfig, run_insertion
 from runtime.tableset import TableSet
 
-SEED = 71
+SEED = 241
 
 
 @pytest.fixture(scope="module")

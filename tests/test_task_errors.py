@@ -20,7 +20,7 @@ BAD = Path(__file__).parent / "bad_tasks"
 CASES = [
     ("unknown_top_key", 60, "levers", r"unknown key 'levers' \(allowed: deca_task, .*lever"),
     ("unknown_nested_key", 57, "contact.frictoin",
-     r"unknown key 'frictoin' \(allowed: friction, damage_force, touch_speed, brake_time\)"),
+     r"unknown key 'frictoin' \(allowed: friction, damage_force, touch_speed, brake_time, reaction_time, force_bound\)"),
     ("wrong_type", 36, "workpiece.mass", r"valid number \(got 'light'\)"),
     ("wrong_units", 32, "units.length", r"'mm', 'cm', 'm' or 'in' \(got 'km'\)"),
     ("missing_key", 56, "contact", r"missing required key 'damage_force'"),
