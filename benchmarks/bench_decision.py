@@ -1,8 +1,10 @@
 """One control decision: every controller on the same replayed decisions.
 
-    python benchmarks/bench_decision.py [TABLE.h5] [--speed 64cm/s] [--repeats 5] [--json]
+    python benchmarks/bench_decision.py [TABLE.h5] [--speed 64cm/s] [--angle 30deg|drawn]
+                                        [--repeats 5] [--json]
 
-A table-driven insertion of the dual peg (30 deg, seed 0, zero compute time) is simulated
+A table-driven insertion (default: the dual peg at 30 deg; `--angle drawn` takes the
+task's initial angle as seed 0 draws it; seed 0, zero compute time) is simulated
 once and every decision's observation (recognised marking, sensed q and velocity, wrench,
 time) recorded (runtime/run.py reference_observations). The same observations are then
 replayed through each controller's `decide` -- one untimed warm-up pass, then --repeats
@@ -24,9 +26,7 @@ import json
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
-from compiler.task.units import parse_speed
+from compiler.task.units import parse_angle, parse_speed
 from runtime.run import CONTROLLERS, RunConfig, measure_profiles, reference_observations
 from runtime.tableset import TableSet
 
@@ -37,6 +37,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("table", nargs="?", help="table file (default: compile tasks/dual_peg.yaml)")
     ap.add_argument("--speed", default="64cm/s")
+    ap.add_argument("--angle", default="30deg",
+                    help="initial angle, or 'drawn' for the task's seeded initial draw")
     ap.add_argument("--repeats", type=int, default=5, help="timed passes per controller")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--json", action="store_true")
@@ -48,7 +50,8 @@ def main(argv=None):
         path = str(Path(tempfile.mkdtemp()) / "dual_peg.h5")
         write_result(path, compile_task(load_task(ROOT / "tasks" / "dual_peg.yaml"), workers=2))
     tables = TableSet.load(path)
-    cfg = RunConfig(speed=parse_speed(args.speed), angle=float(np.radians(30.0)), seed=0)
+    angle = None if args.angle == "drawn" else parse_angle(args.angle)
+    cfg = RunConfig(speed=parse_speed(args.speed), angle=angle, seed=0)
     obs = reference_observations(tables, cfg)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     profiles = measure_profiles(tables, names, cfg, repeats=args.repeats, observations=obs)
@@ -56,7 +59,7 @@ def main(argv=None):
     online = [n for n in stats if n.startswith("online")]
     fastest = min(online, key=lambda n: stats[n]["median"]) if online else None
     table = stats.get("table", {}).get("median")
-    out = {"table_file": path, "speed": args.speed, "decisions": len(obs),
+    out = {"table_file": path, "speed": args.speed, "angle": args.angle, "decisions": len(obs),
            "repeats": args.repeats, "decision_us": stats,
            "ratio_to_table": ({n: s["median"] / table for n, s in stats.items()}
                               if table else {}),
