@@ -18,14 +18,27 @@ Taking the approach-speed cap as the minimum over the table cell's corners, as t
 interpolated tables do, gave 17 of 24: the tables' conservative cap is not what separates
 them. The spread between seeds is of the same order as these differences.
 
+With the force bound (the single peg) the cap also bounds the commands still in flight:
+the robot follows the last interface-delay-plus-ramp of them when a pair lands. Without
+it online-exact inserted 78 of 100 at 150 cm/s (fixed 3 us decision; 22 landings at
+59-102 N against 50 N) where the tables inserted 100; with the tables' cap and its own
+command it inserted 100, so the command was not the difference. The tables' cell minimum
+spans the commands on both sides of a regime boundary, which is what the in-flight bound
+gives the online source: 100 of 100 with it (docs/experiments.md).
+
 This module imports the compiler's solver (and, for clarabel, cvxpy) when a source is built:
 the table path (runtime/executor.py, runtime/tableset.py) never imports it.
 """
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from .executor import Command
+
+IN_FLIGHT_SAME = 0.9995   # cos of ~1.8 deg: an in-flight command this close to one already
+#                           bounded is not bounded again (the cap is smooth in the command)
 
 SOLVERS = {"online": "clarabel", "online-exact": "exact", "online-daqp": "daqp"}
 
@@ -34,7 +47,7 @@ class OnlineSource:
     """Commands solved at q now; `name` is the controller's name in reports."""
 
     def __init__(self, tables, task, model, net, solver: str, pairs=None, recoverable=(),
-                 ceiling: float = float("inf")):
+                 ceiling: float = float("inf"), in_flight: int = 0):
         from compiler.synthesis import scalar
         from compiler.synthesis.controls import discrete_control
         from compiler.synthesis.pipeline import online
@@ -54,6 +67,13 @@ class OnlineSource:
         # the same arithmetic as the vectorised contact model, tested against it)
         self._geom = scalar.geometry(model)
         self._cap_one, self._project_one = scalar.cap_one, scalar.project_one
+        # with the force bound: the robot still moves by the last `in_flight` commands when
+        # a pair lands (interface delay and velocity ramp), so the cap bounds them too
+        # (docs/experiments.md: without it online-exact met 60-100 N on the single peg at
+        # 150 cm/s where the tables, whose cell minimum spans both commands at a regime
+        # boundary, did not)
+        on = in_flight > 0 and self._geom.impedance is not None
+        self._in_flight = deque(maxlen=int(in_flight)) if on else None
         self._control_of = discrete_control
         self._controls: dict = {}
         # everything but the decision's own data bound once (for clarabel: every cvxpy
@@ -79,8 +99,10 @@ class OnlineSource:
         res = self._solve(control, qs)
         if not np.any(res.u):
             return None
-        return Command(np.asarray(res.u, float), self._cap(marking, qs, res.qdot), "solver",
-                       clamped)
+        cap = self._cap(marking, qs, res.qdot)
+        if self._in_flight is not None:
+            self._in_flight.append(np.array(res.qdot, float))
+        return Command(np.asarray(res.u, float), cap, "solver", clamped)
 
     def cap(self, marking, transition, q, u) -> float:
         """mm/s: the approach-speed cap at q for the unit command u (no new solve)."""
@@ -88,7 +110,24 @@ class OnlineSource:
         return self._cap(marking, np.asarray(q, float), np.array([u[0], u[1], u[2] / self.task.lever]))
 
     def _cap(self, marking, q, qdot) -> float:
-        return float(self._cap_one(self._geom, marking, tuple(float(v) for v in q),
-                                   tuple(float(v) for v in qdot), self.task.touch_speed,
-                                   self.task.brake_time, self.pairs,
-                                   ceiling=self.ceiling))
+        """The cap at q for qdot and, with the force bound, for the commands in flight."""
+        q = tuple(float(v) for v in q)
+        cap = self._cap_one(self._geom, marking, q, tuple(float(v) for v in qdot),
+                            self.task.touch_speed, self.task.brake_time, self.pairs,
+                            ceiling=self.ceiling)
+        if self._in_flight:
+            seen = [np.asarray(qdot, float)]
+            for old in reversed(self._in_flight):
+                if any(_cos(old, v) > IN_FLIGHT_SAME for v in seen):
+                    continue
+                seen.append(old)
+                cap = min(cap, self._cap_one(self._geom, marking, q, tuple(old.tolist()),
+                                             self.task.touch_speed, self.task.brake_time,
+                                             self.pairs, ceiling=cap))
+        return float(cap)
+
+
+def _cos(a, b) -> float:
+    """Cosine of the angle between two commands (q-dot, the rotation weighted as stored)."""
+    na, nb = float(np.dot(a, a)), float(np.dot(b, b))
+    return float(np.dot(a, b)) / np.sqrt(na * nb) if na > 0.0 and nb > 0.0 else 1.0

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -157,6 +158,13 @@ def loop_delay(cfg: RunConfig, clock: DecisionClock) -> float:
     return clock.expected() + cfg.robot.latency + 0.5 / cfg.robot.servo_rate
 
 
+def in_flight_commands(cfg: RunConfig) -> int:
+    """How many earlier decisions' commands the robot may still be following when a pair
+    lands: the interface delay plus the servo's ramp to a new command at full speed."""
+    window = cfg.robot.latency + cfg.speed / cfg.robot.accel
+    return max(1, math.ceil(window / cfg.tick - 1e-9))
+
+
 def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
     """The controller `name` for this run (see CONTROLLERS)."""
     tables, task = setup.tables, setup.task
@@ -172,7 +180,8 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
         an = setup.analysis
         source = OnlineSource(tables, task, an.model, setup.net, SOLVERS[name],
                               pairs=sorted(set().union(*an.space.markings)),
-                              recoverable=frozenset(an.graph.nodes), ceiling=cfg.speed)
+                              recoverable=frozenset(an.graph.nodes), ceiling=cfg.speed,
+                              in_flight=in_flight_commands(cfg))
     else:
         raise ValueError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
     return NetController(Plan.of(tables), source, cfg.speed,
