@@ -1,6 +1,8 @@
 """The compliance peer: an accommodation law on the wrist wrench behind guarded moves."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -8,6 +10,8 @@ from runtime.compliance import ACCOMMODATION_SHARE, STABILITY, accommodation_gai
 from runtime.robot import RobotConfig
 from runtime.run import LatencyConfig, RunConfig, run_insertion
 from runtime.tableset import TableSet
+
+TASKS = Path(__file__).resolve().parents[1] / "tasks"
 
 
 def test_gain_rule():
@@ -43,3 +47,28 @@ def test_compliance_hits_too_hard_at_150cm_s(tables):
     exceeds the damage limit."""
     r = _run(tables, 1500.0, 30.0)
     assert not r.success and r.cause == "damage"
+
+
+def test_the_entry_is_the_middle_of_the_hole():
+    """The single peg's goal is flush on the hole's right wall (walls at x = -2 and 20 mm,
+    the peg 20 mm wide centred at x = 10 mm): the entry aims 1 mm left, at the hole's
+    middle. The dual peg's goal is already centred (and its legs straddle a post): 0."""
+    from compiler.task.load import load_task
+    from runtime.compliance import entry_shift
+    single = load_task(TASKS / "single_peg.yaml")
+    assert entry_shift(single, 1, single.initial_pose[1]) == pytest.approx(-1.0, abs=1e-9)
+    dual = load_task(TASKS / "dual_peg.yaml")
+    assert entry_shift(dual, 1, dual.initial_pose[1]) == 0.0
+
+
+@pytest.mark.parametrize("speed", [370.0, 1500.0], ids=["37cm_s", "150cm_s"])
+def test_compliance_inserts_the_single_peg_from_its_contact_start(compiled_table, speed):
+    """The single peg starts on corner b on the top surface ({b-5}). Aligning from there
+    dragged it across the top until corner 1 caught on side f (a jam, 0 of 100); the peer
+    now retreats first and aims at the hole's middle."""
+    single = TableSet.load(compiled_table("single_peg", 24))
+    r = run_insertion(single, RunConfig(controller="compliance", speed=speed, seed=0,
+                                        record=False, latency=LatencyConfig(fixed=1e-5)))
+    assert r.success, (r.cause, r.detail)
+    assert r.events.get("retreat", 0) > 0 and r.events.get("insert", 0) > 0
+    assert r.peak_force_n < single.task.damage_force
