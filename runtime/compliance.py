@@ -47,11 +47,19 @@ STABILITY = 0.5              # a k T: per-period decay of the force error (< 1: 
 
 
 def entry_shift(task, axis: int, entry_along: float) -> float:
+    """mm across the insertion axis that centres the part in the opening it enters (see
+    entry_opening); 0 where there is none."""
+    opening = entry_opening(task, axis, entry_along)
+    return 0.0 if opening is None else opening[0]
+
+
+def entry_opening(task, axis: int, entry_along: float):
     """mm across the insertion axis that centres the part, at the goal's orientation, in the
     opening it passes on its way from the entry level to the goal: the fixture edges in
     that band of the axis on either side of the part's centre bound the opening; an edge
     reaching across the centre (a hole's bottom, a post between two holes) is not a side.
-    0 where the goal's part does not lie within such an opening."""
+    Returns (shift mm, clearance mm per side), or None where the goal's part does not lie
+    within such an opening."""
     cross = 1 - axis
     gx, gy, ga = task.goal_pose
     c, s_ = np.cos(ga), np.sin(ga)
@@ -77,8 +85,8 @@ def entry_shift(task, axis: int, entry_along: float) -> float:
     # the goal must lie in the opening (a hole), else this is not a hole to aim into
     if not (np.isfinite(left) and np.isfinite(right)) or not (
             left - 1e-6 <= lo_c and hi_c <= right + 1e-6):
-        return 0.0
-    return float(0.5 * (left + right) - centre)
+        return None
+    return float(0.5 * (left + right) - centre), float(0.5 * (right - left - (hi_c - lo_c)))
 
 
 def _clip_along(p, q, axis, band):
@@ -123,6 +131,7 @@ class ComplianceController(_Stopping):
         self.entry = goal.copy()
         self.entry[self.axis] = start[self.axis]
         self.retreat = None
+        self.align_tol = ALIGN_TOL
         self.phase = None                 # set at the first decision (retreat or align)
 
     def reset(self):
@@ -143,7 +152,13 @@ class ComplianceController(_Stopping):
             self.retreat[self.axis] += away * back
             self.entry[self.axis] = self.retreat[self.axis]
             self.phase = "retreat"
-        self.entry[1 - self.axis] += entry_shift(self.task, self.axis, self.entry[self.axis])
+        opening = entry_opening(self.task, self.axis, self.entry[self.axis])
+        if opening is not None:
+            shift, clearance = opening
+            self.entry[1 - self.axis] += shift
+            # aligned within half the clearance, or the straight insert meets the mouth's
+            # corner (a 0.02 mm-per-side fit against the 0.5 mm default)
+            self.align_tol = min(ALIGN_TOL, 0.5 * clearance)
 
     def expected(self, marking):
         return None
@@ -157,7 +172,7 @@ class ComplianceController(_Stopping):
         q = np.asarray(obs.q, float)
         if self.phase == "retreat" and np.linalg.norm((self.retreat - q) * self._w) <= ALIGN_TOL:
             self.phase = "align"
-        if self.phase == "align" and np.linalg.norm((self.entry - q) * self._w) <= ALIGN_TOL:
+        if self.phase == "align" and np.linalg.norm((self.entry - q) * self._w) <= self.align_tol:
             self.phase = "insert"
         target = {"retreat": self.retreat, "align": self.entry}.get(
             self.phase, np.asarray(self.goal_pose, float))

@@ -72,3 +72,20 @@ def test_compliance_inserts_the_single_peg_from_its_contact_start(compiled_table
     assert r.success, (r.cause, r.detail)
     assert r.events.get("retreat", 0) > 0 and r.events.get("insert", 0) > 0
     assert r.peak_force_n < single.task.damage_force
+
+
+def test_a_tight_fit_is_aligned_within_half_its_clearance(compiled_table):
+    """The tight peg (0.02 mm per side): the opening's clearance sets the align tolerance
+    (0.01 mm, not 0.5 mm), and the peer inserts at 37 cm/s without touching -- it sees the
+    true pose (the table controller, through its contact states, wedges there)."""
+    from compiler.task.load import load_task
+    from runtime.compliance import entry_opening
+    tight = load_task(TASKS / "tight_peg.yaml")
+    shift, clearance = entry_opening(tight, 1, tight.initial_pose[1])
+    assert shift == pytest.approx(0.0, abs=1e-9)
+    assert clearance == pytest.approx(0.02, abs=1e-9)
+    tables = TableSet.load(compiled_table("tight_peg", 8))
+    r = run_insertion(tables, RunConfig(controller="compliance", speed=370.0, seed=0,
+                                        record=False, latency=LatencyConfig(fixed=1e-5)))
+    assert r.success, (r.cause, r.detail)
+    assert r.peak_force_n < tables.task.damage_force
