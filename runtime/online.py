@@ -31,6 +31,7 @@ the table path (runtime/executor.py, runtime/tableset.py) never imports it.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -101,7 +102,7 @@ class OnlineSource:
             return None
         cap = self._cap(marking, qs, res.qdot)
         if self._in_flight is not None:
-            self._in_flight.append(np.array(res.qdot, float))
+            self._in_flight.append(tuple(float(v) for v in res.qdot))
         return Command(np.asarray(res.u, float), cap, "solver", clamped)
 
     def cap(self, marking, transition, q, u) -> float:
@@ -112,22 +113,26 @@ class OnlineSource:
     def _cap(self, marking, q, qdot) -> float:
         """The cap at q for qdot and, with the force bound, for the commands in flight."""
         q = tuple(float(v) for v in q)
-        cap = self._cap_one(self._geom, marking, q, tuple(float(v) for v in qdot),
-                            self.task.touch_speed, self.task.brake_time, self.pairs,
-                            ceiling=self.ceiling)
+        qdot = tuple(float(v) for v in qdot)
+        cap = self._cap_one(self._geom, marking, q, qdot, self.task.touch_speed,
+                            self.task.brake_time, self.pairs, ceiling=self.ceiling)
         if self._in_flight:
-            seen = [np.asarray(qdot, float)]
+            seen = [qdot]
             for old in reversed(self._in_flight):
                 if any(_cos(old, v) > IN_FLIGHT_SAME for v in seen):
                     continue
                 seen.append(old)
-                cap = min(cap, self._cap_one(self._geom, marking, q, tuple(old.tolist()),
+                cap = min(cap, self._cap_one(self._geom, marking, q, old,
                                              self.task.touch_speed, self.task.brake_time,
                                              self.pairs, ceiling=cap))
         return float(cap)
 
 
 def _cos(a, b) -> float:
-    """Cosine of the angle between two commands (q-dot, the rotation weighted as stored)."""
-    na, nb = float(np.dot(a, a)), float(np.dot(b, b))
-    return float(np.dot(a, b)) / np.sqrt(na * nb) if na > 0.0 and nb > 0.0 else 1.0
+    """Cosine of the angle between two commands (q-dot 3-tuples, plain floats: this runs
+    for every pair of in-flight commands at every decision)."""
+    na = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+    nb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
+    if not (na > 0.0 and nb > 0.0):
+        return 1.0
+    return (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / math.sqrt(na * nb)

@@ -50,7 +50,7 @@ def test_the_cap_is_the_minimum_over_the_commands_in_flight(single):
     marking = frozenset({"2-h"})
     for _ in range(30):
         q = rng.uniform(lo, hi)
-        cmds = [rng.normal(size=3) * [1.0, 1.0, 1.0 / task.lever] for _ in range(4)]
+        cmds = [tuple(rng.normal(size=3) * [1.0, 1.0, 1.0 / task.lever]) for _ in range(4)]
         src._in_flight.clear()
         free = [src._cap(marking, q, u) for u in cmds]
         src._in_flight.extend(cmds[1:])
