@@ -440,9 +440,8 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
     x, y, al = q
     c, s = math.cos(al), math.sin(al)
     px, py, ad = qd
-    cap = ceiling
     behind = -BEHIND
-    near = [] if geom.impedance is not None else None   # (distance term, pair)
+    hits = []                      # (distance mm, closing rate, pair) of every pair ahead
     for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         P0, P1 = x + Rv0, y + Rv1
@@ -464,12 +463,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                 if rate <= 1e-9:
                     continue
             if dist > behind:
-                dpos = dist if dist > 0.0 else 0.0
-                allowed = (touch_speed + dpos / brake_time) / rate
-                if allowed < cap:
-                    cap = allowed
-                if near is not None:
-                    near.append((dpos / (brake_time * rate), i))
+                hits.append((dist, rate, i))
     for (d0, d1, u0, u1, n0, n1, L), vertices in fs:   # a workpiece surface, rotated once
         U0, U1 = c * u0 - s * u1, s * u0 + c * u1
         N0, N1 = c * n0 - s * n1, s * n0 + c * n1
@@ -495,12 +489,16 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                 if rate <= 1e-9:
                     continue
             if dist > behind:
-                dpos = dist if dist > 0.0 else 0.0
-                allowed = (touch_speed + dpos / brake_time) / rate
-                if allowed < cap:
-                    cap = allowed
-                if near is not None:
-                    near.append((dpos / (brake_time * rate), i))
+                hits.append((dist, rate, i))
+    cap = ceiling
+    near = [] if geom.impedance is not None else None   # (distance term, pair)
+    for dist, rate, i in hits:
+        dpos = dist if dist > 0.0 else 0.0
+        allowed = (touch_speed + dpos / brake_time) / rate
+        if allowed < cap:
+            cap = allowed
+        if near is not None:
+            near.append((dpos / (brake_time * rate), i))
     if force and near:
         cap = _force_cap_one(geom, marking, q, qd, near, cap)
     return cap
