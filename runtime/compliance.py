@@ -13,8 +13,9 @@ from a guarded-move sequence, as an engineer programs a peg-in-hole without a co
           the surface it rests on -- then
   align   move to the entry pose -- the goal's orientation, at the start's (or the
           retreat's) position along the insertion axis and, across it, the goal's position
-          shifted to centre the part in the opening it enters (entry_shift: an engineer
-          aims at the middle of the hole, not at a goal flush against one wall) -- then
+          shifted to centre the part in the opening it enters (entry_opening: an engineer
+          aims at the middle of the hole, not at a goal flush against one wall), reached
+          within half that opening's clearance (ALIGN_TOL at most) -- then
   insert  move along the insertion axis to the goal pose.
 The insertion axis is the one of x, y along which the goal lies farther from the initial
 pose. Each move is straight in u = (x, y, l alpha) at the commanded speed, slowing within
@@ -46,20 +47,13 @@ ACCOMMODATION_SHARE = 0.5    # of the damage force at which the correction equal
 STABILITY = 0.5              # a k T: per-period decay of the force error (< 1: no overshoot)
 
 
-def entry_shift(task, axis: int, entry_along: float) -> float:
-    """mm across the insertion axis that centres the part in the opening it enters (see
-    entry_opening); 0 where there is none."""
-    opening = entry_opening(task, axis, entry_along)
-    return 0.0 if opening is None else opening[0]
-
-
 def entry_opening(task, axis: int, entry_along: float):
-    """mm across the insertion axis that centres the part, at the goal's orientation, in the
-    opening it passes on its way from the entry level to the goal: the fixture edges in
+    """The opening the part passes, at the goal's orientation, on its way from the entry
+    level (entry_along, mm along the axis) to the goal: the fixture edges in
     that band of the axis on either side of the part's centre bound the opening; an edge
     reaching across the centre (a hole's bottom, a post between two holes) is not a side.
-    Returns (shift mm, clearance mm per side), or None where the goal's part does not lie
-    within such an opening."""
+    Returns (shift mm across the axis that centres the part in it, clearance mm per side),
+    or None where the goal's part does not lie within such an opening."""
     cross = 1 - axis
     gx, gy, ga = task.goal_pose
     c, s_ = np.cos(ga), np.sin(ga)
@@ -124,13 +118,11 @@ class ComplianceController(_Stopping):
         self.gain = accommodation_gain(speed, task.damage_force, stiffness, loop_delay)
         self._w = np.array([1.0, 1.0, self.lever])
         self._A = np.array([self.gain, self.gain, self.gain / self.lever ** 2])
-        start, goal = np.asarray(task.initial_pose, float), np.asarray(task.goal_pose, float)
+        start, goal = task.initial_pose, task.goal_pose
         self.axis = 0 if abs(goal[0] - start[0]) > abs(goal[1] - start[1]) else 1
         self.task = task
         self._nominal_along = float(start[self.axis])
-        self.entry = goal.copy()
-        self.entry[self.axis] = start[self.axis]
-        self.retreat = None
+        self.entry = self.retreat = None  # set with the tolerance at the first decision
         self.align_tol = ALIGN_TOL
         self.phase = None                 # set at the first decision (retreat or align)
 
@@ -144,7 +136,7 @@ class ComplianceController(_Stopping):
         q = np.asarray(obs.q, float)
         self.entry = goal.copy()
         self.entry[self.axis] = self._nominal_along      # the task's start, along the axis
-        self.phase = "align"
+        self.retreat, self.align_tol, self.phase = None, ALIGN_TOL, "align"
         if obs.marking:
             away = -1.0 if goal[self.axis] >= q[self.axis] else 1.0
             back = self.lever * abs(goal[2] - q[2]) + RETREAT_MARGIN

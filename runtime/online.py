@@ -68,11 +68,7 @@ class OnlineSource:
         # the same arithmetic as the vectorised contact model, tested against it)
         self._geom = scalar.geometry(model)
         self._cap_one, self._project_one = scalar.cap_one, scalar.project_one
-        # with the force bound: the robot still moves by the last `in_flight` commands when
-        # a pair lands (interface delay and velocity ramp), so the cap bounds them too
-        # (docs/experiments.md: without it online-exact met 60-100 N on the single peg at
-        # 150 cm/s where the tables, whose cell minimum spans both commands at a regime
-        # boundary, did not)
+        # with the force bound the cap also bounds the last `in_flight` commands (see above)
         on = in_flight > 0 and self._geom.impedance is not None
         self._in_flight = deque(maxlen=int(in_flight)) if on else None
         self._control_of = discrete_control

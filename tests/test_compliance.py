@@ -54,11 +54,12 @@ def test_the_entry_is_the_middle_of_the_hole():
     the peg 20 mm wide centred at x = 10 mm): the entry aims 1 mm left, at the hole's
     middle. The dual peg's goal is already centred (and its legs straddle a post): 0."""
     from compiler.task.load import load_task
-    from runtime.compliance import entry_shift
+    from runtime.compliance import entry_opening
     single = load_task(TASKS / "single_peg.yaml")
-    assert entry_shift(single, 1, single.initial_pose[1]) == pytest.approx(-1.0, abs=1e-9)
+    shift, _ = entry_opening(single, 1, single.initial_pose[1])
+    assert shift == pytest.approx(-1.0, abs=1e-9)
     dual = load_task(TASKS / "dual_peg.yaml")
-    assert entry_shift(dual, 1, dual.initial_pose[1]) == 0.0
+    assert entry_opening(dual, 1, dual.initial_pose[1]) is None
 
 
 @pytest.mark.parametrize("speed", [370.0, 1500.0], ids=["37cm_s", "150cm_s"])

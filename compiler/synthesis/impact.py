@@ -253,8 +253,8 @@ def landing_force_rate(kept: Kept, row) -> float:
         lam = rj / sjj if sjj > 0.0 else 0.0
     elif k == 1:
         r0 = kept.rows[0]
-        P = _pinv_small([[kept.S[0][0], r0[0] * mj[0] + r0[1] * mj[1] + r0[2] * mj[2]],
-                         [0.0, sjj]])
+        s01 = r0[0] * mj[0] + r0[1] * mj[1] + r0[2] * mj[2]
+        P = _pinv_small([[kept.S[0][0], s01], [s01, sjj]])
         r = kept.rhs[0]
         lam = max(P[0][0] * r + P[0][1] * rj, P[1][0] * r + P[1][1] * rj)
     else:

@@ -491,7 +491,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
             if dist > behind:
                 hits.append((dist, rate, i))
     cap = ceiling
-    near = [] if geom.impedance is not None else None   # (distance term, pair)
+    near = [] if force and geom.impedance is not None else None  # (distance term, pair)
     for dist, rate, i in hits:
         dpos = dist if dist > 0.0 else 0.0
         allowed = (touch_speed + dpos / brake_time) / rate
@@ -499,7 +499,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
             cap = allowed
         if near is not None:
             near.append((dpos / (brake_time * rate), i))
-    if force and near:
+    if near:
         cap = _force_cap_one(geom, marking, q, qd, near, cap)
     return cap
 
