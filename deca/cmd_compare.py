@@ -29,6 +29,12 @@ JSON shape:
                   to which every tested speed succeeds in >= 90 % of trials
    "speed_at_90": {controller: {"speed", "speed_mm_s"} | null},  first tested speed with
                   success below 90 %; null: never below within the tested speeds
+   "calibration": "box" | "DX,DY,DA" | "none" (as given),
+   "calibration_draw": [dx, dy, dalpha] | null (half-widths drawn within, task units),
+   "calibration_box": [dx, dy, dalpha] (half-widths the localiser assumed, task units),
+   "trials_detail": [{"controller", "speed", "seed", "trial", "calibration_error": [dx, dy,
+                      dalpha] (task units), "calibration_estimate": [...] | null,
+                      "success", "cause", "time_s", "peak_force_n"}, ...]  every trial,
    "seconds": float, "plot": str | null}
 """
 from __future__ import annotations
@@ -44,7 +50,7 @@ from . import jobs
 from .cli import emit_json
 from .outputs import FIGURE, check_output
 from .cmd_run import (CONTROLLERS, MONITORS, add_loop_arguments, angle_arg, check_positive,
-                      latency_args, load, profiles_for, robot_args, speed_arg)
+                      latency_args, load, pose_arg, profiles_for, robot_args, speed_arg)
 from .progress import bar
 
 HELP = "compare the table-driven and online controllers: success rate against speed"
@@ -59,6 +65,15 @@ def add_arguments(p):
     p.add_argument("--controllers", default=",".join(CONTROLLERS),
                    help=f"comma-separated, from {', '.join(CONTROLLERS)} "
                    "(default: %(default)s)")
+    p.add_argument("--calibration", default="none", metavar="box|DX,DY,DA|none",
+                   help="a calibration error per trial (where the fixture is against the "
+                   "robot's belief), drawn uniformly and seeded within the task's "
+                   "`calibration` box (box) or the half-widths given (task units, or each "
+                   "with a unit: 2mm,2mm,1deg); the same draw for every controller "
+                   "(default: none)")
+    p.add_argument("--calibration-box", metavar="DX,DY,DA",
+                   help="the half-widths the net controllers' localiser assumes (default: "
+                   "the task's `calibration`)")
     p.add_argument("--trials", type=int, default=10, metavar="N",
                    help="trials per controller, speed and angle (default: %(default)s)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
@@ -75,6 +90,32 @@ def add_arguments(p):
     jobs.add_arguments(p, "trials")
     p.add_argument("--plot", metavar="FILE", help="write success rate against speed (.png, .svg)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def calibration_draw(text, task):
+    """--calibration: 'none' -> None, 'box' -> the task's box, 'DX,DY,DA' -> those."""
+    word = text.strip().lower()
+    if word == "none":
+        return None
+    if word == "box":
+        if not any(task.calibration):
+            raise DecaError(f"--calibration box: the task {task.name} states no calibration "
+                            f"box (calibration: [dx, dy, dalpha] in its file); give one, "
+                            f"e.g. --calibration 2mm,2mm,1deg")
+        return tuple(task.calibration)
+    return pose_arg(text, task, "--calibration", non_negative=True)
+
+
+def _trial_row(t, task, speed_text) -> dict:
+    """One trial of the report: what it met (its error, in task units) and how it ended."""
+    est = t.get("estimate")
+    return {"controller": t["controller"],
+            "speed": speed_text.get(t["speed_mm_s"], f"{t['speed_mm_s']:g}mm/s"),
+            "seed": t["seed"], "trial": t["trial"],
+            "calibration_error": task.q_out(t["calibration_error"]),
+            "calibration_estimate": None if est is None else task.q_out(est),
+            "success": t["success"], "cause": t["cause"], "time_s": t["time_s"],
+            "peak_force_n": t["peak_force_n"]}
 
 
 def _split(text):
@@ -110,9 +151,12 @@ def run(args) -> int:
 
     from runtime.run import LatencyConfig, MonitorConfig, RunConfig
     from runtime.sweep import SweepGrid, summarise, sweep
+    draw = calibration_draw(args.calibration, task)
+    assumed = (pose_arg(args.calibration_box, task, "--calibration-box", non_negative=True)
+               if args.calibration_box is not None else None)
     base = RunConfig(monitor=MonitorConfig(kind=args.monitor, noise=args.noise), robot=robot,
                      latency=LatencyConfig(fixed=fixed, cpu_scale=args.cpu_scale),
-                     t_max=args.t_max, seed=args.seed)
+                     t_max=args.t_max, seed=args.seed, calibration_box=assumed)
     # every controller's decision time measured once, on the observations of one reference
     # insertion at the middle speed and angle, then replayed by seed in its trials
     mid = dataclasses.replace(base, speed=sorted(v for _, v in speeds)[len(speeds) // 2],
@@ -144,7 +188,7 @@ def run(args) -> int:
     try:
         grid = SweepGrid(tuple(controllers), tuple(v for _, v in speeds),
                          tuple(a for _, a in angles) if angles else (None,), args.trials,
-                         args.seed)
+                         args.seed, draw)
         trials = sweep(args.table, grid, base, profiles, workers=workers,
                        progress=progress_and_note, cluster=args.cluster, journal=journal,
                        table_sha=sha)
@@ -171,7 +215,11 @@ def run(args) -> int:
                   "accel_m_s2": robot.accel * 1e-3},
         "cpu_scale": args.cpu_scale, "latency_s": fixed, "t_max_s": args.t_max,
         "latency_profile": {k: p.to_json() for k, p in profiles.items()},
+        "calibration": args.calibration,
+        "calibration_draw": None if draw is None else task.q_out(draw),
+        "calibration_box": task.q_out(assumed if assumed is not None else task.calibration),
         "results": results, "max_speed_90": reach90, "speed_at_90": at90,
+        "trials_detail": [_trial_row(t, task, speed_text) for t in trials],
         "seconds": round(time.perf_counter() - t0, 3), "plot": args.plot,
     }
     if args.plot:

@@ -3,7 +3,9 @@
 JSON shape (times in s, forces in N, q in the task file's units):
   {"task": str, "table": str, "controller": str, "monitor": str, "noise_n": N, "seed": int,
    "speed": "150cm/s", "speed_mm_s": float, "angle": str | null, "offset": [dx, dy] | null,
-   "position_error": [dx, dy] | null,
+   "calibration_error": [dx, dy, dalpha] (the run's, task units; zeros: none),
+   "calibration_estimate": [dx, dy, dalpha] | null (the localiser's at the end; null: none),
+   "calibration_box": [dx, dy, dalpha] (half-widths the localiser assumed),
    "robot": {"servo_rate_hz", "latency_s" (interface delay), "accel_m_s2"},
    "cpu_scale": float, "latency_s": float | null (fixed compute time per decision),
    "latency_mode": "fixed" | "replayed" | "measured",
@@ -64,9 +66,16 @@ def add_arguments(p):
                    "task file's length unit (e.g. cm for the dual peg), or with a unit on "
                    "each value (0.5mm,-1mm); write --offset=-1,0 when DX is negative (default: drawn with "
                    "--seed)")
+    p.add_argument("--calibration-error", metavar="DX,DY,DA",
+                   help="where the fixture really is against where the robot believes it "
+                   "is: translation in the task file's length unit and rotation (about frame "
+                   "a's origin) in its angle unit, or each with a unit (2mm,-1mm,0.5deg); "
+                   "write --calibration-error=-2mm,0,0 when DX is negative (default: none)")
     p.add_argument("--position-error", metavar="DX,DY",
-                   help="calibration error added to the position the controller sees (the "
-                   "paper's Fig. 15), same units as --offset; the part and fixture do not move")
+                   help="the same as --calibration-error DX,DY,0 (the paper's Fig. 15)")
+    p.add_argument("--calibration-box", metavar="DX,DY,DA",
+                   help="the half-widths the net controllers' localiser assumes, units as "
+                   "--calibration-error (default: the task's `calibration`)")
     p.add_argument("--seed", type=int, default=0,
                    help="seeds the initial error, sensor noise and sensor faults (default: "
                    "%(default)s)")
@@ -148,6 +157,36 @@ def offset_arg(text, task, option="--offset") -> tuple:
     if not all(math.isfinite(v) for v in out):
         raise DecaError(f"{option} {text}: values must be finite")
     return out
+
+
+def pose_arg(text, task, option, non_negative=False) -> tuple:
+    """'DX,DY,DA' in the task's length and angle units (or each with its own unit) ->
+    (mm, mm, rad)."""
+    parts = [s.strip() for s in text.split(",")]
+    if len(parts) != 3 or not all(parts):
+        raise DecaError(f"{option} {text}: give three values DX,DY,DA (in "
+                        f"{task.units.length}, {task.units.length}, {task.units.angle})")
+    out = [_length(s, task, f"{option} {text}: '{s}' is") for s in parts[:2]]
+    try:
+        out.append(float(parts[2]) * task.units.rad)
+    except ValueError:
+        out.append(angle_arg(parts[2], f"{option} {text}: '{parts[2]}'"))
+    if not all(math.isfinite(v) for v in out):
+        raise DecaError(f"{option} {text}: values must be finite")
+    if non_negative and any(v < 0 for v in out):
+        raise DecaError(f"{option} {text}: half-widths must be >= 0")
+    return tuple(out)
+
+
+def calibration_args(args, task):
+    """--calibration-error, or its x, y form --position-error (not both) -> (mm, mm, rad)."""
+    if args.calibration_error is not None and args.position_error is not None:
+        raise DecaError("--calibration-error and --position-error: give one of them")
+    if args.position_error is not None:
+        return (*offset_arg(args.position_error, task, "--position-error"), 0.0)
+    if args.calibration_error is not None:
+        return pose_arg(args.calibration_error, task, "--calibration-error")
+    return None
 
 
 def _length(text, task, what) -> float:
@@ -272,8 +311,9 @@ def run(args) -> int:
     tables, task = load(args.table)
     q_noise = length_arg(args.q_noise, task, "--q-noise")
     offset = offset_arg(args.offset, task) if args.offset is not None else None
-    perr = (offset_arg(args.position_error, task, "--position-error")
-            if args.position_error is not None else None)
+    error = calibration_args(args, task)
+    box = (pose_arg(args.calibration_box, task, "--calibration-box", non_negative=True)
+           if args.calibration_box is not None else None)
 
     import dataclasses
 
@@ -282,7 +322,7 @@ def run(args) -> int:
     faults = SensorFaults(dropout=dropout, delay=sensor_delay, misread=misread,
                           q_noise=q_noise)
     cfg = RunConfig(controller=args.controller, speed=speed, angle=angle, offset=offset,
-                    position_error=perr, seed=args.seed,
+                    calibration_error=error, calibration_box=box, seed=args.seed,
                     monitor=MonitorConfig(kind=args.monitor, noise=args.noise),
                     robot=robot, latency=LatencyConfig(fixed=fixed, cpu_scale=args.cpu_scale),
                     t_max=args.t_max, record=True, faults=faults if faults.active else None)
@@ -323,8 +363,11 @@ def run_report(result, task, tables, cfg, args, order, profiles) -> dict:
         "speed": args.speed.strip(), "speed_mm_s": cfg.speed,
         "angle": args.angle, "offset": (list(task.units.q_from_internal((*cfg.offset, 0.0))[:2])
                                         if cfg.offset is not None else None),
-        "position_error": (list(task.units.q_from_internal((*cfg.position_error, 0.0))[:2])
-                           if cfg.position_error is not None else None),
+        "calibration_error": task.q_out(result.calibration_error),
+        "calibration_estimate": (task.q_out(result.estimate) if result.estimate is not None
+                                 else None),
+        "calibration_box": task.q_out(cfg.calibration_box if cfg.calibration_box is not None
+                                      else task.calibration),
         "robot": {"servo_rate_hz": cfg.robot.servo_rate, "latency_s": cfg.robot.latency,
                   "accel_m_s2": cfg.robot.accel * 1e-3},
         "cpu_scale": cfg.latency.cpu_scale, "latency_s": cfg.latency.fixed,
@@ -366,6 +409,11 @@ def _print_text(r, task, order=None) -> None:
     verdict = "SUCCESS" if r["success"] else f"FAILED ({r['cause']})"
     print(f"outcome: {verdict} at {r['time_s'] * 1e3:.1f} ms: {r['detail']}")
     print(f"peak contact force: {r['peak_force_n']:.1f} N")
+    if any(r["calibration_error"]) or r["calibration_estimate"] is not None:
+        est = r["calibration_estimate"]
+        print(f"calibration error ({u.length}, {u.length}, {u.angle}): "
+              f"{', '.join(f'{v:.3f}' for v in r['calibration_error'])}; estimated "
+              + ("(no localiser)" if est is None else ", ".join(f"{v:.3f}" for v in est)))
     names = {tuple(m): k for k, m in enumerate(r["trajectory"])}
     print("recognised contact states:")
     for e in r["trace"]:

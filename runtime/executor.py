@@ -65,86 +65,22 @@ Defined behaviour off the map, each counted in `events`:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from math import cos, inf, sin, sqrt
-
-import numpy as np
 
 from compiler.tables.regain import regain_direction_one
 
+from .records import (Command, Decision, Observation, Plan, _NOTHING, _decision, _new,
+                      _set_mode, _set_qdot, _set_transition)
+from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping
 from .tableset import stand_in
 
-SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
-SEAT_FLOOR = 10.0    # mm/s: the slowest seat move in the goal box (closes lost contacts)
+__all__ = ["Command", "Decision", "Observation", "Plan", "SEAT_FLOOR", "SEAT_TIME",
+           "NetController", "TableSource", "table_controller", "_Stopping", "_decision"]
+
 REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
 REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)
 REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 cm/s the floor
 #                      alone let the part follow a table 30 mm off its manifold)
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What a controller sees at one decision (all in frame a, as the monitor and the
-    sensors report it: possibly faulty, possibly biased by a calibration error)."""
-
-    marking: frozenset        # recognised contact state
-    q: tuple                  # (x mm, y mm, alpha rad)
-    t: float = 0.0            # s, the controller's clock
-    qdot: tuple = (0.0, 0.0, 0.0)   # sensed part velocity (mm/s, mm/s, rad/s)
-    wrench: tuple = (0.0, 0.0, 0.0)  # wrist wrench on the part (N, N, N mm)
-
-
-@dataclass(frozen=True, slots=True)
-class Decision:
-    qdot: tuple               # robot velocity command (mm/s, mm/s, rad/s)
-    transition: str | None    # the net transition the command is for (None off the net)
-    mode: str                 # interp | nearest | solver | seat | goal | backoff | hold |
-    #                           regain | subset | comply
-
-
-_new = object.__new__
-_set_qdot, _set_transition, _set_mode = (Decision.qdot.__set__, Decision.transition.__set__,
-                                         Decision.mode.__set__)
-_NOTHING = frozenset()
-
-
-def _decision(qdot: tuple, transition, mode: str) -> Decision:
-    """Decision(qdot, transition, mode) without the frozen dataclass's __init__ (~1 us: it
-    goes through object.__setattr__ per field; the slots' own setters take ~0.2 us): the
-    same object, the same fields."""
-    d = _new(Decision)
-    _set_qdot(d, qdot)
-    _set_transition(d, transition)
-    _set_mode(d, mode)
-    return d
-
-
-@dataclass(frozen=True)
-class Command:
-    """A source's answer for (marking, transition) at q."""
-
-    u: np.ndarray             # (3,) unit command in u-space (x', y', l alpha')
-    vmax: float               # mm/s: approach-speed cap at q (inf: none)
-    mode: str                 # interp | nearest | solver
-    clamped: bool = False     # q was outside the marking's table grid
-
-
-@dataclass(frozen=True)
-class Plan:
-    """The compiled plan both sources act on (read from the table file)."""
-
-    policy: dict              # marking -> transition name
-    targets: dict             # transition name -> marking it leads to
-    cost_to_go: dict          # marking -> planner cost-to-go
-    goal: frozenset           # the goal marking
-    goal_pose: tuple          # (mm, mm, rad)
-    goal_tolerance: tuple | None  # (mm, mm, rad) half-widths; None: contacts alone
-    lever: float              # mm: l of eq. (21)
-
-    @classmethod
-    def of(cls, tables) -> "Plan":
-        return cls(dict(tables.policy), dict(tables.targets), dict(tables.cost_to_go),
-                   tables.goal, tables.goal_pose, tables.goal_tolerance, tables.lever)
 
 
 class TableSource:
@@ -211,87 +147,12 @@ class _SourceField:
         return float(self.source.cap(self.marking, self.transition, (x, y, a), (ux, uy, ua)))
 
 
-class _Stopping:
-    """The goal rule shared by every controller: stop at the goal pose, seat into it."""
-
-    def _init_stopping(self, speed, lever, goal, goal_pose, goal_tolerance):
-        self.speed = float(speed)             # mm/s: ||(x', y', l alpha')|| of the command
-        self.lever = float(lever)
-        self.goal = frozenset(goal)
-        self.goal_pose = tuple(goal_pose)
-        self.goal_tolerance = goal_tolerance
-        self._goal = tuple(float(v) for v in goal_pose)
-        self._tol = None if goal_tolerance is None else tuple(float(v) for v in goal_tolerance)
-        self.events: dict = {}
-        self._reset_stopping()
-
-    def _reset_stopping(self):
-        self._seating = False
-        self._last = (0.0, 0.0, 0.0)          # last command sent (mm/s, mm/s, rad/s)
-
-    def reset(self):
-        """Start a new insertion: forget the last one's state (caches and event counts
-        stay). Replaying recorded observations (runtime/latency.py) resets before each
-        pass, so that a pass does not begin with the previous one's contacts."""
-        self._reset_stopping()
-
-    def _count(self, what):
-        self.events[what] = self.events.get(what, 0) + 1
-
-    def _send(self, qdot, transition, mode) -> Decision:
-        return self._put((float(qdot[0]), float(qdot[1]), float(qdot[2])), transition, mode)
-
-    def _put(self, qdot: tuple, transition, mode) -> Decision:
-        """_send for a tuple of three Python floats."""
-        self._last = qdot
-        return _decision(qdot, transition, mode)
-
-    def _at_goal(self, marking, q) -> Decision | None:
-        """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
-        contact lost while seating (any sub-state of the goal, no contact included) goes on
-        seating: into the box, then, in the box, toward the goal pose until the goal's
-        contacts are made again."""
-        if not (self.goal <= marking or (self._seating and marking <= self.goal)):
-            self._seating = False
-            return None
-        x, y, a = float(q[0]), float(q[1]), float(q[2])
-        gx, gy, ga = self._goal
-        tol = self._tol
-        inside = tol is None or (abs(gx - x) <= tol[0] and abs(gy - y) <= tol[1]
-                                 and abs(ga - a) <= tol[2])
-        if inside and self.goal <= marking:
-            self._count("goal")
-            return self._put((0.0, 0.0, 0.0), None, "goal")
-        floor = 0.0
-        if inside:
-            # in the box with a goal contact lost (the single peg leaves the wall inside its
-            # clearance, the dual peg bounces off the bottom): the goal pose has the goal's
-            # contacts made, so move toward it -- not slower than SEAT_FLOOR, so that the
-            # contacts close with a little preload instead of being approached forever
-            ex, ey, ea = gx - x, gy - y, ga - a
-            floor = min(self.speed, SEAT_FLOOR)
-        else:
-            # aim at the nearest pose well inside the tolerance box, not at its centre: a
-            # window (the single peg's depth) is a window
-            hx, hy, ha = 0.5 * tol[0], 0.5 * tol[1], 0.5 * tol[2]
-            ex = min(max(x, gx - hx), gx + hx) - x
-            ey = min(max(y, gy - hy), gy + hy) - y
-            ea = min(max(a, ga - ha), ga + ha) - a
-        self._count("seat")
-        self._seating = True
-        el = ea * self.lever
-        dist = sqrt(ex * ex + ey * ey + el * el)                   # mm, in u
-        if dist <= 1e-9:
-            return self._put((0.0, 0.0, 0.0), None, "seat")
-        speed = max(min(self.speed, dist / SEAT_TIME), floor)
-        return self._put((ex / dist * speed, ey / dist * speed, ea / dist * speed), None, "seat")
-
-
 class NetController(_Stopping):
     """The discrete-event executor: the one decision rule for every command source."""
 
     def __init__(self, plan: Plan, source, speed: float, backoff: float = 0.02,
-                 regain: float = 0.05, lead: float = 0.0, model=None, cap_pairs=None):
+                 regain: float = 0.05, lead: float = 0.0, model=None, cap_pairs=None,
+                 localiser=None):
         self._init_stopping(speed, plan.lever, plan.goal, plan.goal_pose, plan.goal_tolerance)
         self.plan, self.source = plan, source
         self.name = source.name
@@ -317,6 +178,8 @@ class NetController(_Stopping):
         # policy marking -> (S & T, S | T) when its planned transition is a multi-pair event
         # S -> T (the markings in between are that event under way), else None
         self._multi = {m: _between(m, plan.targets.get(t)) for m, t in plan.policy.items()}
+        self.localiser = localiser        # runtime/localise.py: the calibration estimate
+        #                                   (None: the believed frame is taken as true)
         self.reset()
 
     def reset(self):
@@ -331,6 +194,8 @@ class NetController(_Stopping):
         #                                   approach, after it a loss)
         self._last_contact = None         # the last marking with contact that had a command
         self._acting = None               # the policy marking whose command was sent last
+        if getattr(self, "localiser", None) is not None:
+            self.localiser.reset()
 
     def expected(self, marking):
         """The marking the controller is steering toward from `marking` (None off-plan)."""
@@ -338,6 +203,19 @@ class NetController(_Stopping):
         return None if tname is None else self.plan.targets.get(tname)
 
     def decide(self, obs: Observation) -> Decision:
+        """The decision for an observation in the robot's (believed) frame. With a
+        localiser: its estimate updated from the observation's contact state, the rule
+        applied in the fixture's frame as estimated, the command turned back."""
+        loc = self.localiser
+        if loc is None:
+            return self._decide(obs)
+        loc.update(obs.marking, obs.q, obs.t)
+        seen = Observation(obs.marking, loc.correct(obs.q), obs.t, loc.to_corrected(obs.qdot),
+                           loc.to_corrected(obs.wrench))
+        d = self._decide(seen)
+        return _decision(loc.to_belief(d.qdot), d.transition, d.mode)
+
+    def _decide(self, obs: Observation) -> Decision:
         # the rule of the module docstring, in Python floats: a numpy call on a 3-vector
         # costs ~1 us, the whole table decision ~3 us (tests/test_fast_decision.py holds it
         # to the numpy formulation it replaced)
@@ -393,7 +271,15 @@ class NetController(_Stopping):
             # one acts; cap the speed for where that leaves it too (the field answers the
             # cap there with the command: vpred)
             lx, ly, la = self._last
-            cmd = field.command_at(x, y, a, x + lx * lead, y + ly * lead, a + la * lead)
+            px, py, pa = x + lx * lead, y + ly * lead, a + la * lead
+            loc = self.localiser
+            if loc is not None and (lx or ly or la):
+                # the contact ahead may be nearer than the estimate says: the cap for a
+                # configuration the estimate's spread further along the motion
+                n = sqrt(lx * lx + ly * ly + (la * self.lever) ** 2)
+                m = loc.margin((x, y, a), (lx, ly, la)) / n
+                px, py, pa = px + lx * m, py + ly * m, pa + la * m
+            cmd = field.command_at(x, y, a, px, py, pa)
         else:
             cmd = field.command_at(x, y, a)
         if cmd is None:

@@ -50,6 +50,9 @@ except ImportError:  # pragma: no cover - scipy is optional
     _scipy_nnls = None
 
 
+POSE_SIGMAS = 2.0        # a localiser's spread of a pair's distance counted as plausible
+
+
 class ContactMonitor:
     """The ideal contact sensor: the simulation's labelled contact pairs."""
 
@@ -159,6 +162,8 @@ class WrenchMonitor:
         self._pending, self._count = None, 0
         self.last_scores: dict = {}
         self._prev = None                               # (t, qdot) of the previous tick
+        self.pose_cov = None     # 3x3 covariance of the pose estimate (a localiser's, set
+        #                          by the loop each tick): widens the plausibility test
 
     def update(self, sensed) -> frozenset:
         prev, self._prev = self._prev, (sensed.t, sensed.qdot)
@@ -207,8 +212,15 @@ class WrenchMonitor:
         model = self.model
         ev = model.evaluate(q[None])
         h, t, cone, a = ev.h[0], ev.t[0], ev.cone[0], ev.a[0]
-        near = ((np.abs(h) <= self.pose_tol) & (t >= -self._tt) & (t <= 1 + self._tt)
-                & (cone >= -1e-2))
+        tol, tt = self.pose_tol, self._tt
+        if self.pose_cov is not None:
+            # a pair is plausible within POSE_SIGMAS of its distance's spread under the
+            # pose estimate's covariance (a_i C a_i^T: the spread of h_i)
+            spread = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", a, np.asarray(self.pose_cov),
+                                                  a), 0.0))
+            tol = tol + POSE_SIGMAS * spread
+            tt = tt * (tol / self.pose_tol)
+        near = ((np.abs(h) <= tol) & (t >= -tt) & (t <= 1 + tt) & (cone >= -1e-2))
         plausible = {model.labels[i] for i in np.flatnonzero(near)}
         gen = self._generators(q, a)
         c = (-np.asarray(w, float) if contact is None else np.asarray(contact, float)) \

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .calibration import CalibrationFrame
 from .compliance import ComplianceController
 from .executor import Observation, Plan, TableSource, NetController
 from .faults import FaultySensor, SensorFaults
@@ -56,9 +57,13 @@ class RunConfig:
     speed: float = 370.0             # mm/s, ||(x', y', l alpha')|| of the command
     angle: float | None = None       # rad: initial alpha (the paper's relative angle)
     offset: tuple | None = None      # (dx, dy) mm added to the initial position
-    position_error: tuple | None = None  # (dx, dy) mm added to the q the controller sees:
-    #                                   robot-to-fixture calibration error (the paper's
-    #                                   position error of Fig. 15); the world is unchanged
+    calibration_error: tuple | None = None  # (dx mm, dy mm, dalpha rad): the fixture's
+    #                                   true pose in the frame the robot believes in
+    #                                   (runtime/calibration.py; the paper's position error
+    #                                   of Fig. 15); the world is the truth, the controllers
+    #                                   and the monitor see the robot's belief
+    calibration_box: tuple | None = None  # half-widths (mm, mm, rad) the net controllers'
+    #                                   localiser assumes; None: the task's `calibration`
     seed: int = 0                    # draws the initial error, noise, faults, latency replay
     tick: float = 1e-3               # s, shortest control period
     predict: bool = True             # net controllers act for q at the command's landing
@@ -85,7 +90,7 @@ class RunConfig:
             d["latency"] = dataclasses.replace(
                 lat, profile=tuple(lat.profile),
                 profile_states=None if lat.profile_states is None else tuple(lat.profile_states))
-        for key in ("offset", "position_error"):
+        for key in ("offset", "calibration_error", "calibration_box"):
             if d.get(key) is not None:
                 d[key] = tuple(d[key])
         return cls(**d)
@@ -109,6 +114,8 @@ class RunResult:
     latency_mode: str = "measured"   # fixed | replayed | measured
     samples: dict = field(default_factory=dict)   # t, wrench, q per tick (when recorded)
     observations: list = field(default_factory=list)  # per decision (when recorded)
+    calibration_error: tuple = (0.0, 0.0, 0.0)   # (mm, mm, rad) the run's true error
+    estimate: tuple | None = None    # (mm, mm, rad) the localiser's final estimate of it
 
 
 @dataclass(frozen=True)
@@ -184,9 +191,24 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
                               in_flight=in_flight_commands(cfg))
     else:
         raise ValueError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
+    cap_pairs = sorted(set().union(*setup.analysis.space.markings))
     return NetController(Plan.of(tables), source, cfg.speed,
                          lead=lead if cfg.predict else 0.0, model=setup.analysis.model,
-                         cap_pairs=sorted(set().union(*setup.analysis.space.markings)))
+                         cap_pairs=cap_pairs, localiser=build_localiser(setup, cfg, cap_pairs))
+
+
+def build_localiser(setup: Setup, cfg: RunConfig, pairs):
+    """The net controllers' calibration estimator (runtime/localise.py), None where the
+    assumed box is zero (the believed frame is then the fixture's)."""
+    box = cfg.calibration_box if cfg.calibration_box is not None else setup.task.calibration
+    if not any(float(b) > 0.0 for b in box):
+        return None
+    from compiler.synthesis.scalar import geometry                 # numpy-free, no cvxpy
+    from .localise import Localiser
+    task = setup.task
+    return Localiser(geometry(setup.analysis.model), box, pairs, task.lever,
+                     fixture=[p.vertices for p in task.fixture.polygons],
+                     workpiece=[p.vertices for p in task.workpiece.polygons])
 
 
 def build_monitor(setup: Setup, cfg: RunConfig, model, start):
@@ -245,8 +267,8 @@ class _Loop:
         self.monitor, self.sensor, self.clock, self.t_max = monitor, sensor, clock, t_max
         self.judge = Judge(setup.task, setup.analysis)
         self.interface = Interface(cfg.robot.latency)
-        bias = cfg.position_error
-        self.bias = np.zeros(3) if bias is None else np.array([*bias, 0.0])
+        self.frame = CalibrationFrame(cfg.calibration_error)
+        self.localiser = getattr(ctl, "localiser", None)
         self.noise = cfg.monitor.noise
         self.rng = np.random.default_rng([int(cfg.seed) & 0xFFFFFFFF, 7])  # wrench noise
         self.noise_w = np.array([1.0, 1.0, setup.task.lever])
@@ -267,17 +289,19 @@ class _Loop:
             if world.t >= t_decide - 1e-12:
                 # the monitor and the controller see the faulty sample sf (on the
                 # controller's own clock, sf.t); s stays the truth for traces and the Judge
+                # and in the robot's frame: off by the calibration error from the world's
                 sf = s if self.sensor is None else self.sensor.filter_sample(s)
+                sf = self.frame.belief_sample(sf)
                 t0 = time.perf_counter()
-                marking = self.monitor.update(sf)
+                marking = self.monitor.update(self._for_monitor(sf))
                 if self.sensor is not None:
                     marking = self.sensor.filter_marking(marking)
                 wrench = sf.wrench
                 if self.noise > 0:
                     wrench = tuple(np.asarray(wrench) + self.rng.normal(0.0, self.noise, 3)
                                    * self.noise_w)
-                obs = Observation(marking, tuple(np.asarray(sf.q, float) + self.bias), sf.t,
-                                  sf.qdot, wrench)
+                obs = Observation(marking, tuple(float(v) for v in sf.q), sf.t, sf.qdot,
+                                  wrench)
                 decision = ctl.decide(obs)
                 wall = time.perf_counter() - t0
                 delay = self.clock.next(wall, marking)
@@ -285,7 +309,7 @@ class _Loop:
                 latency.append(delay)
                 if cfg.record:
                     observations.append(obs)
-                self.interface.send(world.t + delay, decision.qdot)
+                self.interface.send(world.t + delay, self.frame.true_velocity(decision.qdot))
                 t_decide = world.t + max(cfg.tick, delay)
                 if marking != trace[-1][1]:
                     if expected is not None and marking != expected:
@@ -317,11 +341,28 @@ class _Loop:
             outcome = self.judge.update(s, truth)
             if outcome is None and s.t >= self.t_max:
                 outcome = self.judge.finish(s, truth)
-        events = {**ctl.events, **(self.sensor.events() if self.sensor is not None else {})}
+        loc = self.localiser
+        events = {**ctl.events, **(loc.events if loc is not None else {}),
+                  **(self.sensor.events() if self.sensor is not None else {})}
+        err = cfg.calibration_error
         return RunResult(outcome.success, outcome.cause, outcome.t, world.peak_force, q0,
                          trace, true_trace, latency, compute, events, unwanted, recoveries,
                          outcome.detail, self.clock.mode, samples if cfg.record else {},
-                         observations)
+                         observations,
+                         tuple(float(v) for v in err) if err is not None else (0.0, 0.0, 0.0),
+                         loc.estimate if loc is not None else None)
+
+    def _for_monitor(self, sf):
+        """The sample a pose-using monitor reads: in the fixture's frame as the net
+        controller's localiser estimates it, with that estimate's spread (the robot's belief
+        as it is, for a controller without one)."""
+        loc = self.localiser
+        if loc is None or not hasattr(self.monitor, "pose_cov"):
+            return sf
+        q = loc.correct(sf.q)
+        self.monitor.pose_cov = loc.covariance(q)
+        return dataclasses.replace(sf, q=q, qdot=loc.to_corrected(sf.qdot),
+                                   wrench=loc.to_corrected(sf.wrench))
 
 
 def latency_summary(values_s) -> dict:

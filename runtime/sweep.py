@@ -32,6 +32,7 @@ import numpy as np
 
 from compiler.engine import run_units
 
+from .calibration import draw_errors
 from .run import RunConfig, latency_summary, run_insertion
 
 THRESHOLD = 0.9
@@ -52,6 +53,9 @@ class SweepGrid:
     angles: tuple = (None,)           # rad; None: drawn from the task's uncertainty by seed
     trials: int = 1                   # seeds per (controller, speed, angle)
     seed: int = 0                     # trial k uses seed + k in every cell (paired)
+    calibration: tuple | None = None  # half-widths (mm, mm, rad): trial k's calibration
+    #                                   error drawn uniformly within them (the same draw in
+    #                                   every cell: runtime/calibration.draw_errors); None: none
 
 
 def work_units(table, grid: SweepGrid, base=None, profiles=None) -> list:
@@ -63,6 +67,8 @@ def work_units(table, grid: SweepGrid, base=None, profiles=None) -> list:
     profiles = profiles or {}
     controllers, speeds, angles = grid.controllers, grid.speeds, grid.angles
     trials, seed = grid.trials, grid.seed
+    errors = (draw_errors(grid.calibration, trials, seed) if grid.calibration is not None
+              else None)
     units = []
     for ctl in controllers:
         cfg_c = base
@@ -77,6 +83,9 @@ def work_units(table, grid: SweepGrid, base=None, profiles=None) -> list:
                     cfg = dataclasses.replace(cfg_c, controller=ctl, speed=float(v),
                                               angle=None if a is None else float(a),
                                               seed=int(seed) + k)
+                    if errors is not None:
+                        cfg = dataclasses.replace(cfg, calibration_error=tuple(
+                            float(e) for e in errors[k]))
                     units.append({"table": str(table), "config": cfg.to_dict(), "trial": k})
     return units
 
@@ -86,7 +95,8 @@ def run_trial(unit: dict) -> dict:
     with cause 'error', so one bad trial does not end a sweep)."""
     cfg = RunConfig.from_dict(unit["config"])
     out = {"controller": cfg.controller, "speed_mm_s": cfg.speed, "angle": cfg.angle,
-           "trial": unit["trial"], "seed": cfg.seed}
+           "trial": unit["trial"], "seed": cfg.seed,
+           "calibration_error": [float(e) for e in (cfg.calibration_error or (0.0,) * 3)]}
     try:
         r = run_insertion(_tables(unit["table"]), cfg)
     except Exception as exc:          # noqa: BLE001 - reported as the trial's cause
@@ -100,7 +110,8 @@ def run_trial(unit: dict) -> dict:
             "latency_s": [float(v) for v in r.latency_s],
             "compute_s": [float(v) for v in r.compute_s],
             "events": {k: int(v) for k, v in r.events.items()},
-            "unwanted": int(r.unwanted), "recoveries": int(r.recoveries)}
+            "unwanted": int(r.unwanted), "recoveries": int(r.recoveries),
+            "estimate": None if r.estimate is None else [float(e) for e in r.estimate]}
 
 
 def sweep(table, grid: SweepGrid, base=None, profiles=None, *, workers=None, progress=None,

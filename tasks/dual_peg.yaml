@@ -75,6 +75,9 @@ initial:
   pose: [-2.25, -6.9, 30.0]     # tilted 30°, corner a 0.52 cm above surface 10
   uncertainty: [0.1, 0.1, 2.0]  # ± half-widths (cm, cm, deg)
 
+calibration: [0.2, 0.2, 1.0]     # ± fixture vs the robot's belief (cm, cm, deg): a
+#                               fixture placed by hand against a dowel, not measured
+
 goal:                           # inserted: leg 1 seated on hole 1's bottom, casing upright
   marking: [a-11, b-11]
   pose: [-6.04, -1.9, 0.0]

@@ -66,6 +66,8 @@ initial:
   pose: [2.0, 2.0, 10.0]        # Table 1: x = y = 2.0 cm, alpha = 10°, in state {b-5}
   uncertainty: [0.1, 0.05, 2.0] # ± half-widths (cm, cm, deg)
 
+calibration: [0.2, 0.2, 1.0]     # ± fixture vs the robot's belief (cm, cm, deg)
+
 goal:                           # end of the paper's example: flush against the right wall
   marking: [1-e, b-6]
   pose: [1.0, 3.628, 0.0]       # peg upright, b 1.5 cm inside the hole

@@ -137,6 +137,7 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         net_transitions=transitions, lines=dict(doc.lines),
         wrist=wrist, reaction_time=float(spec.contact.reaction_time),
         force_bound=bool(spec.contact.force_bound),
+        calibration=tuple(float(v) * s for v, s in zip(spec.calibration, (mm, mm, rad))),
     )
     return _check_against_geometry(task, doc)
 

@@ -98,6 +98,10 @@ class Task:
     #                               contact (interface delay + a control tick)
     force_bound: bool = False     # the approach cap also bounds the predicted force of a
     #                               landing (compiler/synthesis/impact.py)
+    calibration: tuple = (0.0, 0.0, 0.0)  # half-widths (mm, mm, rad): how far the fixture
+    #                               may be from where the robot believes it is (its pose in
+    #                               the believed frame a: translation, then rotation about
+    #                               frame a's origin)
 
     def q_out(self, q) -> list:
         """q in the task file's units, for reports."""

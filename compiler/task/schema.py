@@ -120,6 +120,7 @@ class TaskSpec(Raw):
     wrist: WristSpec = WristSpec()
     lever: Union[Pos, Literal["auto"]] = "auto"
     initial: InitialSpec
+    calibration: NonNegTriple = [0.0, 0.0, 0.0]   # half-widths: fixture vs the robot's belief
     goal: GoalSpec
     compile: CompileSpec
     net: NetSpec | None = None

@@ -1,0 +1,86 @@
+"""The goal rule shared by every controller: stop at the goal pose, or seat into it first
+(the `seat` and `goal` events of runtime/executor.py's docstring)."""
+from __future__ import annotations
+
+from math import sqrt
+
+from .records import Decision, _decision
+
+SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
+SEAT_FLOOR = 10.0    # mm/s: the slowest seat move in the goal box (closes lost contacts)
+
+
+class _Stopping:
+    """The goal rule shared by every controller: stop at the goal pose, seat into it."""
+
+    def _init_stopping(self, speed, lever, goal, goal_pose, goal_tolerance):
+        self.speed = float(speed)             # mm/s: ||(x', y', l alpha')|| of the command
+        self.lever = float(lever)
+        self.goal = frozenset(goal)
+        self.goal_pose = tuple(goal_pose)
+        self.goal_tolerance = goal_tolerance
+        self._goal = tuple(float(v) for v in goal_pose)
+        self._tol = None if goal_tolerance is None else tuple(float(v) for v in goal_tolerance)
+        self.events: dict = {}
+        self._reset_stopping()
+
+    def _reset_stopping(self):
+        self._seating = False
+        self._last = (0.0, 0.0, 0.0)          # last command sent (mm/s, mm/s, rad/s)
+
+    def reset(self):
+        """Start a new insertion: forget the last one's state (caches and event counts
+        stay). Replaying recorded observations (runtime/latency.py) resets before each
+        pass, so that a pass does not begin with the previous one's contacts."""
+        self._reset_stopping()
+
+    def _count(self, what):
+        self.events[what] = self.events.get(what, 0) + 1
+
+    def _send(self, qdot, transition, mode) -> Decision:
+        return self._put((float(qdot[0]), float(qdot[1]), float(qdot[2])), transition, mode)
+
+    def _put(self, qdot: tuple, transition, mode) -> Decision:
+        """_send for a tuple of three Python floats."""
+        self._last = qdot
+        return _decision(qdot, transition, mode)
+
+    def _at_goal(self, marking, q) -> Decision | None:
+        """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
+        contact lost while seating (any sub-state of the goal, no contact included) goes on
+        seating: into the box, then, in the box, toward the goal pose until the goal's
+        contacts are made again."""
+        if not (self.goal <= marking or (self._seating and marking <= self.goal)):
+            self._seating = False
+            return None
+        x, y, a = float(q[0]), float(q[1]), float(q[2])
+        gx, gy, ga = self._goal
+        tol = self._tol
+        inside = tol is None or (abs(gx - x) <= tol[0] and abs(gy - y) <= tol[1]
+                                 and abs(ga - a) <= tol[2])
+        if inside and self.goal <= marking:
+            self._count("goal")
+            return self._put((0.0, 0.0, 0.0), None, "goal")
+        floor = 0.0
+        if inside:
+            # in the box with a goal contact lost (the single peg leaves the wall inside its
+            # clearance, the dual peg bounces off the bottom): the goal pose has the goal's
+            # contacts made, so move toward it -- not slower than SEAT_FLOOR, so that the
+            # contacts close with a little preload instead of being approached forever
+            ex, ey, ea = gx - x, gy - y, ga - a
+            floor = min(self.speed, SEAT_FLOOR)
+        else:
+            # aim at the nearest pose well inside the tolerance box, not at its centre: a
+            # window (the single peg's depth) is a window
+            hx, hy, ha = 0.5 * tol[0], 0.5 * tol[1], 0.5 * tol[2]
+            ex = min(max(x, gx - hx), gx + hx) - x
+            ey = min(max(y, gy - hy), gy + hy) - y
+            ea = min(max(a, ga - ha), ga + ha) - a
+        self._count("seat")
+        self._seating = True
+        el = ea * self.lever
+        dist = sqrt(ex * ex + ey * ey + el * el)                   # mm, in u
+        if dist <= 1e-9:
+            return self._put((0.0, 0.0, 0.0), None, "seat")
+        speed = max(min(self.speed, dist / SEAT_TIME), floor)
+        return self._put((ex / dist * speed, ey / dist * speed, ea / dist * speed), None, "seat")
