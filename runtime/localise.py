@@ -38,7 +38,7 @@ Everything in the corrected frame (the fixture's as estimated) is what the table
 """
 from __future__ import annotations
 
-from math import cos, sin, sqrt
+from math import cos, inf, sin, sqrt
 
 from .calibration import invert, rotate
 
@@ -175,7 +175,7 @@ class Localiser:
                 # the vertex at the end: its distance past it, 0 = L (t - t_end)
                 if not self._measure(L * (tt - min(max(tt, 0.0), 1.0)),
                                      self._along_gradient(i, q), q, CONTACT_SIGMA ** 2,
-                                     gate=True, pair=p):
+                                     gate=True, pair=p, keep_covariance=True):
                     continue
                 self.events["localise_search"] += 1
                 q = self.correct(q_bel)
@@ -194,28 +194,36 @@ class Localiser:
 
     def _penetrating(self, marking, q):
         """(h, a) of the pair outside `marking` whose vertex the estimate puts inside the
-        other body, behind that pair's surface and nearest to it (the surface it crossed);
-        None if there is none. A vertex behind one surface's line but outside the body (a
-        corner on the top face, behind the hole's wall) is not a penetration."""
+        other body, behind that pair's surface: of several (a vertex in a corner, behind
+        both of its surfaces), the one the estimate's covariance makes the likeliest to
+        have been crossed (least h^2 / (H P H^T)); None if there is none. A vertex behind
+        one surface's line but outside the body (a corner on the top face, behind the
+        hole's wall) is not a penetration."""
         geom = self.geom
         c, s = cos(q[2]), sin(q[2])
-        best, inside = None, {}
+        best, best_cost, inside = None, inf, {}
         for i in self._pairs:
             if geom.labels[i] in marking:
                 continue
             h, a, tt = geom.evaluate(i, c, s, q[0], q[1])
             if not (-self._depth < h < -PENETRATION and 0.0 <= tt <= 1.0):
                 continue
-            if best is not None and h <= best[0]:
-                continue
             w, v0, v1 = geom.pairs[i][:3]
             key = (w, v0, v1)
             if key not in inside:
                 inside[key] = self._vertex_depth(w, v0, v1, c, s, q)
-            # the vertex inside the body, and this the surface nearest to it
-            if inside[key] > PENETRATION and -h <= inside[key] + PENETRATION:
-                best = (h, a)
+            if inside[key] <= PENETRATION:
+                continue
+            H = self._h_row(a, q)
+            S = sum(H[k] * v for k, v in enumerate(_mat_vec(self.P, H))) + CONTACT_SIGMA ** 2
+            if h * h / S < best_cost:
+                best, best_cost = (h, a), h * h / S
         return best
+
+    def _h_row(self, a, q) -> list:
+        """H = a dq/de: a pair's distance per unit of calibration offset."""
+        D = self._dq_de(q)
+        return [a[0] * D[0][j] + a[1] * D[1][j] + a[2] * D[2][j] for j in range(3)]
 
     def _vertex_depth(self, on_workpiece, v0, v1, c, s, q) -> float:
         """mm: how deep the vertex lies inside the other body (0 outside it)."""
@@ -252,8 +260,7 @@ class Localiser:
 
     def _measure(self, h, a, q, r, gate, pair, keep_covariance=False) -> bool:
         """The scalar update 0 = h + H de (H = a dq/de at q); False if gated out."""
-        D = self._dq_de(q)
-        H = [a[0] * D[0][j] + a[1] * D[1][j] + a[2] * D[2][j] for j in range(3)]
+        H = self._h_row(a, q)
         PH = _mat_vec(self.P, H)
         S = H[0] * PH[0] + H[1] * PH[1] + H[2] * PH[2] + r
         if gate and h * h > GATE * GATE * S:

@@ -219,7 +219,12 @@ class WrenchMonitor:
             spread = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", a, np.asarray(self.pose_cov),
                                                   a), 0.0))
             tol = tol + POSE_SIGMAS * spread
-            tt = tt * (tol / self.pose_tol)
+            # along the surface: the spread of the pose as a whole (a vertex the estimate
+            # puts past a surface's end may still be on it)
+            C = self.pose_cov
+            reach = POSE_SIGMAS * np.sqrt(max(C[0][0] + C[1][1] + C[2][2] * self.lever ** 2,
+                                              0.0))
+            tt = tt * ((self.pose_tol + reach) / self.pose_tol)
         near = ((np.abs(h) <= tol) & (t >= -tt) & (t <= 1 + tt) & (cone >= -1e-2))
         plausible = {model.labels[i] for i in np.flatnonzero(near)}
         gen = self._generators(q, a)
