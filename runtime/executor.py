@@ -193,6 +193,11 @@ class NetController(_Stopping):
         self._touched = False             # any contact seen yet (no contact before it is the
         #                                   approach, after it a loss)
         self._last_contact = None         # the last marking with contact that had a command
+        start = self.plan.start
+        if start and start in self._policy and not self._covers(frozenset()):
+            # the task starts in contact and the plan has no approach: no contact read at
+            # the start is a contact lost (a resting contact the wrench monitor cannot see)
+            self._touched, self._last_contact = True, start
         self._acting = None               # the policy marking whose command was sent last
         if getattr(self, "localiser", None) is not None:
             self.localiser.reset()
@@ -313,6 +318,47 @@ class NetController(_Stopping):
         _set_transition(d, tname)
         _set_mode(d, mode)
         return d
+
+    def _seat_free(self, marking, q, ex, ey, ea) -> tuple:
+        """With a localiser, the goal's contacts know the pose better than the estimate
+        along their normals: the seat moves only along the directions they leave free
+        (the error projected, in u-space, off every goal pair's normal a_i), so that an
+        estimate off by more than the goal's tolerance does not drag a flush part off its
+        wall (the single peg at its mouth onto the corner)."""
+        if self.localiser is None or self._model is None:
+            return ex, ey, ea
+        geom, lever = self._geom or self._geometry(), self.lever
+        c, s, x, y = cos(q[2]), sin(q[2]), float(q[0]), float(q[1])
+        v = [ex, ey, ea * lever]
+        basis = []
+        for p in sorted(self.goal):
+            a = geom.evaluate(geom.index[p], c, s, x, y)[1]
+            n = [a[0], a[1], a[2] / lever]
+            for b in basis:
+                d = n[0] * b[0] + n[1] * b[1] + n[2] * b[2]
+                n = [n[k] - d * b[k] for k in range(3)]
+            norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+            if norm > 1e-6:
+                basis.append([n[k] / norm for k in range(3)])
+        for b in basis:
+            d = v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+            v = [v[k] - d * b[k] for k in range(3)]
+        return v[0], v[1], v[2] / lever
+
+    def _seat_close(self, marking, q):
+        """With a localiser, in the goal box with goal pairs lost: the goal pose is only
+        as good as the estimate, so close the lost pairs themselves -- a guarded move along
+        their regain direction (at the seat's floor speed; SEAT_TIME x floor mm of error,
+        so the seat keeps that speed), instead of hovering at the estimated goal pose."""
+        missing = self.goal - marking
+        if self.localiser is None or self._model is None or not missing:
+            return None
+        geom, lever = self._geom or self._geometry(), self.lever
+        u = regain_direction_one(geom, missing, float(q[0]), float(q[1]), float(q[2]), lever)
+        if u is None:
+            return None
+        reach = 2.0 * SEAT_TIME * SEAT_FLOOR
+        return u[0] * reach, u[1] * reach, u[2] / lever * reach
 
     def _route(self, marking, tname) -> tuple:
         """What decide needs of a policy marking the source covers, fixed by the plan:

@@ -65,8 +65,11 @@ class Plan:
     goal_pose: tuple          # (mm, mm, rad)
     goal_tolerance: tuple | None  # (mm, mm, rad) half-widths; None: contacts alone
     lever: float              # mm: l of eq. (21)
+    start: frozenset = frozenset()  # the planned trajectory's first state (the task's start)
 
     @classmethod
     def of(cls, tables) -> "Plan":
+        traj = tables.trajectory
         return cls(dict(tables.policy), dict(tables.targets), dict(tables.cost_to_go),
-                   tables.goal, tables.goal_pose, tables.goal_tolerance, tables.lever)
+                   tables.goal, tables.goal_pose, tables.goal_tolerance, tables.lever,
+                   frozenset(traj[0]) if traj else frozenset())

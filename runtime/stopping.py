@@ -45,6 +45,16 @@ class _Stopping:
         self._last = qdot
         return _decision(qdot, transition, mode)
 
+    def _seat_free(self, marking, q, ex, ey, ea) -> tuple:
+        """The seat move's error (mm, mm, rad) as it is followed with the goal's contacts
+        made: unchanged here (see NetController._seat_free)."""
+        return ex, ey, ea
+
+    def _seat_close(self, marking, q):
+        """In the goal box with goal contacts lost: the error to follow instead of the goal
+        pose's, or None (here; see NetController._seat_close)."""
+        return None
+
     def _at_goal(self, marking, q) -> Decision | None:
         """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
         contact lost while seating (any sub-state of the goal, no contact included) goes on
@@ -69,6 +79,9 @@ class _Stopping:
             # contacts close with a little preload instead of being approached forever
             ex, ey, ea = gx - x, gy - y, ga - a
             floor = min(self.speed, SEAT_FLOOR)
+            closing = self._seat_close(marking, q)
+            if closing is not None:
+                ex, ey, ea = closing
         else:
             # aim at the nearest pose well inside the tolerance box, not at its centre: a
             # window (the single peg's depth) is a window
@@ -76,6 +89,8 @@ class _Stopping:
             ex = min(max(x, gx - hx), gx + hx) - x
             ey = min(max(y, gy - hy), gy + hy) - y
             ea = min(max(a, ga - ha), ga + ha) - a
+        if self.goal <= marking:
+            ex, ey, ea = self._seat_free(marking, q, ex, ey, ea)
         self._count("seat")
         self._seating = True
         el = ea * self.lever
