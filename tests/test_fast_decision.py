@@ -238,7 +238,8 @@ def test_replayed_dual_peg_insertion_decides_as_the_numpy_rule(dual, lead):
                                                    (1500.0, 45.0, 2, (0.4, -0.3))])
 def test_other_recorded_insertions_decide_as_the_numpy_rule(dual, speed, angle, seed, error):
     """Other speeds and poses, and a calibration error (the controller's q is biased)."""
-    cfg = RunConfig(speed=speed, angle=float(np.radians(angle)), seed=seed, position_error=error)
+    cfg = RunConfig(speed=speed, angle=float(np.radians(angle)), seed=seed,
+                    calibration_error=None if error is None else (*error, 0.0))
     _replay(dual, reference_observations(dual, cfg), speed, 0.002)
 
 

@@ -255,12 +255,12 @@ FOUND = [  # (id, text replaced in single_peg.yaml (None: the whole file), new t
     ("label_newline", "{vertex: a,", '{vertex: "a\\n",',                  # accepted as 'a\n'
      r":39: workpiece\.polygons\[0\]\.outline\[0\]\.vertex: .*got 'a\\n'$"),
     ("pair_newline", "marking: [1-e, b-6]", 'marking: ["1-e\\n", b-6]',   # 'reflex corner'
-     r":70: goal\.marking\[0\]: '1-e\\n' is not a contact pair"),
+     r":72: goal\.marking\[0\]: '1-e\\n' is not a contact pair"),
     ("huge_coordinate", "at: [-1.0, 0.0]", "at: [-1.0e+200, 0.0]",      # area inf: accepted
      r":39: workpiece\.polygons\[0\]\.outline\[0\]\.at\[0\]: Input should be greater than "
      r"or equal to -1000000000"),
     ("huge_region", "x: [-1.5, 4.5]", "x: [-1.0e+308, 4.5]",           # -inf mm: accepted
-     r":75: compile\.region\.x\[0\]: Input should be greater than or equal to -1000000000"),
+     r":77: compile\.region\.x\[0\]: Input should be greater than or equal to -1000000000"),
     ("tiny_mass", "mass: 0.1", "mass: 1.0e-320",                         # touch_speed inf
      r":56: contact: the default touch_speed, .* overflows: give contact\.touch_speed$"),
 ]

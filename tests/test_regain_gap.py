@@ -24,7 +24,9 @@ def single_table(compiled_table):
 
 
 def _run(tables):
-    cfg = RunConfig(speed=1500.0, seed=SEED, record=False, latency=LatencyConfig(fixed=3e-6))
+    # the pose known (no localiser): the regain rule alone
+    cfg = RunConfig(speed=1500.0, seed=SEED, record=False, latency=LatencyConfig(fixed=3e-6),
+                    calibration_box=(0.0, 0.0, 0.0))
     return run_insertion(tables, cfg)
 
 
