@@ -288,3 +288,63 @@ def _save(fig, path, plt) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def success_vs_calibration(rows, path) -> None:
+    """Success rate against the calibration error's half-width (benchmarks/uncertainty.py
+    rows): one panel per task and speed, one colour per controller, solid for the contact
+    monitor and dashed for the wrench monitor, Wilson 95 % bars; `known` is the pose known
+    exactly (no error, no localiser)."""
+    plt = _plt()
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    speeds = list(dict.fromkeys(r["speed"] for r in rows))
+    mags = list(dict.fromkeys(r["magnitude_mm"] for r in rows))
+    mags = (["known"] if "known" in mags else []) + sorted(m for m in mags if m != "known")
+    xpos = {m: k for k, m in enumerate(mags)}
+    fig, axes = plt.subplots(len(tasks), len(speeds), figsize=(4.2 * len(speeds),
+                             3.2 * len(tasks)), squeeze=False, sharey=True)
+    others = iter(OTHER_STYLES)
+    looks = {}
+    for r in rows:
+        if r["controller"] not in looks:
+            looks[r["controller"]] = STYLES.get(r["controller"]) or next(others,
+                                                                         OTHER_STYLES[-1])
+    ctls, monitors = list(looks), list(dict.fromkeys(r["monitor"] for r in rows))
+    for i, task in enumerate(tasks):
+        for j, speed in enumerate(speeds):
+            ax = axes[i][j]
+            for k, ctl in enumerate(ctls):
+                for mon in monitors:
+                    pts = sorted((xpos[r["magnitude_mm"]], r) for r in rows
+                                 if (r["task"], r["speed"], r["controller"], r["monitor"])
+                                 == (task, speed, ctl, mon))
+                    if not pts:
+                        continue
+                    c, marker, _, size = looks[ctl]
+                    off = 0.06 * (k - (len(ctls) - 1) / 2) + (0.02 if mon == "wrench" else 0)
+                    x = np.array([p[0] for p in pts]) + off
+                    y = np.array([p[1]["successes"] / p[1]["trials"] for p in pts]) * 100
+                    lo = np.array([p[1]["wilson95"][0] for p in pts]) * 100
+                    hi = np.array([p[1]["wilson95"][1] for p in pts]) * 100
+                    ax.errorbar(x, y, yerr=np.clip([y - lo, hi - y], 0.0, None),
+                                marker=marker, ms=size - 1, color=c,
+                                ls="-" if mon == "contact" else "--", lw=1.1, capsize=2,
+                                elinewidth=0.8, label=f"{ctl} ({mon})")
+            ax.axhline(90, color="#555555", lw=0.7, ls=":")
+            ax.set_xticks(range(len(mags)))
+            ax.set_xticklabels(["known" if m == "known" else f"±{m:g}" for m in mags],
+                               fontsize=7)
+            ax.set_ylim(-2, 104)
+            ax.grid(alpha=0.3)
+            ax.set_title(f"{task}, {speed}", fontsize=8)
+            if j == 0:
+                ax.set_ylabel("success rate [%]")
+            if i == len(tasks) - 1:
+                ax.set_xlabel("calibration error half-width in x and y [mm] (and ±1°)",
+                              fontsize=7)
+    axes[0][-1].legend(fontsize=6, loc="lower left")
+    n = sorted({r["trials"] for r in rows})
+    fig.suptitle(f"success against calibration error ({n[0] if len(n) == 1 else n} trials "
+                 "per point, paired draws)", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path, plt)

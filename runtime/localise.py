@@ -14,7 +14,8 @@ Every recognised contact state is a measurement of e:
 Estimator: an extended Kalman filter on e, with
   prior      e ~ N(0, diag(box^2 / 3)) -- the uniform box's variance; the estimate is
              clipped to the box (the task's statement that e lies within it);
-  equality   per pair p in the marking, the linearised measurement 0 = h_p + H_p de with
+  equality   per pair p in the marking (from SETTLE s after it entered it), the linearised
+             measurement 0 = h_p + H_p de with
              H_p = a_p(q) dq/de (a_p of eq. 10, dq/de of the inverse map), noise
              CONTACT_SIGMA (the simulator's overlap and the wrist's yield), taken again
              only after the part moved RESAMPLE mm along the manifold (repeated samples of
@@ -38,7 +39,7 @@ Everything in the corrected frame (the fixture's as estimated) is what the table
 """
 from __future__ import annotations
 
-from math import cos, inf, sin, sqrt
+from math import copysign, cos, inf, sin, sqrt
 
 from .calibration import invert, rotate
 
@@ -48,6 +49,8 @@ GATE = 3.0               # sigmas: a residual beyond it is a misreading
 REJECTS_TO_INFLATE = 10  # rejections in a row of one pair before the covariance is inflated
 PENETRATION = 0.05       # mm behind a surface (the estimate's) that 'apart' contradicts
 DRIFT = 0.1              # mm / sqrt(s): process noise of the offset (and mm / lever in angle)
+SETTLE = 0.004           # s a pair is in the marking before it is measured: longer than the
+#                         wrench monitor's period (300 Hz), so one misread sample is not one
 END_SLACK = 0.2         # mm: a kept pair's vertex this far past its surface's end is measured
 MARGIN_SIGMAS = 2.0      # sigmas of the along-motion uncertainty the approach cap allows for
 
@@ -103,6 +106,8 @@ class Localiser:
         self._t = None
         self._last = {}                 # pair -> q_bel where it was last measured
         self._rejects = {}              # pair -> rejections in a row
+        self._skip = {}                 # pair -> (q where evaluated, room, radius)
+        self._since = {}                # pair -> s when it entered the marking
         self.events = {"localise_update": 0, "localise_reject": 0, "localise_search": 0,
                        "localise_inflate": 0}
 
@@ -145,9 +150,12 @@ class Localiser:
         n = sqrt(dx * dx + dy * dy + da * da)
         if n == 0.0:
             return 0.0
-        w = (dx / n, dy / n, da / n / self.lever)          # unit in u, as a q-direction
-        C = self.covariance(q)
-        var = sum(w[i] * C[i][j] * w[j] for i in range(3) for j in range(3))
+        w0, w1, w2 = dx / n, dy / n, da / n / self.lever    # unit in u, as a q-direction
+        # w^T (D P D^T) w = g^T P g with g = D^T w
+        (d00, d01, d02), (d10, d11, d12), _ = self._dq_de(q)
+        g = (d00 * w0 + d10 * w1, d01 * w0 + d11 * w1, d02 * w0 + d12 * w1 - w2)
+        Pg = _mat_vec(self.P, g)
+        var = g[0] * Pg[0] + g[1] * Pg[1] + g[2] * Pg[2]
         return MARGIN_SIGMAS * sqrt(max(var, 0.0))
 
     # --- the filter ----------------------------------------------------------------------
@@ -159,10 +167,15 @@ class Localiser:
                 self.P[i][i] += self._drift[i] * dt
         self._t = t
         geom = self.geom
+        since = self._since
         for p in marking:
             i = geom.index.get(p)
             if i is None:
                 continue
+            if p not in since:
+                since[p] = t
+            if t - since[p] < SETTLE:
+                continue                 # a one-sample misreading lasts one monitor period
             last = self._last.get(p)
             if last is not None and self._moved(last, q_bel) < RESAMPLE:
                 continue
@@ -182,8 +195,10 @@ class Localiser:
                 h, a, tt = geom.evaluate(i, cos(q[2]), sin(q[2]), q[0], q[1])
             if self._measure(h, a, q, CONTACT_SIGMA ** 2, gate=True, pair=p):
                 self._last[p] = q_bel
-        for p in set(self._last) - set(marking):
-            del self._last[p]
+        if len(self._last) > len(marking) or any(p not in marking for p in self._last):
+            self._last = {p: v for p, v in self._last.items() if p in marking}
+        if len(since) > len(marking) or any(p not in marking for p in since):
+            self._since = {p: v for p, v in since.items() if p in marking}
         q = self.correct(q_bel)
         deepest = self._penetrating(marking, q)
         if deepest is not None:
@@ -200,12 +215,24 @@ class Localiser:
         one surface's line but outside the body (a corner on the top face, behind the
         hole's wall) is not a penetration."""
         geom = self.geom
-        c, s = cos(q[2]), sin(q[2])
+        x, y, al = q
+        c, s = cos(al), sin(al)
         best, best_cost, inside = None, inf, {}
+        skip, labels = self._skip, geom.labels
         for i in self._pairs:
-            if geom.labels[i] in marking:
+            if labels[i] in marking:
                 continue
-            h, a, tt = geom.evaluate(i, c, s, q[0], q[1])
+            far = skip.get(i)
+            if far is not None:
+                # a pair's distance moves by at most |dp| + |d alpha| R since it was last
+                # evaluated: while that is below its distance to the penetration zone, it
+                # cannot be in it (most pairs, most decisions: ~1 us of evaluate saved each)
+                x0, y0, a0, room, R = far
+                dp = abs(x - x0) + abs(y - y0)
+                if dp + abs(al - a0) * (R + dp) < room:
+                    continue
+            h, a, tt = geom.evaluate(i, c, s, x, y)
+            skip[i] = (x, y, al, self._room(i, h, tt), self._radius(i, x, y))
             if not (-self._depth < h < -PENETRATION and 0.0 <= tt <= 1.0):
                 continue
             w, v0, v1 = geom.pairs[i][:3]
@@ -219,6 +246,21 @@ class Localiser:
             if h * h / S < best_cost:
                 best, best_cost = (h, a), h * h / S
         return best
+
+    def _room(self, i, h, tt) -> float:
+        """mm from pair i's (along, distance) point to its penetration zone, the rectangle
+        0 <= along <= L, -depth <= h <= -PENETRATION."""
+        L = self.geom.pairs[i][-1]
+        along = tt * L
+        dx = max(0.0, -along, along - L)
+        dy = max(0.0, h + PENETRATION, -self._depth - h)
+        return sqrt(dx * dx + dy * dy)
+
+    def _radius(self, i, x, y) -> float:
+        """mm: how far pair i's point is from frame b's origin (what a turn moves it by per
+        radian): the vertex's radius, or the fixture vertex's distance from the part."""
+        w, v0, v1 = self.geom.pairs[i][:3]
+        return sqrt(v0 * v0 + v1 * v1) if w else sqrt((v0 - x) ** 2 + (v1 - y) ** 2)
 
     def _h_row(self, a, q) -> list:
         """H = a dq/de: a pair's distance per unit of calibration offset."""
@@ -275,10 +317,17 @@ class Localiser:
         if pair is not None:
             self._rejects[pair] = 0
         K = [v / S for v in PH]
+        step = [-K[k] * h for k in range(3)]
+        # the box is the task's statement that e lies within it: the step is shortened to
+        # stay inside (along itself, so the correlations it carries are kept; clipping each
+        # coordinate on its own turned the single peg's angle estimate over)
+        scale = 1.0
         for k in range(3):
-            self.e[k] -= K[k] * h
-            b = self.box[k]
-            self.e[k] = min(max(self.e[k], -b), b)
+            b, target = self.box[k], self.e[k] + step[k]
+            if abs(target) > b and step[k] != 0.0:
+                scale = min(scale, max(0.0, (copysign(b, target) - self.e[k]) / step[k]))
+        for k in range(3):
+            self.e[k] = min(max(self.e[k] + scale * step[k], -self.box[k]), self.box[k])
         if not keep_covariance:
             self.P = [[self.P[i][j] - K[i] * PH[j] for j in range(3)] for i in range(3)]
             self.events["localise_update"] += 1
