@@ -44,7 +44,7 @@ from .cli import emit_json
 from .outputs import FIGURE, check_output
 
 HELP = "simulate one insertion with the table-driven or an online controller"
-CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance")
+CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance", "spiral")
 MONITORS = ("contact", "wrench")
 EXIT_FAILED = 1       # exit status of a run whose insertion failed (0: success, 2: bad input)
 
@@ -55,8 +55,9 @@ def add_arguments(p):
                    help="table: the compiled tables; online: cvxpy + Clarabel at every "
                    "decision (the paper's way); online-exact: the exact solver at every "
                    "decision; online-daqp: the DAQP embedded QP solver at every decision; "
-                   "compliance: an accommodation law on the wrist wrench, no net "
-                   "(default: %(default)s)")
+                   "compliance: an accommodation law on the wrist wrench, no net; "
+                   "spiral: a guarded approach, a spiral search pressing on the surface and "
+                   "a compliant insertion, no net (default: %(default)s)")
     p.add_argument("--speed", required=True,
                    help="commanded speed with a unit, e.g. 37cm/s, 1.5m/s")
     p.add_argument("--angle", help="initial relative angle with a unit, e.g. 30deg "

@@ -12,8 +12,9 @@ Every recognised contact state is a measurement of e:
                 commanding toward it: the search, bounded by the box the task states.
 
 Estimator: an extended Kalman filter on e, with
-  prior      e ~ N(0, diag(box^2 / 3)) -- the uniform box's variance; the estimate is
-             clipped to the box (the task's statement that e lies within it);
+  prior      e ~ N(0, diag(box^2 / 3)) -- the uniform box's variance; a bound (below)
+             stops at the box (the task's statement that e lies within it), a contact's
+             equation at EQUALITY_ROOM times it;
   equality   per pair p in the marking (from SETTLE s after it entered it), the linearised
              measurement 0 = h_p + H_p de with
              H_p = a_p(q) dq/de (a_p of eq. 10, dq/de of the inverse map), noise
@@ -28,6 +29,8 @@ Estimator: an extended Kalman filter on e, with
              behind its surface (within the segment, and no deeper than the box allows)
              is projected back onto it with the same gain, the covariance unchanged
              (a truncation tells less than an equation);
+  slid off   a pair lost while its vertex slid toward its surface's end puts the vertex
+             at that end (a bound as above, gated): the edge came sooner than estimated;
   drift      DRIFT mm per sqrt(s) of process noise, so that old measurements fade.
 Why this estimator: it is scalar arithmetic over the pairs (a few us a decision, no numpy),
 it uses exactly the contact model the tables were compiled from, and its covariance gives
@@ -49,6 +52,7 @@ GATE = 3.0               # sigmas: a residual beyond it is a misreading
 REJECTS_TO_INFLATE = 10  # rejections in a row of one pair before the covariance is inflated
 PENETRATION = 0.05       # mm behind a surface (the estimate's) that 'apart' contradicts
 DRIFT = 0.1              # mm / sqrt(s): process noise of the offset (and mm / lever in angle)
+EQUALITY_ROOM = 2.0      # x the box: how far a contact's equation may move the estimate
 SETTLE = 0.004           # s a pair is in the marking before it is measured: longer than the
 #                         wrench monitor's period (300 Hz), so one misread sample is not one
 END_SLACK = 0.2         # mm: a kept pair's vertex this far past its surface's end is measured
@@ -108,8 +112,11 @@ class Localiser:
         self._rejects = {}              # pair -> rejections in a row
         self._skip = {}                 # pair -> (q where evaluated, room, radius)
         self._since = {}                # pair -> s when it entered the marking
+        self._prev = None               # (marking, q_bel) of the previous update
+        self._order = {}                # marking -> its pairs sorted
+        self._vertices = {}             # marking -> the vertices of its pairs
         self.events = {"localise_update": 0, "localise_reject": 0, "localise_search": 0,
-                       "localise_inflate": 0}
+                       "localise_inflate": 0, "localise_slid_off": 0}
 
     # --- the map, with the estimate ------------------------------------------------------
     def correct(self, q_bel) -> tuple:
@@ -168,7 +175,13 @@ class Localiser:
         self._t = t
         geom = self.geom
         since = self._since
-        for p in marking:
+        prev, self._prev = self._prev, (marking, q_bel)
+        if prev is not None and prev[0] - marking:
+            self._slid_off(prev[0] - marking, prev[1], q_bel)
+        order = self._order.get(marking)
+        if order is None:                # sorted: the result must not depend on set order
+            order = self._order[marking] = tuple(sorted(marking))
+        for p in order:
             i = geom.index.get(p)
             if i is None:
                 continue
@@ -219,8 +232,13 @@ class Localiser:
         c, s = cos(al), sin(al)
         best, best_cost, inside = None, inf, {}
         skip, labels = self._skip, geom.labels
+        touching = self._vertices.get(marking)
+        if touching is None:             # the vertices of the marking's pairs: their depth is
+            #                              the marking's to explain (measured after SETTLE)
+            touching = self._vertices[marking] = {
+                geom.pairs[geom.index[p]][:3] for p in marking if p in geom.index}
         for i in self._pairs:
-            if labels[i] in marking:
+            if labels[i] in marking or geom.pairs[i][:3] in touching:
                 continue
             far = skip.get(i)
             if far is not None:
@@ -282,6 +300,28 @@ class Localiser:
                 depth = max(depth, _boundary_distance(x, y, poly))
         return depth
 
+    def _slid_off(self, lost, q_bel_before, q_bel):
+        """Pairs lost while their vertex slid toward a surface's end: the likeliest cause
+        is that it passed the end (a part sliding off an edge into a hole before the
+        estimate expected the edge), so the vertex is put at that end -- as a bound (the
+        covariance unchanged), and only where the end is within GATE sigmas (a lift-off
+        far from an end changes nothing)."""
+        geom = self.geom
+        for p in sorted(lost):
+            i = geom.index.get(p)
+            if i is None:
+                continue
+            before, q = self.correct(q_bel_before), self.correct(q_bel)
+            t0 = geom.evaluate(i, cos(before[2]), sin(before[2]), before[0], before[1])[2]
+            t1 = geom.evaluate(i, cos(q[2]), sin(q[2]), q[0], q[1])[2]
+            if not (0.0 <= t1 <= 1.0) or t1 == t0:
+                continue
+            end = 1.0 if t1 > t0 else 0.0
+            L = geom.pairs[i][-1]
+            if self._measure(L * (t1 - end), self._along_gradient(i, q), q,
+                             CONTACT_SIGMA ** 2, gate=True, pair=None, keep_covariance=True):
+                self.events["localise_slid_off"] += 1
+
     def _along_gradient(self, i, q, step=1e-4) -> tuple:
         """d(L t)/dq of pair i at q (mm per mm, mm per rad): central differences, taken
         only when a vertex is past its surface's end."""
@@ -307,6 +347,8 @@ class Localiser:
         S = H[0] * PH[0] + H[1] * PH[1] + H[2] * PH[2] + r
         if gate and h * h > GATE * GATE * S:
             self.events["localise_reject"] += 1
+            if pair is None:
+                return False
             n = self._rejects[pair] = self._rejects.get(pair, 0) + 1
             if n >= REJECTS_TO_INFLATE:
                 self.events["localise_inflate"] += 1
@@ -318,16 +360,22 @@ class Localiser:
             self._rejects[pair] = 0
         K = [v / S for v in PH]
         step = [-K[k] * h for k in range(3)]
-        # the box is the task's statement that e lies within it: the step is shortened to
-        # stay inside (along itself, so the correlations it carries are kept; clipping each
-        # coordinate on its own turned the single peg's angle estimate over)
+        # a measurement moves the estimate as far as it says, up to EQUALITY_ROOM x the box
+        # (bounding it at the box itself while shrinking the covariance for the whole step
+        # lost the information: tests/test_localise.py); a bound (a search) stops at the box,
+        # the task's statement of where the fixture can be. A step is shortened along
+        # itself, so the correlations it carries are kept (clipping each coordinate on its
+        # own turned the single peg's angle estimate over)
+        room = 1.0 if keep_covariance else EQUALITY_ROOM
         scale = 1.0
         for k in range(3):
-            b, target = self.box[k], self.e[k] + step[k]
+            b = room * self.box[k]
+            target = self.e[k] + step[k]
             if abs(target) > b and step[k] != 0.0:
                 scale = min(scale, max(0.0, (copysign(b, target) - self.e[k]) / step[k]))
         for k in range(3):
-            self.e[k] = min(max(self.e[k] + scale * step[k], -self.box[k]), self.box[k])
+            b = room * self.box[k]
+            self.e[k] = min(max(self.e[k] + scale * step[k], -b), b)
         if not keep_covariance:
             self.P = [[self.P[i][j] - K[i] * PH[j] for j in range(3)] for i in range(3)]
             self.events["localise_update"] += 1

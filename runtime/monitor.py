@@ -50,7 +50,7 @@ except ImportError:  # pragma: no cover - scipy is optional
     _scipy_nnls = None
 
 
-POSE_SIGMAS = 3.0        # a localiser's spread of a pair's distance counted as plausible
+POSE_SIGMAS = 2.0        # a localiser's spread of a pair's distance counted as plausible
 
 
 class ContactMonitor:

@@ -6,7 +6,8 @@ Checked every control tick, in this order (the first that holds decides):
                   `margin` (mm; angles by margin / lever)
   success         the true marking equals the goal marking and the pose is within
                   task.goal_tolerance of task.goal_pose
-  dead_end        the true marking is one from which the goal cannot be reached in the net,
+  dead_end        (controllers that act on the net only: a peer without it may slide out)
+                  the true marking is one from which the goal cannot be reached in the net,
                   held for `dead_dwell` s (brief passes while sliding over a corner are not a
                   verdict): a state of the reachability graph with no path to the goal, or a
                   realizable state outside the net (an "isolated" multi-contact coincidence,
@@ -33,6 +34,9 @@ from compiler.task.records import marking_label
 class JudgeParams:
     margin: float = 2.0          # mm outside task.region before "left_workspace"
     dead_dwell: float = 0.02     # s in a dead-end state before the verdict
+    dead_end: bool = True        # give the verdict at all: a net's dead end ends a
+    #                              controller that acts on the net; a peer without the net
+    #                              (compliance, spiral) may slide out of it (runtime/run.py)
     jam_window: float = 0.25     # s
     jam_motion: float = 0.05     # mm (W-norm) of part motion over the window
     jam_force: float | None = None  # N; None: 0.3 * task.damage_force
@@ -91,7 +95,7 @@ class Judge:
                                f"{'xya'[i]} = {task.q_out(q)[i]:.4g} outside the compile region")
         if self.in_goal(q, marking):
             return Outcome(True, "success", t, marking, q, "goal contacts at the goal pose")
-        if marking in self.dead:
+        if p.dead_end and marking in self.dead:
             self._dead_since = t if self._dead_since is None else self._dead_since
             if t - self._dead_since >= p.dead_dwell:
                 return Outcome(False, "dead_end", t, marking, q,

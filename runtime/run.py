@@ -27,12 +27,12 @@ from .executor import Observation, Plan, TableSource, NetController
 from .faults import FaultySensor, SensorFaults
 from .latency import DecisionClock, LatencyProfile
 from .monitor import ContactMonitor, WrenchMonitor, WrenchMonitorConfig
-from .outcome import Judge
+from .outcome import Judge, JudgeParams
 from .robot import RobotConfig, Interface
 from .tableset import TableSet
 from .world import World
 
-CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance")
+CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance", "spiral")
 
 
 @dataclass(frozen=True)
@@ -178,6 +178,9 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
     if name == "compliance":
         return ComplianceController(tables, task, cfg.speed, task.wrist.stiffness,
                                     cfg.tick + lead)
+    if name == "spiral":
+        from .spiral import SpiralController
+        return SpiralController(tables, task, cfg.speed, task.wrist.stiffness, cfg.tick + lead)
     if name == "table":
         source = TableSource(tables)
     elif name.startswith("online"):
@@ -265,7 +268,8 @@ class _Loop:
     def __init__(self, setup, cfg, world, ctl, monitor, sensor, clock, t_max):
         self.setup, self.cfg, self.world, self.ctl = setup, cfg, world, ctl
         self.monitor, self.sensor, self.clock, self.t_max = monitor, sensor, clock, t_max
-        self.judge = Judge(setup.task, setup.analysis)
+        self.judge = Judge(setup.task, setup.analysis,
+                           JudgeParams(dead_end=isinstance(ctl, NetController)))
         self.interface = Interface(cfg.robot.latency)
         self.frame = CalibrationFrame(cfg.calibration_error)
         self.localiser = getattr(ctl, "localiser", None)
