@@ -76,7 +76,10 @@ def run_grid(args) -> dict:
                     cal = ["--calibration", "none", "--calibration-box", "0,0,0"]
                 else:
                     box = box_arg(m, ANGLE_DEG)
-                    cal = ["--calibration", box, "--calibration-box", box]
+                    # the start lifted by the error's half-width: an engineer stating a box
+                    # starts the approach clear of it (the dual peg starts 5.2 mm above)
+                    cal = ["--calibration", box, "--calibration-box", box,
+                           "--start-lift", f"{m:g}mm"]
                 timing = (["--latency-profile", str(profile)] if profile is not None else [])
                 report = compare(table, *loop, *cal, *timing)
                 if profile is None:            # measured once per task, replayed after
@@ -131,8 +134,21 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true",
                     help="8 trials, magnitudes 0, 2, 5 mm, the contact monitor")
+    ap.add_argument("--out", default="uncertainty",
+                    help="results' name in docs/results/ (default: %(default)s)")
+    ap.add_argument("--figure-from", metavar="A.json,B.json",
+                    help="no runs: the figure and tables of earlier results together (e.g. "
+                    "the table controller at 60 trials and the peers at 20)")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     args = ap.parse_args(argv)
+    if args.figure_from:
+        parts = [json.loads(Path(f).read_text()) for f in args.figure_from.split(",")]
+        table_rows = [r for part in parts for r in rows(part)]
+        (OUT / f"{args.out}.md").write_text(markdown(table_rows))
+        from runtime.figures import success_vs_calibration
+        success_vs_calibration(table_rows, IMG / "success_vs_calibration.png")
+        print(markdown(table_rows))
+        return 0
     split = lambda s: [v.strip() for v in s.split(",") if v.strip()]
     args.tasks, args.speeds = split(args.tasks), split(args.speeds)
     args.controllers, args.monitors = split(args.controllers), split(args.monitors)
@@ -142,11 +158,11 @@ def main(argv=None) -> int:
     result = run_grid(args)
     table_rows = rows(result)
     OUT.mkdir(parents=True, exist_ok=True)
-    suffix = "_quick" if args.quick else ""
-    (OUT / f"uncertainty{suffix}.json").write_text(json.dumps(result, indent=1))
-    (OUT / f"uncertainty{suffix}.md").write_text(markdown(table_rows))
+    name = args.out + ("_quick" if args.quick else "")
+    (OUT / f"{name}.json").write_text(json.dumps(result, indent=1))
+    (OUT / f"{name}.md").write_text(markdown(table_rows))
     from runtime.figures import success_vs_calibration
-    success_vs_calibration(table_rows, IMG / f"success_vs_calibration{suffix}.png")
+    success_vs_calibration(table_rows, IMG / f"success_vs_{name}.png")
     if args.json:
         print(json.dumps({"trials": result["trials"], "rows": table_rows}))
     else:

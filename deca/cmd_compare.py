@@ -32,6 +32,7 @@ JSON shape:
    "calibration": "box" | "DX,DY,DA" | "none" (as given),
    "calibration_draw": [dx, dy, dalpha] | null (half-widths drawn within, task units),
    "calibration_box": [dx, dy, dalpha] (half-widths the localiser assumed, task units),
+   "start_lift_mm": mm the start was moved back along the approach axis,
    "trials_detail": [{"controller", "speed", "seed", "trial", "calibration_error": [dx, dy,
                       dalpha] (task units), "calibration_estimate": [...] | null,
                       "success", "cause", "time_s", "peak_force_n"}, ...]  every trial,
@@ -49,8 +50,9 @@ from compiler.errors import DecaError
 from . import jobs
 from .cli import emit_json
 from .outputs import FIGURE, check_output
-from .cmd_run import (CONTROLLERS, MONITORS, add_loop_arguments, angle_arg, check_positive,
-                      latency_args, load, pose_arg, profiles_for, robot_args, speed_arg)
+from .cmd_run import (CONTROLLERS, MONITORS, add_loop_arguments, add_start_lift, angle_arg,
+                      check_positive, latency_args, length_arg, load, pose_arg, profiles_for,
+                      robot_args, speed_arg)
 from .progress import bar
 
 HELP = "compare the table-driven and online controllers: success rate against speed"
@@ -74,6 +76,7 @@ def add_arguments(p):
     p.add_argument("--calibration-box", metavar="DX,DY,DA",
                    help="the half-widths the net controllers' localiser assumes (default: "
                    "the task's `calibration`)")
+    add_start_lift(p)
     p.add_argument("--trials", type=int, default=10, metavar="N",
                    help="trials per controller, speed and angle (default: %(default)s)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
@@ -156,7 +159,8 @@ def run(args) -> int:
                if args.calibration_box is not None else None)
     base = RunConfig(monitor=MonitorConfig(kind=args.monitor, noise=args.noise), robot=robot,
                      latency=LatencyConfig(fixed=fixed, cpu_scale=args.cpu_scale),
-                     t_max=args.t_max, seed=args.seed, calibration_box=assumed)
+                     t_max=args.t_max, seed=args.seed, calibration_box=assumed,
+                     start_lift=length_arg(args.start_lift, task, "--start-lift"))
     # every controller's decision time measured once, on the observations of one reference
     # insertion at the middle speed and angle, then replayed by seed in its trials
     mid = dataclasses.replace(base, speed=sorted(v for _, v in speeds)[len(speeds) // 2],
@@ -218,6 +222,7 @@ def run(args) -> int:
         "calibration": args.calibration,
         "calibration_draw": None if draw is None else task.q_out(draw),
         "calibration_box": task.q_out(assumed if assumed is not None else task.calibration),
+        "start_lift_mm": base.start_lift,
         "results": results, "max_speed_90": reach90, "speed_at_90": at90,
         "trials_detail": [_trial_row(t, task, speed_text) for t in trials],
         "seconds": round(time.perf_counter() - t0, 3), "plot": args.plot,

@@ -6,6 +6,7 @@ JSON shape (times in s, forces in N, q in the task file's units):
    "calibration_error": [dx, dy, dalpha] (the run's, task units; zeros: none),
    "calibration_estimate": [dx, dy, dalpha] | null (the localiser's at the end; null: none),
    "calibration_box": [dx, dy, dalpha] (half-widths the localiser assumed),
+   "start_lift_mm": mm the start was moved back along the approach axis,
    "robot": {"servo_rate_hz", "latency_s" (interface delay), "accel_m_s2"},
    "cpu_scale": float, "latency_s": float | null (fixed compute time per decision),
    "latency_mode": "fixed" | "replayed" | "measured",
@@ -77,6 +78,7 @@ def add_arguments(p):
     p.add_argument("--calibration-box", metavar="DX,DY,DA",
                    help="the half-widths the net controllers' localiser assumes, units as "
                    "--calibration-error (default: the task's `calibration`)")
+    add_start_lift(p)
     p.add_argument("--seed", type=int, default=0,
                    help="seeds the initial error, sensor noise and sensor faults (default: "
                    "%(default)s)")
@@ -104,6 +106,14 @@ def add_arguments(p):
     p.add_argument("--plot", metavar="FILE", help="write the force profile (.png, .svg, .pdf)")
     p.add_argument("--gif", metavar="FILE", help="write an animation of the insertion (.gif)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def add_start_lift(p):
+    p.add_argument("--start-lift", metavar="L", default="0",
+                   help="move the start back along the approach axis, away from the goal, "
+                   "in the task file's length unit or with a unit (5mm): where a calibration "
+                   "error larger than the start's clearance would put it inside the fixture "
+                   "(default 0)")
 
 
 def add_loop_arguments(p):
@@ -324,6 +334,7 @@ def run(args) -> int:
                           q_noise=q_noise)
     cfg = RunConfig(controller=args.controller, speed=speed, angle=angle, offset=offset,
                     calibration_error=error, calibration_box=box, seed=args.seed,
+                    start_lift=length_arg(args.start_lift, task, "--start-lift"),
                     monitor=MonitorConfig(kind=args.monitor, noise=args.noise),
                     robot=robot, latency=LatencyConfig(fixed=fixed, cpu_scale=args.cpu_scale),
                     t_max=args.t_max, record=True, faults=faults if faults.active else None)
@@ -369,6 +380,7 @@ def run_report(result, task, tables, cfg, args, order, profiles) -> dict:
                                  else None),
         "calibration_box": task.q_out(cfg.calibration_box if cfg.calibration_box is not None
                                       else task.calibration),
+        "start_lift_mm": cfg.start_lift,
         "robot": {"servo_rate_hz": cfg.robot.servo_rate, "latency_s": cfg.robot.latency,
                   "accel_m_s2": cfg.robot.accel * 1e-3},
         "cpu_scale": cfg.latency.cpu_scale, "latency_s": cfg.latency.fixed,

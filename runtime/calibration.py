@@ -73,6 +73,12 @@ class CalibrationFrame:
         return replace(s, q=compose(e, s.q), qdot=rotate(ea, s.qdot),
                        q_robot=compose(e, s.q_robot), wrench=rotate(ea, s.wrench))
 
+    def true_pose(self, q_bel) -> tuple:
+        """Where a configuration the robot believes in really is (relative to the fixture)."""
+        if not self.active:
+            return tuple(float(v) for v in q_bel)
+        return invert(self.error, q_bel)
+
     def true_velocity(self, qdot) -> tuple:
         """A command in the believed frame, as the world executes it."""
         if not self.active:

@@ -64,6 +64,9 @@ class RunConfig:
     #                                   and the monitor see the robot's belief
     calibration_box: tuple | None = None  # half-widths (mm, mm, rad) the net controllers'
     #                                   localiser assumes; None: the task's `calibration`
+    start_lift: float = 0.0          # mm the start is moved back along the approach axis,
+    #                                   away from the goal (a calibration error larger than
+    #                                   the start's clearance would start inside the fixture)
     seed: int = 0                    # draws the initial error, noise, faults, latency replay
     tick: float = 1e-3               # s, shortest control period
     predict: bool = True             # net controllers act for q at the command's landing
@@ -154,10 +157,25 @@ def initial_pose(task, model, cfg: RunConfig) -> tuple:
     draw = q + half * (2 * rng.random(3) - 1)
     q[:2] = q[:2] + np.asarray(cfg.offset, float) if cfg.offset is not None else draw[:2]
     q[2] = cfg.angle if cfg.angle is not None else draw[2]
+    if cfg.start_lift:
+        axis, away = approach_axis(task)
+        q[axis] += away * cfg.start_lift
+    # the robot puts the part where it believes the start is: with a calibration error that
+    # is elsewhere relative to the true fixture
+    q = np.array(CalibrationFrame(cfg.calibration_error).true_pose(q))
     start = model.marking_at(task.initial_pose)
-    if start:                        # onto the initial contacts, at the drawn angle
+    if start:                        # onto the initial contacts, at the drawn angle: the
+        #                              part is set down on its surface (a guarded placement)
         q = model.project(start, q[None])[0]
     return tuple(float(v) for v in q)
+
+
+def approach_axis(task) -> tuple:
+    """(axis, away): the one of x (0), y (1) along which the goal lies farther from the
+    initial pose, and the sign that points away from the goal along it."""
+    d = np.asarray(task.goal_pose[:2], float) - np.asarray(task.initial_pose[:2], float)
+    axis = 0 if abs(d[0]) > abs(d[1]) else 1
+    return axis, (-1.0 if d[axis] >= 0 else 1.0)
 
 
 def loop_delay(cfg: RunConfig, clock: DecisionClock) -> float:
@@ -247,7 +265,10 @@ def run_insertion(table_path_or_set, cfg: RunConfig, world: World | None = None,
     model = world.model
     q0 = initial_pose(task, model, cfg)
     if float(model.separation(np.array([q0]))[0]) < -0.01:
-        raise ValueError(f"initial pose {task.q_out(q0)} overlaps the fixture")
+        why = ("" if not CalibrationFrame(cfg.calibration_error).active else
+               f" (the calibration error {task.q_out(cfg.calibration_error)} moves the start"
+               f" there: lift the start with start_lift, --start-lift)")
+        raise ValueError(f"initial pose {task.q_out(q0)} overlaps the fixture{why}")
     world.reset(q0)
     world.servo_accel = cfg.robot.accel
     lat = cfg.latency
