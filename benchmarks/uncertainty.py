@@ -71,7 +71,7 @@ def run_grid(args) -> dict:
                     "--seed", str(args.seed)]
             if monitor == "wrench":
                 loop += ["--noise", str(NOISE_N)]
-            for m in ["known", *args.magnitudes]:
+            for m in ([] if args.skip_known else ["known"]) + list(args.magnitudes):
                 if m == "known":
                     cal = ["--calibration", "none", "--calibration-box", "0,0,0"]
                 else:
@@ -134,6 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true",
                     help="8 trials, magnitudes 0, 2, 5 mm, the contact monitor")
+    ap.add_argument("--skip-known", action="store_true",
+                    help="leave out the point with the pose known exactly")
     ap.add_argument("--out", default="uncertainty",
                     help="results' name in docs/results/ (default: %(default)s)")
     ap.add_argument("--figure-from", metavar="A.json,B.json",

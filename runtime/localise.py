@@ -111,6 +111,7 @@ class Localiser:
         self._last = {}                 # pair -> q_bel where it was last measured
         self._rejects = {}              # pair -> rejections in a row
         self._skip = {}                 # pair -> (q where evaluated, room, radius)
+        self._all_clear = None          # (marking, q, least slack, radius) of the last pass
         self._since = {}                # pair -> s when it entered the marking
         self._prev = None               # (marking, q_bel) of the previous update
         self._order = {}                # marking -> its pairs sorted
@@ -237,6 +238,16 @@ class Localiser:
             #                              the marking's to explain (measured after SETTLE)
             touching = self._vertices[marking] = {
                 geom.pairs[geom.index[p]][:3] for p in marking if p in geom.index}
+        last = self._all_clear
+        if last is not None and last[0] == marking:
+            # the same bound for the whole pass: since the last pass every pair kept at
+            # least `slack` to its zone, and nothing moved that far (the free approach and a
+            # steady slide skip the loop)
+            _, xg, yg, ag, slack, R = last
+            dp = abs(x - xg) + abs(y - yg)
+            if dp + abs(al - ag) * (R + dp) < slack:
+                return None
+        slack, R_max = inf, 0.0
         for i in self._pairs:
             if labels[i] in marking or geom.pairs[i][:3] in touching:
                 continue
@@ -247,10 +258,14 @@ class Localiser:
                 # cannot be in it (most pairs, most decisions: ~1 us of evaluate saved each)
                 x0, y0, a0, room, R = far
                 dp = abs(x - x0) + abs(y - y0)
-                if dp + abs(al - a0) * (R + dp) < room:
+                moved = dp + abs(al - a0) * (R + dp)
+                if moved < room:
+                    slack, R_max = min(slack, room - moved), max(R_max, R + dp)
                     continue
             h, a, tt = geom.evaluate(i, c, s, x, y)
-            skip[i] = (x, y, al, self._room(i, h, tt), self._radius(i, x, y))
+            room, R = self._room(i, h, tt), self._radius(i, x, y)
+            skip[i] = (x, y, al, room, R)
+            slack, R_max = min(slack, room), max(R_max, R)
             if not (-self._depth < h < -PENETRATION and 0.0 <= tt <= 1.0):
                 continue
             w, v0, v1 = geom.pairs[i][:3]
@@ -263,6 +278,7 @@ class Localiser:
             S = sum(H[k] * v for k, v in enumerate(_mat_vec(self.P, H))) + CONTACT_SIGMA ** 2
             if h * h / S < best_cost:
                 best, best_cost = (h, a), h * h / S
+        self._all_clear = None if best is not None else (marking, x, y, al, slack, R_max)
         return best
 
     def _room(self, i, h, tt) -> float:
