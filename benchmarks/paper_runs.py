@@ -25,10 +25,10 @@ IMG = ROOT / "docs" / "img"
 FIG15 = ["--speed", "48cm/s", "--angle", "30deg", "--offset", "0,0", "--calibration-error",
          "14.2mm,0,0", "--monitor", "wrench"]
 ROWS = [  # (experiment, what the paper reports, deca run arguments)
-    ("30°, 37 cm/s (Fig. 11)", "succeeds on the optimal trajectory",
+    ("30°, 37 cm/s (Figs. 11, 13)", "succeeds on the optimal trajectory",
      ["--speed", "37cm/s", "--angle", "30deg"]),
     ("30°, 64 cm/s (Fig. 12)", "succeeds", ["--speed", "64cm/s", "--angle", "30deg"]),
-    ("45°, 37 cm/s (Fig. 13, 14)", "unwanted state 4, replans 4-5-3, then 6-7-3, inserts",
+    ("45°, 37 cm/s (Fig. 14)", "unwanted state 4, replans 4-5-3, then 6-7-3, inserts",
      ["--speed", "37cm/s", "--angle", "45deg"]),
     ("45°, 64 cm/s", "as above", ["--speed", "64cm/s", "--angle", "45deg"]),
     ("30°, 150 cm/s", "(beyond the paper's 75 cm/s)", ["--speed", "150cm/s", "--angle", "30deg"]),

@@ -67,7 +67,8 @@ dead ends: contact states from which no sequence of transitions reaches the goal
 RUN_TERMS = """\
 exit status: 0 the insertion succeeded, 1 it failed (the outcome says why), 2 bad input.
 outcomes: success | damage (contact force above the task's damage limit) |
-  left_workspace | dead_end (a state the goal cannot be reached from) | jam | timeout.
+  left_workspace | dead_end (a state the goal cannot be reached from; controllers on the
+  net only) | jam | timeout.
 events (how often the controller met each case; runtime/executor.py):
   seat           the goal's contacts are made but the part is not yet at the goal pose:
                  move straight into the goal pose's tolerance box
@@ -87,6 +88,12 @@ events (how often the controller met each case; runtime/executor.py):
   slowed         the command was capped below the commanded speed: a contact is near and
                  closing (the approach-speed cap)
   lost_contact   no contact after one was made: the command of the state the plan is in
+  localise_*     the calibration estimate (docs/uncertainty.md): _update a contact's
+                 equation taken, _search an expected contact not yet met moved the
+                 estimate, _slid_off a contact lost at a surface's end, _reject a reading
+                 that contradicts the estimate (a misreading), _inflate rejections in a row
+                 widened it
+  approach, spiral, insert, exhausted   the spiral peer's phases (runtime/spiral.py)
 unwanted transitions: state changes the controller did not ask for; recoveries: those
   after which a planned change followed."""
 

@@ -56,13 +56,13 @@ tolerance), v_a 85 mm/s, F 10 / 20 N, pitch 0.32 mm, v_s 60 mm/s, w_max 50 rad/s
 half-widths 2.73 / 1.65 mm, radius 3.05 mm (9.5 turns), depth 2.05 mm, arm 43 ms; single peg
 c 1 mm, shift -1 mm, v_a 168 mm/s, F 5 / 10 N, pitch 0.8 mm, v_s 119 mm/s, w_max 112 rad/s,
 tau 8.9 ms, half-widths 3.63 / 1.55 mm, radius 3.69 mm (4.6 turns), depth 2.55 mm, arm 19 ms.
-The dual peg fails by the Judge, not by physics: at the goal's orientation both legs land
-at once on the top ({3-n, 6-p, b-14, d-18} for +x errors, {2-n, 7-p, a-10, c-14} for -x) --
-and upright is the one orientation at which both legs can enter, so the search must visit
-it with x still off -- a change of four pairs the one-contact-at-a-time net cannot leave,
-which the Judge declares a dead end after 20 ms. With that verdict disabled (an experiment)
-the search inserts it at 37 cm/s for +1, +2 and -2 mm in x (2.2-2.4 s of the 2.6 s budget;
--1 mm and 5 mm time out) and runs out of the 1.4 s budget at 150 cm/s.
+On the dual peg at the goal's orientation both legs land at once on the top ({3-n, 6-p,
+b-14, d-18} for +x errors, {2-n, 7-p, a-10, c-14} for -x) -- and upright is the one
+orientation at which both legs can enter, so the search must visit it with x still off.
+That four-pair marking is a dead end of the one-contact-at-a-time net, not of the physics:
+the Judge ends only controllers on the net there (runtime/outcome.py), and this peer slides
+on: it inserts at 37 cm/s for +1, +2 and -2 mm in x in 2.2-2.4 s of the 2.6 s budget (-1 mm
+and 5 mm time out) and runs out of the 1.4 s budget at 150 cm/s.
 """
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ import pytest
 from compiler.compile import compile_task
 from compiler.model.analysis import analyse
 from compiler.plan.planner import plan as make_plan
-from compiler.tables.grid import (CONTACT, END_MARGIN, JUMP_DEG, LINE, POINT, Manifold,
+from compiler.tables.grid import (CONTACT, JUMP_DEG, LINE, POINT, Manifold,
                                   manifold_of, smooth_cells)
 from compiler.task.load import load_task
 
