@@ -30,6 +30,9 @@ measured in the same run (ratio = clarabel time / backend time):
   * geometry: the geometry of one decision alone -- kept-contact rows (keep_rows), the
     projection onto the state's manifold, the approach-speed cap of a command -- vectorised
     (numpy, N = 1) and scalar (scalar.py), with the ratio vectorised / scalar.
+
+The instances are built in synthesis_cases.py and the online section measured in
+synthesis_online.py, modules next to this script (imported from the script's directory).
 """
 from __future__ import annotations
 
@@ -49,37 +52,15 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]      # for tasks/dual_peg.yaml only
 
 from compiler.model.analysis import analyse  # noqa: E402
-from compiler.synthesis.controls import discrete_control, row_vectors  # noqa: E402
+from compiler.synthesis.controls import discrete_control  # noqa: E402
 from compiler.synthesis.maxmin import maxmin_exact  # noqa: E402
-from compiler.synthesis import pipeline as PL  # noqa: E402
-from compiler.synthesis import scalar as SC  # noqa: E402
-from compiler.synthesis.approach import speed_cap  # noqa: E402
-from compiler.synthesis.fast import maxmin_one  # noqa: E402
-from compiler.synthesis.keep import keep_rows  # noqa: E402
 from compiler.synthesis.pipeline import synthesize, synthesize_batch, synthesize_from_rows  # noqa: E402
-from compiler.synthesis.posture import posture_problem, posture_target  # noqa: E402
-from compiler.synthesis.qp import maxmin_daqp  # noqa: E402
 from compiler.synthesis.reference import ClarabelMaxMin  # noqa: E402
 from compiler.task.load import load_task  # noqa: E402
 
-TOL = 1e-9
-
-
-def instances(an, task, rng, per_state=64):
-    """{m: (G (N, m, 3), controls per instance index)} over the dual-peg net."""
-    out = {}
-    for marking in an.net.markings:
-        S = an.space.samples.get(marking)
-        if S is None or not len(S):
-            continue
-        for tr in an.net.place_enabled(marking):
-            c = discrete_control(an.net, marking, tr)
-            base = S[rng.integers(0, len(S), per_state)]
-            jitter = rng.uniform(-1, 1, base.shape) * [2.0, 2.0, np.radians(2.0)]
-            Q = np.concatenate([S, base + jitter])
-            _, G = row_vectors(an.model, c, Q, task.lever)
-            out.setdefault(len(c.rows), []).append((c, G))
-    return out
+# siblings in benchmarks/ (the script's directory is on sys.path when run as a script)
+from synthesis_cases import TOL, control_jobs, instances  # noqa: E402
+from synthesis_online import online  # noqa: E402
 
 
 def _median_rate(fn, n, repeats):
@@ -227,187 +208,14 @@ def main(argv=None):
     return 0
 
 
-def _jobs(an):
-    return [(discrete_control(an.net, mk, tr), an.space.samples[mk]) for mk in an.net.markings
-            if len(an.space.samples.get(mk, ())) for tr in an.net.place_enabled(mk)]
-
-
 def table_path(an, task, args):
     """synthesize_batch over every (marking, transition) at its state samples."""
     rec = frozenset(an.graph.nodes)
-    jobs = _jobs(an)
+    jobs = control_jobs(an)
     n = sum(len(Q) for _, Q in jobs)
     rate, sec = _median_rate(lambda: [synthesize_batch(an.model, c, Q, task.lever, recoverable=rec)
                                       for c, Q in jobs], n, args.repeats)
     return {"configurations": n, "per_s": rate, "seconds": sec}
-
-
-def _stats(times):
-    a = np.asarray(times) * 1e6
-    return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99))}
-
-
-class _ClarabelQP:
-    """min |v|^2/2 s.t. G v >= 1 through Clarabel's Python API (no cvxpy), one per m."""
-
-    def __init__(self, m):
-        import clarabel
-        from scipy import sparse
-        self._c, self._sp = clarabel, sparse
-        self.P = sparse.identity(3, format="csc")
-        self.q = np.zeros(3)
-        self.b = -np.ones(m)
-        self.cones = [clarabel.NonnegativeConeT(m)]
-        self.settings = clarabel.DefaultSettings()
-        self.settings.verbose = False
-
-    def solve(self, G):
-        A = self._sp.csc_matrix(-G)
-        s = self._c.DefaultSolver(self.P, self.q, A, self.b, self.cones, self.settings)
-        sol = s.solve()
-        v = np.asarray(sol.x)
-        n = np.linalg.norm(v)
-        return (1.0 / n, v / n) if str(sol.status) == "Solved" and n > 0 else (0.0, np.zeros(3))
-
-
-class _OsqpQP:
-    """The same QP through OSQP, set up once per m, A's values updated per solve."""
-
-    def __init__(self, m):
-        import osqp
-        from scipy import sparse
-        self._sp = sparse
-        self.solver = osqp.OSQP()
-        A = sparse.csc_matrix(np.ones((m, 3)))
-        self.solver.setup(sparse.identity(3, format="csc"), np.zeros(3), A, np.ones(m),
-                          np.full(m, np.inf), verbose=False, eps_abs=1e-9, eps_rel=1e-9,
-                          polishing=True)
-
-    def solve(self, G):
-        self.solver.update(Ax=np.asarray(G, float).T.ravel())   # CSC of a dense (m, 3)
-        r = self.solver.solve()
-        v = np.asarray(r.x)
-        n = np.linalg.norm(v) if v is not None and np.all(np.isfinite(v)) else 0.0
-        return (1.0 / n, v / n) if n > 0 else (0.0, np.zeros(3))
-
-
-def online(an, task, rng, args):
-    """Per-decision costs of the online backends (see the module docstring)."""
-    rec = frozenset(an.graph.nodes)
-    cases = []
-    for c, Q in _jobs(an):
-        for q in Q[rng.integers(0, len(Q), args.online_per_control)]:
-            q = q + rng.uniform(-1, 1, 3) * [2.0, 2.0, np.radians(2.0)]
-            kc, _, G, inward, P, _ = keep_rows(an.model, c, q[None], task.lever, "segment")
-            cases.append((c, q, kc, G, P))
-    out = {"decisions": len(cases),
-           "rows": {int(m): int(n) for m, n in zip(*np.unique(
-               [len(k.rows) for _, _, k, _, _ in cases], return_counts=True))}}
-    # per max-min solve, on the feasible instances (what a re-solve costs)
-    inst = []
-    for _, _, kc, G, _ in cases:
-        valid = np.linalg.norm(G[0], axis=1) > 1e-12
-        g = G[0][valid]
-        if len(g) and maxmin_exact(g[None])[0][0] > 1e-9:
-            inst.append(g)
-    solvers = {"exact_scalar": lambda g: maxmin_one([tuple(r) for r in g.tolist()]),
-               "daqp": maxmin_daqp}
-    pools = {"clarabel_api": {}, "osqp": {}, "cvxpy_clarabel": {}}
-    solvers["clarabel_api"] = lambda g: pools["clarabel_api"].setdefault(
-        len(g), _ClarabelQP(len(g))).solve(g)
-    solvers["osqp"] = lambda g: pools["osqp"].setdefault(len(g), _OsqpQP(len(g))).solve(g)
-    solvers["cvxpy_clarabel"] = lambda g: pools["cvxpy_clarabel"].setdefault(
-        len(g), ClarabelMaxMin(len(g))).solve(g)[:2]
-    per = {}
-    worst = {}
-    for name, fn in solvers.items():
-        for g in inst[:50]:
-            fn(g)                                               # set-up / canonicalise
-        times, err = [], 0.0
-        for _ in range(max(1, args.repeats // 2)):
-            for g in inst:
-                t0 = time.perf_counter()
-                t, u = fn(g)
-                times.append(time.perf_counter() - t0)
-                err = max(err, abs(t - maxmin_exact(g[None])[0][0]))
-        per[name] = _stats(times)
-        worst[name] = err
-    ref = per["cvxpy_clarabel"]["median_us"]
-    for name in per:
-        per[name]["ratio_vs_cvxpy_clarabel"] = ref / per[name]["median_us"]
-        per[name]["max_abs_dt"] = worst[name]
-    out["per_solve"] = per
-    out["per_solve_instances"] = len(inst)
-    # the solver part of a decision: max-min + relaxation + posture, on precomputed rows
-    from compiler.synthesis.reference import warm_up_clarabel
-    warm_up_clarabel(max(len(k.rows) for _, _, k, _, _ in cases))
-    backends = {"exact_batch_of_1": PL.ExactBatch, "exact": PL.backend("exact"),
-                "daqp": PL.backend("daqp"), "clarabel": PL.backend("clarabel")}
-    steps = {}
-    for name, bk in backends.items():
-        times = []
-        for c, q, kc, G, P in cases:
-            t0 = time.perf_counter()
-            t, u, dropped = PL.solve_relaxed(bk, kc, G, rec, TOL)
-            cc = posture_target(u, q[None], task.goal_pose[2], P)
-            valid, d = posture_problem(G, dropped, t)
-            bk.posture(cc, G, valid, d)
-            times.append(time.perf_counter() - t0)
-        steps[name] = _stats(times)
-    ref = steps["clarabel"]["median_us"]
-    for name in steps:
-        steps[name]["ratio_vs_cvxpy_clarabel"] = ref / steps[name]["median_us"]
-    out["solver_steps"] = steps
-    # a whole synthesize call per solver
-    full = {}
-    for solver in ("exact", "daqp", "clarabel"):
-        times = []
-        for c, q, _, _, _ in cases:
-            t0 = time.perf_counter()
-            synthesize(an.model, c, q, task.lever, solver=solver, recoverable=rec)
-            times.append(time.perf_counter() - t0)
-        full[solver] = _stats(times)
-    times = []
-    for c, q, _, _, _ in cases:
-        t0 = time.perf_counter()
-        PL._result(PL.run(an.model, c, q[None], task.lever, PL.backend("exact"), rec), 0,
-                   task.lever, "exact")
-        times.append(time.perf_counter() - t0)
-    full["exact_vectorised_geometry"] = _stats(times)
-    ref = full["clarabel"]["median_us"]
-    for name in full:
-        full[name]["ratio_vs_cvxpy_clarabel"] = ref / full[name]["median_us"]
-    out["synthesize"] = full
-    # the geometry of one decision alone, vectorised (N = 1) and scalar
-    pairs = sorted(set().union(*an.space.markings))
-    qd = np.array([0.6, -0.8, 0.0])
-    geom = SC.geometry(an.model)
-
-    def vectorised(c, q):
-        keep_rows(an.model, c, q[None], task.lever, "segment")
-        if c.marking:
-            an.model.project(c.marking, q[None])
-        speed_cap(an.model, c.marking, q[None], qd[None], task.touch_speed,
-                  task.brake_time, pairs)
-
-    def scalar(c, q):
-        SC.keep_rows_one(geom, geom.plan(c, rec)[0], tuple(q.tolist()), task.lever)
-        if c.marking:
-            SC.project(an.model, c.marking, q)
-        SC.speed_cap(an.model, c.marking, q[None], qd[None], task.touch_speed,
-                     task.brake_time, pairs)
-
-    geo = {}
-    for name, fn in (("vectorised", vectorised), ("scalar", scalar)):
-        times = []
-        for c, q, _, _, _ in cases:
-            t0 = time.perf_counter()
-            fn(c, q)
-            times.append(time.perf_counter() - t0)
-        geo[name] = _stats(times)
-    geo["ratio_vectorised_vs_scalar"] = geo["vectorised"]["median_us"] / geo["scalar"]["median_us"]
-    out["geometry"] = geo
-    return out
 
 
 def _print(r):

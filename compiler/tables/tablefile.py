@@ -4,7 +4,7 @@ Layout (format version 5):
   bytes 0-511      HDF5 user block: the seal, "deca-table-seal <sha256 of bytes 512..end>\n";
                    checked BEFORE the HDF5 library parses anything, because libhdf5 can
                    crash the process (a segfault, not an exception) on some corrupt
-                   attribute messages -- seen with flipped bytes in tests/test_fuzz_task.py
+                   attribute messages -- seen with flipped bytes in tests/test_fuzz_table.py
   /                attrs: format="deca-table", format_version, deca_version, task_name,
                    task_sha256, created, lever_mm, units, solver, stats, content_sha256,
                    attrs_sha256
