@@ -23,8 +23,9 @@ def single(compiled_table):
 
 
 def _cfg(**kw):
+    # the pose known (no localiser): the in-flight rule alone
     return RunConfig(controller="online-exact", speed=1500.0, seed=0, record=False,
-                     latency=LatencyConfig(fixed=3e-6), **kw)
+                     latency=LatencyConfig(fixed=3e-6), calibration_box=(0.0, 0.0, 0.0), **kw)
 
 
 def test_the_window_is_the_interface_delay_plus_the_ramp():

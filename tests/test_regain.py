@@ -21,8 +21,10 @@ def _run(single, seed, regain=True):
     ts, setup = single
     # a fixed decision time: the measured one (the default) follows the machine's load, and
     # on a loaded machine seed 1 took another path, with no regain
+    # and the pose known (no localiser): the regain rule alone (with the task's calibration
+    # box, seed 0 presses to 50.4 N at the hole's mouth: docs/uncertainty.md)
     cfg = RunConfig(speed=100.0, seed=seed, monitor=MonitorConfig(kind="wrench"), record=False,
-                    latency=LatencyConfig(fixed=3e-6))
+                    latency=LatencyConfig(fixed=3e-6), calibration_box=(0.0, 0.0, 0.0))
     ctl = build_controller("table", setup, cfg, 0.0025)
     if not regain:
         ctl._model = None                      # the rule without the contact model
