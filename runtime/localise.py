@@ -100,7 +100,9 @@ class Localiser:
         self.lever = float(lever)
         self._pairs = [geom.index[p] for p in pairs if p in geom.index]
         self._depth = sqrt(self.box[0] ** 2 + self.box[1] ** 2) + 1.0   # mm
-        self._drift = (DRIFT ** 2, DRIFT ** 2, (DRIFT / self.lever) ** 2)
+        # no drift where the box is zero: that coordinate is known (a rotation-only box)
+        self._drift = tuple(0.0 if b == 0.0 else d for b, d in
+                            zip(self.box, (DRIFT ** 2, DRIFT ** 2, (DRIFT / self.lever) ** 2)))
         self.reset()
 
     def reset(self):
@@ -387,7 +389,7 @@ class Localiser:
         for k in range(3):
             b = room * self.box[k]
             target = self.e[k] + step[k]
-            if abs(target) > b and step[k] != 0.0:
+            if abs(target) > b and step[k] != 0.0 and b > 0.0:   # a zero box is clamped
                 scale = min(scale, max(0.0, (copysign(b, target) - self.e[k]) / step[k]))
         for k in range(3):
             b = room * self.box[k]
