@@ -344,7 +344,8 @@ def success_vs_calibration(rows, path) -> None:
                               fontsize=7)
     axes[0][-1].legend(fontsize=6, loc="lower left")
     n = sorted({r["trials"] for r in rows})
-    fig.suptitle(f"success against calibration error ({n[0] if len(n) == 1 else n} trials "
-                 "per point, paired draws)", fontsize=9)
+    counts = str(n[0]) if len(n) == 1 else f"{n[0]}–{n[-1]}"
+    fig.suptitle(f"success against calibration error ({counts} trials per point, paired "
+                 "draws; bars: Wilson 95 %)", fontsize=9)
     fig.tight_layout()
     _save(fig, path, plt)
