@@ -28,9 +28,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 from pathlib import Path
+
+from deca_cli import compare
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results"
@@ -44,15 +45,6 @@ DELAYS_MS = (4, 8, 12, 20)        # robot interface delays for the tolerance lad
 TOLERANCE_SPEEDS = "37cm/s,150cm/s"
 PAPER_MAX_CM_S = 75.0
 SLOW_SCALE = 8.0
-
-
-def compare(table, *extra) -> dict:
-    cmd = [sys.executable, "-m", "deca", "compare", str(table), "--json", "--fresh", *extra]
-    print("$", " ".join(cmd[2:]), file=sys.stderr, flush=True)
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    if done.returncode != 0:
-        raise SystemExit(f"deca compare failed ({done.returncode}): {done.stderr.strip()}")
-    return json.loads(done.stdout)
 
 
 def max90_cm_s(report, controller):

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
 from pathlib import Path
+
+from deca_cli import run as deca_run
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results"
@@ -40,15 +40,6 @@ ROWS = [  # (experiment, what the paper reports, deca run arguments)
 ]
 
 
-def run(table, args) -> dict:
-    cmd = [sys.executable, "-m", "deca", "run", str(table), "--seed", "0", "--json", *args]
-    print("$", " ".join(cmd[2:]), file=sys.stderr, flush=True)
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    if done.returncode not in (0, 1):
-        raise SystemExit(f"deca run failed ({done.returncode}): {done.stderr.strip()}")
-    return json.loads(done.stdout)
-
-
 def trace_text(r) -> str:
     names = {tuple(m): k for k, m in enumerate(r["trajectory"])}
     states = [names.get(tuple(e["marking"])) for e in r["trace"]]
@@ -64,7 +55,7 @@ def main(argv=None) -> int:
                       "peak force | unwanted / recovered | decision median (p99) |",
                       "|---|---|---|---|---|---|---|---|"]
     for name, paper, extra in ROWS:
-        r = run(args.table, extra)
+        r = deca_run(args.table, "--seed", "0", *extra)
         out.append({"experiment": name, "paper": paper, "args": extra, "report": r})
         here = "succeeds" if r["success"] else f"fails ({r['cause']}: {r['detail']})"
         lat = r["latency_us"]

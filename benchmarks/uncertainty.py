@@ -27,20 +27,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+from deca_cli import compare
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results"
 IMG = ROOT / "docs" / "img"
 NOISE_N = 0.5                 # wrench sensor noise (N std) with the wrench monitor
 ANGLE_DEG = 1.0               # the rotation error's half-width beside every magnitude
-
-
-def compare(table, *extra) -> dict:
-    cmd = [sys.executable, "-m", "deca", "compare", str(table), "--json", "--fresh", *extra]
-    print("$", " ".join(cmd[2:]), file=sys.stderr, flush=True)
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    if done.returncode != 0:
-        raise SystemExit(f"deca compare failed ({done.returncode}): {done.stderr.strip()}")
-    return json.loads(done.stdout)
 
 
 def ensure_table(task: str) -> Path:
