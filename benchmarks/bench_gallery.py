@@ -28,11 +28,10 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from runtime.run import LatencyConfig, RunConfig
+from runtime.sweep import SweepGrid, summarise, sweep
 
-from runtime.run import LatencyConfig, RunConfig           # noqa: E402
-from runtime.sweep import SweepGrid, summarise, sweep      # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 OUT = ROOT / "docs" / "results"
 SPEEDS = "10cm/s,37cm/s,150cm/s"

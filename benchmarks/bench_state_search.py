@@ -18,18 +18,16 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from compiler.model.contact import ContactModel
+from compiler.model.states import enumerate_states
+from compiler.task.load import load_task, parse_task
 
-from compiler.model.contact import ContactModel  # noqa: E402
-from compiler.model.states import enumerate_states  # noqa: E402
-from compiler.task.load import load_task, parse_task  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 BUNDLED = ("single_peg", "dual_peg", "tight_peg", "corner_block")
 

@@ -58,7 +58,7 @@ from compiler.synthesis.pipeline import synthesize, synthesize_batch, synthesize
 from compiler.synthesis.reference import ClarabelMaxMin  # noqa: E402
 from compiler.task.load import load_task  # noqa: E402
 
-# siblings in benchmarks/ (the script's directory is on sys.path when run as a script)
+# siblings in benchmarks/ (a script's own folder is importable when it runs as a script)
 from synthesis_cases import TOL, control_jobs, instances  # noqa: E402
 from synthesis_online import online  # noqa: E402
 
