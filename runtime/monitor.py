@@ -51,6 +51,11 @@ except ImportError:  # pragma: no cover - scipy is optional
 
 
 POSE_SIGMAS = 2.0        # a localiser's spread of a pair's distance counted as plausible
+UNEXPLAINED = 4.0        # x quiet: a contact wrench (N, moment / lever) this strong that
+#                          no plausible state explains is still a contact (see recognise)
+RELAX = 5.0              # the geometric tests' widening when that happens
+RELAX_CONE = 0.25        # and the cone margin allowed (a corner on a corner fails both
+#                          pairs' cone tests by a little)
 
 
 class ContactMonitor:
@@ -230,17 +235,33 @@ class WrenchMonitor:
         gen = self._generators(q, a)
         c = (-np.asarray(w, float) if contact is None else np.asarray(contact, float)) \
             / np.array([1.0, 1.0, self.lever])
-        if self.marking and self.marking <= plausible and \
-                float(np.linalg.norm(c * np.array([1.0, 1.0, self.lever]))) <= self.quiet:
+        force = float(np.linalg.norm(c * np.array([1.0, 1.0, self.lever])))
+        if self.marking and self.marking <= plausible and force <= self.quiet:
             # no force to explain: a resting contact (a part put down in contact, a light
             # touch) and free space look the same, so the state stays as long as the pose
             # still puts its pairs in contact
             self.last_scores = {self.marking: 0.0}
             return self.marking
+        best = self._best(plausible, gen, c, with_empty=True)
+        if not best and float(np.linalg.norm(c)) > UNEXPLAINED * self.quiet:
+            # a contact force no plausible state explains: the pose is off by more than
+            # its spread says (a corner met on a corner, an estimate too sure of itself).
+            # Free space cannot push; ask again with the geometric tests RELAX x looser
+            loose = ((np.abs(h) <= RELAX * tol) & (t >= -RELAX * tt) & (t <= 1 + RELAX * tt)
+                     & (cone >= -RELAX_CONE))
+            relaxed = self._best({model.labels[i] for i in np.flatnonzero(loose)}, gen, c,
+                                 with_empty=False)
+            best = relaxed if relaxed is not None else best
+        return self.marking if best is None else best
+
+    def _best(self, plausible, gen, c, with_empty: bool):
+        """The lowest-scoring candidate marking made only of `plausible` pairs (None: no
+        candidate), its scores kept in last_scores."""
+        model = self.model
         succ = {self.marking} | {tr.target for tr in self.net.place_enabled(self.marking)}
         scores = {}
-        for m in set(self._markings) | succ | {frozenset()}:
-            if not m <= plausible:
+        for m in set(self._markings) | succ | ({frozenset()} if with_empty else set()):
+            if not m <= plausible or not (m or with_empty):
                 continue
             if m:
                 idx = [model.index[p] for p in m]
@@ -252,7 +273,7 @@ class WrenchMonitor:
             scores[m] = s
         self.last_scores = scores
         if not scores:
-            return self.marking
+            return None
         return min(scores, key=lambda m: (scores[m], len(m), sorted(m)))
 
     def _generators(self, q, a):

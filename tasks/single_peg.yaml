@@ -75,7 +75,10 @@ goal:                           # end of the paper's example: flush against the 
 
 compile:
   region: {x: [-1.5, 4.5], y: [1.0, 6.5], alpha: [-20.0, 30.0]}
-  grid: [24, 24, 24]
+  grid: [32, 32, 32]            # 1.9 mm, 1.7 mm, 1.6 deg: at 24^3 (2.6 mm, 2.3 mm, 2.2 deg)
+  #                               the states met at the hole's mouth ({b-6}, {1-f}, {1-e})
+  #                               fell back to the nearest node's command and the wrench-
+  #                               monitored runs at 150 cm/s bounced there (53/60, 60/60 at 32^3)
 
 net:
   mode: check                   # list the paper's places (2) to check them, not to restrict

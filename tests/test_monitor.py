@@ -158,3 +158,23 @@ def test_isolated_states_are_candidates_when_given(an):
     got = m.update(s)
     assert got and got <= want
     assert all(s.contact_forces.get(p, 0.0) > 0.05 for p in got)
+
+
+def test_a_strong_unexplained_wrench_is_a_contact_not_free_space(an):
+    """A pose estimate 0.6 mm off and sure of itself (spread 0.01 mm) puts b-5 out of
+    reach of the plausibility test: the pressed peg's ~20 N would read as free space, and
+    a guarded move would go on pressing. Free space cannot push: the monitor asks again
+    with its geometric tests widened (runtime.monitor.RELAX) and finds the contact. The
+    same pose with no force stays free space."""
+    task = an.task
+    world, s = _pressed(task, task.initial_pose, (20.0, 22.0, task.initial_pose[2]))
+    assert world.truth() == frozenset({"b-5"})
+    wrong = np.array(s.q) + np.array([0.0, -0.6, 0.0])         # 0.6 mm above the surface
+    sure = np.diag([1e-4, 1e-4, 1e-8])
+    m = _monitor(an)
+    m.pose_cov = sure
+    assert np.linalg.norm(s.wrench[:2]) > 4 * m.quiet          # a real push
+    assert m.recognise(np.array(s.wrench), wrong) == frozenset({"b-5"})
+    m.reset()
+    m.pose_cov = sure
+    assert m.recognise(np.zeros(3), wrong) == frozenset()
