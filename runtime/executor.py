@@ -23,6 +23,16 @@ delay it inserted in 5 of 18 trials along the sensed part velocity and 13 of 18 
 command (against 17 of 18 without prediction and 18 of 18 with the cap-only rule): the
 prediction crosses state boundaries the q-indexed tables resolve better at q itself.
 
+Uncertainty. With a localiser (runtime/localise.py) the rule runs in the fixture's frame
+as estimated, and every approach-speed cap is lowered for contacts nearer than the
+estimate says by its spread along the move (_spread_cap).
+
+Preload. A velocity command into a contact winds the compliant wrist up by its stiffness
+per mm of travel; over a long slide (the edge that the calibration error moved further
+away) the stored force, released when a contact is lost, lands the part on the next one
+above the damage limit. In contact, once the wrist wrench passes PRELOAD x the damage
+force, the command loses its component along the wrench (_wind_up).
+
 Defined behaviour off the map, each counted in `events`:
   seat            the goal's contacts are made (extra wall contacts allowed) but the part is
                   not yet at the goal pose (the single peg goes flush against the wall
@@ -80,6 +90,9 @@ __all__ = ["Command", "Decision", "Observation", "Plan", "SEAT_FLOOR", "SEAT_TIM
 
 REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
 REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)
+PRELOAD = 0.25       # x damage force: the wrist force beyond which a command in contact
+#                      no longer winds the wrist up (_wind_up; the dual peg at +-5 mm,
+#                      150 cm/s: 48/60 without, 58/60 with, no damage)
 REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 cm/s the floor
 #                      alone let the part follow a table 30 mm off its manifold)
 
@@ -115,6 +128,8 @@ class NetController(_Stopping):
         # policy marking -> (S & T, S | T) when its planned transition is a multi-pair event
         # S -> T (the markings in between are that event under way), else None
         self._multi = {m: _between(m, plan.targets.get(t)) for m, t in plan.policy.items()}
+        self._preload = (PRELOAD * model.task.damage_force if model is not None and PRELOAD
+                         else None)       # N: the wrist force the commands stop winding up
         self.localiser = localiser        # runtime/localise.py: the calibration estimate
         #                                   (None: the believed frame is taken as true)
         self.reset()
@@ -214,13 +229,6 @@ class NetController(_Stopping):
             # cap there with the command: vpred)
             lx, ly, la = self._last
             px, py, pa = x + lx * lead, y + ly * lead, a + la * lead
-            loc = self.localiser
-            if loc is not None and (lx or ly or la):
-                # the contact ahead may be nearer than the estimate says: the cap for a
-                # configuration the estimate's spread further along the motion
-                n = sqrt(lx * lx + ly * ly + (la * self.lever) ** 2)
-                m = loc.margin((x, y, a), (lx, ly, la)) / n
-                px, py, pa = px + lx * m, py + ly * m, pa + la * m
             cmd = field.command_at(x, y, a, px, py, pa)
         else:
             cmd = field.command_at(x, y, a)
@@ -229,6 +237,8 @@ class NetController(_Stopping):
         ux, uy, ua, vmax, cmode, clamped, vpred = cmd
         if vpred < vmax:
             vmax = vpred
+        if self.localiser is not None:
+            vmax = self._spread_cap(vmax, (x, y, a), (ux, uy, ua / self.lever))
         events = self.events
         if clamped:
             if not marking and self._touched:
@@ -248,6 +258,8 @@ class NetController(_Stopping):
         if mode != "regain":                     # _put's bookkeeping, inline
             self._lost_since = None
         self._backing = False
+        if marking and self._preload is not None:
+            ux, uy, ua = self._wind_up(ux, uy, ua, obs.wrench)
         qdot = (ux * speed, uy * speed, ua / self.lever * speed)
         self._last = qdot
         d = _new(Decision)                       # _decision(qdot, tname, mode), inline
@@ -345,16 +357,50 @@ class NetController(_Stopping):
         px, py, pa = x + lx * lead, y + ly * lead, a + la * lead
         tab = self._regain_cap(marking) if self._regain_cap is not None else None
         if tab is not None and tab.covers(x, y, a) and tab.covers(px, py, pa):
-            speed = min(self.speed, tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
+            cap = min(tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
         else:
             from compiler.synthesis.scalar import cap_one              # numpy-free, no cvxpy
             task, unit = self._model.task, (ux, uy, ua / lever)
-            speed = min(self.speed,
-                        cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
-                                task.brake_time, self._cap_pairs, ceiling=self.speed),
-                        cap_one(geom, _NOTHING, (px, py, pa), unit, task.touch_speed,
-                                task.brake_time, self._cap_pairs, ceiling=self.speed))
+            cap = min(cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
+                              task.brake_time, self._cap_pairs, ceiling=self.speed),
+                      cap_one(geom, _NOTHING, (px, py, pa), unit, task.touch_speed,
+                              task.brake_time, self._cap_pairs, ceiling=self.speed))
+        if self.localiser is not None:
+            cap = self._spread_cap(cap, (x, y, a), (ux, uy, ua / lever))
+        speed = min(self.speed, cap)
         return self._put((ux * speed, uy * speed, ua / lever * speed), None, "regain_move")
+
+    def _wind_up(self, ux, uy, ua, wrench):
+        """u without its component along the wrist wrench (u-space: N, N, N mm / l) once
+        that exceeds the preload: a velocity command into a contact winds the compliant
+        wrist up by its stiffness per mm, and a long slide stores a force that a lost
+        contact releases into the next one."""
+        wx, wy, wa = wrench[0], wrench[1], wrench[2] / self.lever
+        f = sqrt(wx * wx + wy * wy + wa * wa)
+        if f <= self._preload:
+            return ux, uy, ua
+        wx, wy, wa = wx / f, wy / f, wa / f
+        d = ux * wx + uy * wy + ua * wa
+        if d <= 0.0:
+            return ux, uy, ua
+        return ux - d * wx, uy - d * wy, ua - d * wa
+
+    def _spread_cap(self, cap, q, direction) -> float:
+        """mm/s: the approach-speed cap `cap` for contacts that may be nearer than the
+        estimate says, by its spread m along the move (Localiser.margin, mm in u-space).
+        The cap's bound V r <= touch_speed + d / brake_time (compiler/synthesis/approach.py)
+        with every distance d shortened by m r is the cap less m / brake_time; never below
+        the touch speed (the bound at d = 0). Looking the cap up m further along instead
+        jumps past a contact nearer than m and reads no cap there."""
+        if self._model is None:
+            return cap
+        m = self.localiser.margin(q, direction)
+        if m <= 0.0:
+            return cap
+        task = self._model.task
+        shifted = cap - m / task.brake_time
+        floor = task.touch_speed if task.touch_speed < cap else cap
+        return shifted if shifted > floor else floor
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")

@@ -44,3 +44,24 @@ def test_without_it_the_peg_leaves_the_region(single):
     r, ctl = _run(single, 1, regain=False)
     assert not r.success and r.cause == "left_workspace"
     assert "regain_move" not in ctl.events
+
+
+def test_the_regain_move_slows_for_the_estimates_spread(single):
+    """With a localiser, the regain move's approach-speed cap is looked up its spread
+    further along the move (Localiser.margin), as the planned commands' cap is: a wide
+    calibration box never regains faster than a narrow one, and 3 mm above the surface it
+    regains slower."""
+    from math import radians
+    ts, setup = single
+    q = (20.0, 17.0, radians(10.0))                 # the start, lifted 3 mm off b-5
+    speeds = {}
+    for box in ((0.1, 0.1, radians(0.01)), (5.0, 5.0, radians(1.0))):
+        cfg = RunConfig(speed=1500.0, record=False, latency=LatencyConfig(fixed=3e-6),
+                        calibration_box=box)
+        ctl = build_controller("table", setup, cfg, 0.0035)
+        assert ctl.localiser is not None
+        ctl._last = (0.0, 300.0, 0.0)              # moving down toward the surface
+        d = ctl._regain_toward(frozenset({"b-5"}), q)
+        speeds[box[0]] = (d.qdot[0] ** 2 + d.qdot[1] ** 2
+                          + (d.qdot[2] * ctl.lever) ** 2) ** 0.5
+    assert speeds[5.0] < speeds[0.1] - 1.0, speeds
