@@ -30,8 +30,8 @@ estimate says by its spread along the move (_spread_cap).
 Preload. A velocity command into a contact winds the compliant wrist up by its stiffness
 per mm of travel; over a long slide (the edge that the calibration error moved further
 away) the stored force, released when a contact is lost, lands the part on the next one
-above the damage limit. In contact, once the wrist wrench passes PRELOAD x the damage
-force, the command loses its component along the wrench (_wind_up).
+above the damage limit. In contact, a command loses its component into each contact whose
+normal carries more than PRELOAD x the damage force of the wrist wrench (_wind_up).
 
 Defined behaviour off the map, each counted in `events`:
   seat            the goal's contacts are made (extra wall contacts allowed) but the part is
@@ -90,9 +90,9 @@ __all__ = ["Command", "Decision", "Observation", "Plan", "SEAT_FLOOR", "SEAT_TIM
 
 REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
 REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)
-PRELOAD = 0.25       # x damage force: the wrist force beyond which a command in contact
-#                      no longer winds the wrist up (_wind_up; the dual peg at +-5 mm,
-#                      150 cm/s: 48/60 without, 58/60 with, no damage)
+PRELOAD = 0.15       # x damage force: the wrist force along a contact's normal beyond
+#                      which a command stops pressing into it (_wind_up; the dual peg at
+#                      +-5 mm, 150 cm/s: 48/60 without, 56/60 at 0.25, 58/60 at 0.15)
 REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 cm/s the floor
 #                      alone let the part follow a table 30 mm off its manifold)
 
@@ -259,7 +259,7 @@ class NetController(_Stopping):
             self._lost_since = None
         self._backing = False
         if marking and self._preload is not None:
-            ux, uy, ua = self._wind_up(ux, uy, ua, obs.wrench)
+            ux, uy, ua = self._wind_up(marking, q, ux, uy, ua, obs.wrench)
         qdot = (ux * speed, uy * speed, ua / self.lever * speed)
         self._last = qdot
         d = _new(Decision)                       # _decision(qdot, tname, mode), inline
@@ -370,20 +370,33 @@ class NetController(_Stopping):
         speed = min(self.speed, cap)
         return self._put((ux * speed, uy * speed, ua / lever * speed), None, "regain_move")
 
-    def _wind_up(self, ux, uy, ua, wrench):
-        """u without its component along the wrist wrench (u-space: N, N, N mm / l) once
-        that exceeds the preload: a velocity command into a contact winds the compliant
-        wrist up by its stiffness per mm, and a long slide stores a force that a lost
-        contact releases into the next one."""
-        wx, wy, wa = wrench[0], wrench[1], wrench[2] / self.lever
-        f = sqrt(wx * wx + wy * wy + wa * wa)
-        if f <= self._preload:
+    def _wind_up(self, marking, q, ux, uy, ua, wrench):
+        """u without its component into each contact of `marking` whose normal carries more
+        of the wrist wrench than the preload (u-space: N, N, N mm / l): a velocity command
+        into a contact winds the compliant wrist up by its stiffness per mm, and a long
+        slide stores a force that a lost contact releases into the next one. Only along
+        the contacts' normals: along the motion the wrist also pulls against friction and
+        accelerates the part, and that is not wind-up."""
+        lever, preload = self.lever, self._preload
+        wx, wy, wa = wrench[0], wrench[1], wrench[2] / lever
+        if wx * wx + wy * wy + wa * wa <= preload * preload:
             return ux, uy, ua
-        wx, wy, wa = wx / f, wy / f, wa / f
-        d = ux * wx + uy * wy + ua * wa
-        if d <= 0.0:
-            return ux, uy, ua
-        return ux - d * wx, uy - d * wy, ua - d * wa
+        geom = self._geom or self._geometry()
+        c, s, x, y = cos(q[2]), sin(q[2]), float(q[0]), float(q[1])
+        for p in sorted(marking):
+            i = geom.index.get(p)
+            if i is None:
+                continue
+            a = geom.evaluate(i, c, s, x, y)[1]            # dh/dq: away from the contact
+            n0, n1, n2 = a[0], a[1], a[2] / lever
+            norm = sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            if norm < 1e-9:
+                continue
+            n0, n1, n2 = n0 / norm, n1 / norm, n2 / norm
+            into = ux * n0 + uy * n1 + ua * n2               # < 0: pressing into it
+            if into < 0.0 and -(wx * n0 + wy * n1 + wa * n2) > preload:
+                ux, uy, ua = ux - into * n0, uy - into * n1, ua - into * n2
+        return ux, uy, ua
 
     def _spread_cap(self, cap, q, direction) -> float:
         """mm/s: the approach-speed cap `cap` for contacts that may be nearer than the
