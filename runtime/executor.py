@@ -25,13 +25,14 @@ prediction crosses state boundaries the q-indexed tables resolve better at q its
 
 Uncertainty. With a localiser (runtime/localise.py) the rule runs in the fixture's frame
 as estimated, and every approach-speed cap is lowered for contacts nearer than the
-estimate says by its spread along the move (_spread_cap).
+estimate says by its spread along the move (runtime/loading.py).
 
 Preload. A velocity command into a contact winds the compliant wrist up by its stiffness
 per mm of travel; over a long slide (the edge that the calibration error moved further
 away) the stored force, released when a contact is lost, lands the part on the next one
 above the damage limit. In contact, a command loses its component into each contact whose
-normal carries more than PRELOAD x the damage force of the wrist wrench (_wind_up).
+normal carries more than PRELOAD x the damage force of the wrist wrench
+(runtime/loading.py).
 
 Defined behaviour off the map, each counted in `events`:
   seat            the goal's contacts are made (extra wall contacts allowed) but the part is
@@ -79,6 +80,7 @@ from math import cos, inf, sin, sqrt
 
 from compiler.tables.regain import regain_direction_one
 
+from .loading import PRELOAD, spread_cap, wind_up
 from .records import (Command, Decision, Observation, Plan, _NOTHING, _decision, _new,
                       _set_mode, _set_qdot, _set_transition)
 from .sources import TableSource, _SourceField
@@ -90,9 +92,6 @@ __all__ = ["Command", "Decision", "Observation", "Plan", "SEAT_FLOOR", "SEAT_TIM
 
 REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
 REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)
-PRELOAD = 0.15       # x damage force: the wrist force along a contact's normal beyond
-#                      which a command stops pressing into it (_wind_up; the dual peg at
-#                      +-5 mm, 150 cm/s: 48/60 without, 56/60 at 0.25, 58/60 at 0.15)
 REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 cm/s the floor
 #                      alone let the part follow a table 30 mm off its manifold)
 
@@ -371,49 +370,17 @@ class NetController(_Stopping):
         return self._put((ux * speed, uy * speed, ua / lever * speed), None, "regain_move")
 
     def _wind_up(self, marking, q, ux, uy, ua, wrench):
-        """u without its component into each contact of `marking` whose normal carries more
-        of the wrist wrench than the preload (u-space: N, N, N mm / l): a velocity command
-        into a contact winds the compliant wrist up by its stiffness per mm, and a long
-        slide stores a force that a lost contact releases into the next one. Only along
-        the contacts' normals: along the motion the wrist also pulls against friction and
-        accelerates the part, and that is not wind-up."""
-        lever, preload = self.lever, self._preload
-        wx, wy, wa = wrench[0], wrench[1], wrench[2] / lever
-        if wx * wx + wy * wy + wa * wa <= preload * preload:
+        """runtime/loading.py: wind_up with this controller's geometry and preload."""
+        if self._model is None:
             return ux, uy, ua
-        geom = self._geom or self._geometry()
-        c, s, x, y = cos(q[2]), sin(q[2]), float(q[0]), float(q[1])
-        for p in sorted(marking):
-            i = geom.index.get(p)
-            if i is None:
-                continue
-            a = geom.evaluate(i, c, s, x, y)[1]            # dh/dq: away from the contact
-            n0, n1, n2 = a[0], a[1], a[2] / lever
-            norm = sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-            if norm < 1e-9:
-                continue
-            n0, n1, n2 = n0 / norm, n1 / norm, n2 / norm
-            into = ux * n0 + uy * n1 + ua * n2               # < 0: pressing into it
-            if into < 0.0 and -(wx * n0 + wy * n1 + wa * n2) > preload:
-                ux, uy, ua = ux - into * n0, uy - into * n1, ua - into * n2
-        return ux, uy, ua
+        return wind_up(self._geom or self._geometry(), marking, q, (ux, uy, ua), wrench,
+                       self.lever, self._preload)
 
     def _spread_cap(self, cap, q, direction) -> float:
-        """mm/s: the approach-speed cap `cap` for contacts that may be nearer than the
-        estimate says, by its spread m along the move (Localiser.margin, mm in u-space).
-        The cap's bound V r <= touch_speed + d / brake_time (compiler/synthesis/approach.py)
-        with every distance d shortened by m r is the cap less m / brake_time; never below
-        the touch speed (the bound at d = 0). Looking the cap up m further along instead
-        jumps past a contact nearer than m and reads no cap there."""
+        """runtime/loading.py: spread_cap for the localiser's margin along `direction`."""
         if self._model is None:
             return cap
-        m = self.localiser.margin(q, direction)
-        if m <= 0.0:
-            return cap
-        task = self._model.task
-        shifted = cap - m / task.brake_time
-        floor = task.touch_speed if task.touch_speed < cap else cap
-        return shifted if shifted > floor else floor
+        return spread_cap(cap, self.localiser.margin(q, direction), self._model.task)
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")

@@ -1,4 +1,4 @@
-"""The preload rule (runtime/executor.py, _wind_up): in contact, a command loses its
+"""The preload rule (runtime/loading.py, wind_up): in contact, a command loses its
 component into each contact whose normal carries more than PRELOAD x the damage force of
 the wrist wrench, so a long slide does not wind the compliant wrist up. Its law for all
 inputs, and an insertion it was made for: the dual peg with the fixture 4.9 mm from where
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime.executor import PRELOAD
+from runtime.loading import PRELOAD
 from runtime.run import (LatencyConfig, MonitorConfig, RunConfig, build_controller,
                          loop_delay, run_insertion, setup_of)
 from runtime.latency import DecisionClock
