@@ -294,7 +294,7 @@ CLI_CASES = [
     ("friction: 0.2", '"fric\\ntion": 0.2'),
     ("marking: [1-e, b-6]", "marking: [1-e, b-6"),
     ("units: {length: cm", "units: {length: km"),
-    ("grid: [24, 24, 24]", "grid: [24, 24]"),
+    ("grid: [32, 32, 32]", "grid: [32, 32]"),
     ("pose: [2.0, 2.0, 10.0]", "pose: [2.0, 2.0, .nan]"),
     ("deca_task: 1", "deca_task: 1\n\x07"),
 ]

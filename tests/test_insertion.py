@@ -45,14 +45,25 @@ def test_the_tables_tolerate_a_real_interface_delay_at_150cm_s(tables, angle):
     assert r.peak_force_n < 100.0
 
 
-@pytest.mark.parametrize("angle", [20.0, 30.0, 45.0], ids=["20deg", "30deg", "45deg"])
+def _slow(tables, angle):
+    return run_insertion(tables, RunConfig(speed=1500.0, angle=np.radians(angle), seed=0,
+                                           latency=LatencyConfig(fixed=SLOW_LATENCY),
+                                           robot=RobotConfig(latency=0.004), record=False))
+
+
+@pytest.mark.parametrize("angle", [30.0, 45.0], ids=["30deg", "45deg"])
 def test_a_30_hz_controller_does_not_insert_at_150cm_s(tables, angle):
     """30 ms per decision and a 4 ms interface: 34 ms in which the part closes on the
     fixture at up to the commanded speed before a command can change -- it hits too hard."""
-    r = run_insertion(tables, RunConfig(speed=1500.0, angle=np.radians(angle), seed=0,
-                                        latency=LatencyConfig(fixed=SLOW_LATENCY),
-                                        robot=RobotConfig(latency=0.004), record=False))
+    r = _slow(tables, angle)
     assert not r.success and r.cause == "damage"
+
+
+def test_a_30_hz_controller_lands_near_the_limit_where_it_inserts(tables):
+    """At 20 deg the 30 Hz loop inserts since the preload rule (runtime/loading.py), but at
+    92.2 N of the 100 N limit; the table-rate loop at 20 deg peaks at 48.4 N."""
+    r = _slow(tables, 20.0)
+    assert r.peak_force_n > 0.85 * tables.task.damage_force or not r.success
 
 
 def test_the_approach_speed_cap_slows_only_near_contact(tables):

@@ -62,12 +62,18 @@ def test_the_cap_is_the_minimum_over_the_commands_in_flight(single):
 
 def test_bounding_the_in_flight_commands_saves_a_landing(single, monkeypatch):
     """The physical scenario both ways: the same seed fails over the damage limit with only
-    the current command bounded and inserts with the commands in flight bounded."""
+    the current command bounded and inserts with the commands in flight bounded -- with
+    the preload rule (runtime/loading.py) off. With it on, this seed inserts either way
+    (measured 25.7 N with only the current command bounded)."""
+    import runtime.executor as executor
+    import runtime.run as run
     r = run_insertion(single, _cfg())
     assert r.success, (r.cause, r.detail)
     assert r.peak_force_n < single.task.damage_force
-    import runtime.run as run
     monkeypatch.setattr(run, "in_flight_commands", lambda cfg: 0)
+    r = run_insertion(single, _cfg())
+    assert r.success and r.peak_force_n < single.task.damage_force, r.cause
+    monkeypatch.setattr(executor, "PRELOAD", 0.0)
     r = run_insertion(single, _cfg())
     assert not r.success and r.cause == "damage"
     assert r.peak_force_n > single.task.damage_force
