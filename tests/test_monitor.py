@@ -162,7 +162,7 @@ def test_isolated_states_are_candidates_when_given(an):
 
 def test_a_strong_unexplained_wrench_is_a_contact_not_free_space(an):
     """A pose estimate 0.6 mm off and sure of itself (spread 0.01 mm) puts b-5 out of
-    reach of the plausibility test: the pressed peg's ~20 N would read as free space, and
+    reach of the plausibility test: the pressed peg's ~10 N would read as free space, and
     a guarded move would go on pressing. Free space cannot push: the monitor asks again
     with its geometric tests widened (runtime.monitor.RELAX) and finds the contact. The
     same pose with no force stays free space."""
