@@ -64,7 +64,7 @@ def add_arguments(p):
                    help="comma-separated speeds with units (default: %(default)s)")
     p.add_argument("--angles", help="comma-separated initial relative angles with units, e.g. "
                    "20deg,30deg,45deg (default: drawn from the task's initial uncertainty)")
-    p.add_argument("--controllers", default=",".join(CONTROLLERS),
+    p.add_argument("--controllers", default=",".join(c for c in CONTROLLERS if c != "table-c"),
                    help=f"comma-separated, from {', '.join(CONTROLLERS)} "
                    "(default: %(default)s)")
     p.add_argument("--calibration", default="none", metavar="box|DX,DY,DA|none",

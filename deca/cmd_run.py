@@ -45,7 +45,8 @@ from .values import (angle_arg, calibration_args, check_positive, length_arg,  #
                      offset_arg, pose_arg, probability_arg, speed_arg, time_arg)
 
 HELP = "simulate one insertion with the table-driven or an online controller"
-CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance", "spiral")
+CONTROLLERS = ("table", "table-c", "online", "online-exact", "online-daqp", "compliance",
+               "spiral")
 MONITORS = ("contact", "wrench")
 EXIT_FAILED = 1       # exit status of a run whose insertion failed (0: success, 2: bad input)
 

@@ -90,6 +90,8 @@ from .tableset import stand_in
 __all__ = ["Command", "Decision", "Observation", "Plan", "SEAT_FLOOR", "SEAT_TIME",
            "NetController", "TableSource", "table_controller", "_Stopping", "_decision"]
 
+BACKOFF = 0.02       # s of reversing after an unknown state (unknown_state, no_command)
+REGAIN = 0.05        # s of keeping the last command after losing contact (lost_contact)
 REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
 REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)
 REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 cm/s the floor
@@ -99,8 +101,8 @@ REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 c
 class NetController(_Stopping):
     """The discrete-event executor: the one decision rule for every command source."""
 
-    def __init__(self, plan: Plan, source, speed: float, backoff: float = 0.02,
-                 regain: float = 0.05, lead: float = 0.0, model=None, cap_pairs=None,
+    def __init__(self, plan: Plan, source, speed: float, backoff: float = BACKOFF,
+                 regain: float = REGAIN, lead: float = 0.0, model=None, cap_pairs=None,
                  localiser=None):
         self._init_stopping(speed, plan.lever, plan.goal, plan.goal_pose, plan.goal_tolerance)
         self.plan, self.source = plan, source

@@ -114,7 +114,19 @@ def time_decisions(controller, observations, repeats: int = 3) -> LatencyProfile
 
     Each pass starts from a reset controller (its `reset()`, where it has one): a pass
     that began in the last one's contact state would take the approach for a loss of
-    contact and time regain moves no insertion makes."""
+    contact and time regain moves no insertion makes.
+
+    A controller that times itself (the exported C rule, export/ffi.py: timed in C, where a
+    call through ctypes would cost 30 times the decision) gives its own samples, measured
+    the same way (a warm-up pass, the fastest of `repeats` per observation)."""
+    own = getattr(controller, "time_decisions", None)
+    if own is not None:
+        controller.reset()
+        own(observations, 1)                                    # the warm-up pass
+        controller.reset()
+        ns = own(observations, repeats)
+        return LatencyProfile(tuple(round(float(v) * 1e-3, 3) for v in ns),
+                              tuple(state_key(obs.marking) for obs in observations))
     reset = getattr(controller, "reset", lambda: None)
     reset()
     for obs in observations:

@@ -32,7 +32,8 @@ from .robot import RobotConfig, Interface
 from .tableset import TableSet
 from .world import World
 
-CONTROLLERS = ("table", "online", "online-exact", "online-daqp", "compliance", "spiral")
+CONTROLLERS = ("table", "table-c", "online", "online-exact", "online-daqp", "compliance",
+               "spiral")
 
 
 @dataclass(frozen=True)
@@ -199,6 +200,10 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
     if name == "spiral":
         from .spiral import SpiralController
         return SpiralController(tables, task, cfg.speed, task.wrist.stiffness, cfg.tick + lead)
+    if name == "table-c":
+        from export.ffi import c_controller                   # the exported C rule
+        return c_controller(setup, cfg.speed, lead if cfg.predict else 0.0,
+                            localiser_box(setup, cfg))
     if name == "table":
         source = TableSource(tables)
     elif name.startswith("online"):
@@ -218,10 +223,16 @@ def build_controller(name: str, setup: Setup, cfg: RunConfig, lead: float):
                          cap_pairs=cap_pairs, localiser=build_localiser(setup, cfg, cap_pairs))
 
 
+def localiser_box(setup: Setup, cfg: RunConfig) -> tuple:
+    """The calibration half-widths (mm, mm, rad) the net controllers' localiser assumes."""
+    box = cfg.calibration_box if cfg.calibration_box is not None else setup.task.calibration
+    return tuple(float(b) for b in box)
+
+
 def build_localiser(setup: Setup, cfg: RunConfig, pairs):
     """The net controllers' calibration estimator (runtime/localise.py), None where the
     assumed box is zero (the believed frame is then the fixture's)."""
-    box = cfg.calibration_box if cfg.calibration_box is not None else setup.task.calibration
+    box = localiser_box(setup, cfg)
     if not any(float(b) > 0.0 for b in box):
         return None
     from compiler.synthesis.scalar import geometry                 # numpy-free, no cvxpy
@@ -290,7 +301,8 @@ class _Loop:
         self.setup, self.cfg, self.world, self.ctl = setup, cfg, world, ctl
         self.monitor, self.sensor, self.clock, self.t_max = monitor, sensor, clock, t_max
         self.judge = Judge(setup.task, setup.analysis,
-                           JudgeParams(dead_end=isinstance(ctl, NetController)))
+                           JudgeParams(dead_end=isinstance(ctl, NetController)
+                                               or getattr(ctl, "on_net", False)))
         self.interface = Interface(cfg.robot.latency)
         self.frame = CalibrationFrame(cfg.calibration_error)
         self.localiser = getattr(ctl, "localiser", None)

@@ -27,11 +27,13 @@ def regain_direction_one(geom, marking, x: float, y: float, a: float, lever: flo
     (geom: compiler.synthesis.scalar.geometry of the contact model): the sum of the unit
     directions that close each of `marking`'s pairs' segment distance fastest, normalised;
     None where they cancel. What the executor's regain_move follows; regain_direction is
-    the same, vectorised."""
+    the same, vectorised. Summed in sorted-label order: a set's iteration order changes
+    with the process's string hashing, and the sum's last bits with it (the exported C
+    rule, export/, sums in the same order)."""
     c, s = cos(a), sin(a)
     ux = uy = ua = 0.0
-    for p in marking:
-        _, g = geom.segment(geom.index[p], c, s, x, y)
+    for i in geom.sorted_pairs(marking):
+        _, g = geom.segment(i, c, s, x, y)
         gx, gy, ga = g[0], g[1], g[2] / lever                  # d dist / du
         n = sqrt(gx * gx + gy * gy + ga * ga) or 1e-12
         ux, uy, ua = ux - gx / n, uy - gy / n, ua - ga / n

@@ -1,0 +1,559 @@
+/* ---- the decision rule ----------------------------------------------------------------
+ * runtime/executor.py (NetController.decide), runtime/stopping.py (the goal and the seat)
+ * and runtime/loading.py (spread_cap, wind_up), in the same order of operations. The
+ * docstring of runtime/executor.py is the rule's description; each event below is counted
+ * in s->events under the name it has there.
+ */
+
+static void put(deca_state *s, deca_command *c, double qx, double qy, double qa, int mode)
+{
+    if (mode != DECA_MODE_REGAIN && mode != DECA_MODE_HOLD) s->has_lost_since = 0;
+    if (mode != DECA_MODE_BACKOFF && mode != DECA_MODE_HOLD) s->backing = 0;
+    s->last[0] = qx;
+    s->last[1] = qy;
+    s->last[2] = qa;
+    c->qdot[0] = qx;
+    c->qdot[1] = qy;
+    c->qdot[2] = qa;
+    c->transition = -1;
+    c->mode = mode;
+}
+
+static int back_off(deca_state *s, double t, int why, deca_command *c)
+{
+    s->events[why]++;
+    if (!s->backing) {               /* a new episode: reverse the last move, once */
+        s->backing = 1;
+        s->reverse[0] = -s->last[0];
+        s->reverse[1] = -s->last[1];
+        s->reverse[2] = -s->last[2];
+        s->backoff_until = t + s->backoff;
+    }
+    if (t <= s->backoff_until)
+        put(s, c, s->reverse[0], s->reverse[1], s->reverse[2], DECA_MODE_BACKOFF);
+    else
+        put(s, c, 0.0, 0.0, 0.0, DECA_MODE_HOLD);
+    return DECA_NO_COMMAND;
+}
+
+static int keep_going(deca_state *s, double t, deca_command *c)   /* executor._regain */
+{
+    s->events[DECA_EV_LOST_CONTACT]++;
+    if (!s->has_lost_since) {
+        s->has_lost_since = 1;
+        s->lost_since = t;
+        s->kept[0] = s->last[0];
+        s->kept[1] = s->last[1];
+        s->kept[2] = s->last[2];
+    }
+    if (t - s->lost_since <= s->regain)
+        put(s, c, s->kept[0], s->kept[1], s->kept[2], DECA_MODE_REGAIN);
+    else
+        put(s, c, 0.0, 0.0, 0.0, DECA_MODE_HOLD);
+    return DECA_OK;
+}
+
+static double spread_cap(deca_state *s, double cap, const double q[3],
+                         const double dir[3])
+{
+    double margin, shifted, floor;
+    if (!s->localise) return cap;
+    margin = loc_margin(s, q, dir);
+    if (margin <= 0.0) return cap;
+    shifted = cap - margin / DECA_BRAKE_TIME;
+    floor = DECA_TOUCH_SPEED < cap ? DECA_TOUCH_SPEED : cap;
+    return shifted > floor ? shifted : floor;
+}
+
+/* the unit command without its component into each pair of m whose normal carries more
+ * than the preload of the wrist wrench (runtime/loading.py wind_up) */
+static void wind_up(const deca_marking *m, const double q[3], double u[3], const double wr[3])
+{
+    double wx = wr[0], wy = wr[1], wa = wr[2] / DECA_LEVER, c, sn, x, y;
+    double ux = u[0], uy = u[1], ua = u[2], pre = DECA_PRELOAD_N;
+    int i;
+    if (wx * wx + wy * wy + wa * wa <= pre * pre) return;
+    c = cos(q[2]);
+    sn = sin(q[2]);
+    x = q[0];
+    y = q[1];
+    FOR_PAIRS(i, m) {
+        double h, a[3], t, n0, n1, n2, norm, into;
+        pair_evaluate(i, c, sn, x, y, &h, a, &t);
+        n0 = a[0];
+        n1 = a[1];
+        n2 = a[2] / DECA_LEVER;
+        norm = sqrt(n0 * n0 + n1 * n1 + n2 * n2);
+        if (norm < 1e-9) continue;
+        n0 = n0 / norm;
+        n1 = n1 / norm;
+        n2 = n2 / norm;
+        into = ux * n0 + uy * n1 + ua * n2;
+        if (into < 0.0 && -(wx * n0 + wy * n1 + wa * n2) > pre) {
+            ux = ux - into * n0;
+            uy = uy - into * n1;
+            ua = ua - into * n2;
+        }
+    }
+    u[0] = ux;
+    u[1] = uy;
+    u[2] = ua;
+}
+
+/* ---- the goal: stop at the goal pose, or seat into it first (runtime/stopping.py) ---- */
+
+static void seat_free(deca_state *s, const double q[3], double err[3])
+{
+    double c, sn, x, y, v[3], basis[3][3];
+    int nb = 0, i, b, k;
+    if (!s->localise) return;
+    c = cos(q[2]);
+    sn = sin(q[2]);
+    x = q[0];
+    y = q[1];
+    v[0] = err[0];
+    v[1] = err[1];
+    v[2] = err[2] * DECA_LEVER;
+    FOR_PAIRS(i, &DECA_GOAL) {
+        double h, a[3], t, n[3], norm;
+        pair_evaluate(i, c, sn, x, y, &h, a, &t);
+        n[0] = a[0];
+        n[1] = a[1];
+        n[2] = a[2] / DECA_LEVER;
+        for (b = 0; b < nb; ++b) {
+            double d = n[0] * basis[b][0] + n[1] * basis[b][1] + n[2] * basis[b][2];
+            for (k = 0; k < 3; ++k) n[k] = n[k] - d * basis[b][k];
+        }
+        norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (norm > 1e-6 && nb < 3) {
+            for (k = 0; k < 3; ++k) basis[nb][k] = n[k] / norm;
+            ++nb;
+        }
+    }
+    for (b = 0; b < nb; ++b) {
+        double d = v[0] * basis[b][0] + v[1] * basis[b][1] + v[2] * basis[b][2];
+        for (k = 0; k < 3; ++k) v[k] = v[k] - d * basis[b][k];
+    }
+    err[0] = v[0];
+    err[1] = v[1];
+    err[2] = v[2] / DECA_LEVER;
+}
+
+static int seat_close(deca_state *s, const deca_marking *m, const double q[3],
+                      double err[3])
+{
+    deca_marking missing;
+    double u[3], reach;
+    int k, any = 0;
+    if (!s->localise) return 0;
+    for (k = 0; k < DECA_MARKING_WORDS; ++k) {
+        missing.bits[k] = DECA_GOAL.bits[k] & ~m->bits[k];
+        any |= missing.bits[k] != 0;
+    }
+    if (!any || !regain_direction(&missing, q[0], q[1], q[2], u)) return 0;
+    reach = 2.0 * DECA_SEAT_TIME * DECA_SEAT_FLOOR;
+    err[0] = u[0] * reach;
+    err[1] = u[1] * reach;
+    err[2] = u[2] / DECA_LEVER * reach;
+    return 1;
+}
+
+static void at_goal(deca_state *s, const deca_marking *m, const double q[3], deca_command *c)
+{
+    double x = q[0], y = q[1], a = q[2], err[3], floor = 0.0, el, dist, speed;
+    double gx = DECA_GOAL_POSE[0], gy = DECA_GOAL_POSE[1], ga = DECA_GOAL_POSE[2];
+    int made = marking_subset(&DECA_GOAL, m);
+    int inside = !DECA_HAS_TOLERANCE
+        || (fabs(gx - x) <= DECA_GOAL_TOL[0] && fabs(gy - y) <= DECA_GOAL_TOL[1]
+            && fabs(ga - a) <= DECA_GOAL_TOL[2]);
+    if (inside && made) {
+        s->events[DECA_EV_GOAL]++;
+        put(s, c, 0.0, 0.0, 0.0, DECA_MODE_GOAL);
+        return;
+    }
+    if (inside) {       /* in the box with a goal contact lost: toward the goal pose */
+        err[0] = gx - x;
+        err[1] = gy - y;
+        err[2] = ga - a;
+        floor = py_min(s->speed, DECA_SEAT_FLOOR);
+        seat_close(s, m, q, err);
+    } else {            /* to the nearest pose well inside the tolerance box */
+        double hx = 0.5 * DECA_GOAL_TOL[0], hy = 0.5 * DECA_GOAL_TOL[1];
+        double ha = 0.5 * DECA_GOAL_TOL[2];
+        err[0] = py_min(py_max(x, gx - hx), gx + hx) - x;
+        err[1] = py_min(py_max(y, gy - hy), gy + hy) - y;
+        err[2] = py_min(py_max(a, ga - ha), ga + ha) - a;
+    }
+    if (made) seat_free(s, q, err);
+    s->events[DECA_EV_SEAT]++;
+    s->seating = 1;
+    el = err[2] * DECA_LEVER;
+    dist = sqrt(err[0] * err[0] + err[1] * err[1] + el * el);
+    if (dist <= 1e-9) {
+        put(s, c, 0.0, 0.0, 0.0, DECA_MODE_SEAT);
+        return;
+    }
+    speed = py_max(py_min(s->speed, dist / DECA_SEAT_TIME), floor);
+    put(s, c, err[0] / dist * speed, err[1] / dist * speed, err[2] / dist * speed,
+        DECA_MODE_SEAT);
+}
+
+/* ---- the policy ---------------------------------------------------------------------- */
+
+static int policy_entry(deca_state *s, const deca_marking *m)
+{
+    int k;
+    if (s->route_entry >= -1 && marking_equal(&s->route_marking, m)) return s->route_entry;
+    s->route_marking = *m;
+    s->route_entry = -1;
+    for (k = 0; k < DECA_N_ENTRIES; ++k)
+        if (marking_equal(&DECA_ENTRIES[k].marking, m)) {
+            s->route_entry = k;
+            break;
+        }
+    return s->route_entry;
+}
+
+/* the policy entry whose marking is a proper, non-empty subset of m with the least
+ * cost-to-go (ties: more contacts, then the sorted labels): tableset.stand_in */
+static int stand_in(const deca_marking *m)
+{
+    int k;
+    for (k = 0; k < DECA_N_ENTRIES; ++k) {
+        const deca_entry *e = &DECA_ENTRIES[DECA_STAND_IN_ORDER[k]];
+        if (!marking_empty(&e->marking) && marking_subset(&e->marking, m)
+            && !marking_equal(&e->marking, m))
+            return DECA_STAND_IN_ORDER[k];
+    }
+    return -1;
+}
+
+static double marking_gap(const deca_marking *m, const double q[3])
+{
+    double c = cos(q[2]), sn = sin(q[2]), gap = 0.0, g[3];
+    int i;
+    FOR_PAIRS(i, m) {
+        double d;
+        d = pair_segment(i, c, sn, q[0], q[1], g);
+        if (d > gap) gap = d;
+    }
+    return gap;
+}
+
+/* a guarded move back onto the lost contacts of entry `lost` (executor._regain_toward) */
+static int regain_toward(deca_state *s, int lost, const double q[3], deca_command *c)
+{
+    const deca_entry *e = &DECA_ENTRIES[lost];
+    double u[3], p[3], cap, speed, unit[3];
+    double lead = s->lead, x = q[0], y = q[1], a = q[2];
+    int not_stored = 0;
+    s->events[DECA_EV_REGAIN_MOVE]++;
+    if (!regain_direction(&e->marking, x, y, a, u)) {
+        put(s, c, 0.0, 0.0, 0.0, DECA_MODE_HOLD);
+        return DECA_OK;
+    }
+    p[0] = x + s->last[0] * lead;
+    p[1] = y + s->last[1] * lead;
+    p[2] = a + s->last[2] * lead;
+    unit[0] = u[0];
+    unit[1] = u[1];
+    unit[2] = u[2] / DECA_LEVER;
+    if (e->grid >= 0 && grid_covers(&DECA_GRIDS[e->grid], x, y, a)
+        && grid_covers(&DECA_GRIDS[e->grid], p[0], p[1], p[2])) {
+        const deca_grid *g = &DECA_GRIDS[e->grid];
+        cap = py_min(grid_cap(g, 1, x, y, a, &not_stored), grid_cap(g, 1, p[0], p[1], p[2],
+                                                                    &not_stored));
+        if (not_stored) s->events[DECA_EV_NOT_STORED]++;
+    } else {
+        cap = py_min(cap_free(q, unit, s->speed), cap_free(p, unit, s->speed));
+    }
+    cap = spread_cap(s, cap, q, unit);
+    speed = py_min(s->speed, cap);
+    put(s, c, u[0] * speed, u[1] * speed, u[2] / DECA_LEVER * speed, DECA_MODE_REGAIN_MOVE);
+    return DECA_OK;
+}
+
+/* the rule in the fixture's frame (as estimated): executor._decide */
+static int decide_core(deca_state *s, const deca_marking *seen, const double q[3], double t,
+                       const double wrench[3], deca_command *c)
+{
+    deca_marking m = *seen;
+    const deca_entry *e;
+    int entry, mode = -1, status = DECA_OK, look, interpolated, clamped, not_stored = 0;
+    double u[3], vmax, vpred = HUGE_VAL, speed, x = q[0], y = q[1], a = q[2];
+    int empty = marking_empty(&m);
+    if (marking_subset(&DECA_GOAL, &m) || (s->seating && marking_subset(&m, &DECA_GOAL))) {
+        at_goal(s, &m, q, c);
+        return DECA_OK;
+    }
+    s->seating = 0;
+    entry = policy_entry(s, &m);
+    if (!empty) {
+        s->touched = 1;
+        if (entry < 0) {
+            const deca_entry *acting = s->acting >= 0 ? &DECA_ENTRIES[s->acting] : 0;
+            if (acting && acting->multi && marking_subset(&acting->span_lo, &m)
+                && marking_subset(&m, &acting->span_hi)) {
+                s->events[DECA_EV_IN_PROGRESS]++;
+                entry = s->acting;
+                mode = DECA_MODE_IN_PROGRESS;
+            } else {
+                int sub = stand_in(&m);
+                if (sub >= 0) {
+                    s->events[DECA_EV_SUBSET_STATE]++;
+                    entry = sub;
+                    mode = DECA_MODE_SUBSET;
+                }
+            }
+        }
+    } else if (s->touched && s->last_contact >= 0) {
+        s->events[DECA_EV_LOST_CONTACT]++;
+        if (!s->has_off_since) {
+            s->has_off_since = 1;
+            s->off_since = t;
+        } else if (t - s->off_since > s->regain_delay
+                   || (s->regain_gap != HUGE_VAL
+                       && marking_gap(&DECA_ENTRIES[s->last_contact].marking, q)
+                              > s->regain_gap)) {
+            return regain_toward(s, s->last_contact, q, c);
+        }
+        entry = s->last_contact;
+        mode = DECA_MODE_REGAIN;
+    }
+    if (!empty) s->has_off_since = 0;
+    /* the marking the rule acts for: m itself, or the entry it was mapped to */
+    if (entry < 0 || DECA_ENTRIES[entry].grid < 0) {
+        int acting_empty = entry >= 0 ? marking_empty(&DECA_ENTRIES[entry].marking) : empty;
+        if (acting_empty) return keep_going(s, t, c);
+        return back_off(s, t, DECA_EV_UNKNOWN_STATE, c);
+    }
+    e = &DECA_ENTRIES[entry];
+    empty = marking_empty(&e->marking);
+    if (!empty && mode != DECA_MODE_REGAIN) {
+        s->last_contact = e->contact;
+        s->acting = entry;
+    }
+    if (s->lead > 0.0) {
+        double px = x + s->last[0] * s->lead, py = y + s->last[1] * s->lead;
+        double pa = a + s->last[2] * s->lead;
+        look = grid_command(&DECA_GRIDS[e->grid], x, y, a, u, &vmax, &interpolated, &clamped);
+        if (look == LOOK_OK)
+            vpred = grid_cap(&DECA_GRIDS[e->grid], 0, px, py, pa, &not_stored);
+    } else {
+        look = grid_command(&DECA_GRIDS[e->grid], x, y, a, u, &vmax, &interpolated, &clamped);
+    }
+    if (look == LOOK_NOT_STORED) {
+        s->events[DECA_EV_NOT_STORED]++;
+        return back_off(s, t, DECA_EV_NO_COMMAND, c);
+    }
+    if (look == LOOK_NONE) return back_off(s, t, DECA_EV_NO_COMMAND, c);
+    if (not_stored) s->events[DECA_EV_NOT_STORED]++;
+    if (vpred < vmax) vmax = vpred;
+    if (s->localise) {
+        double dir[3];
+        dir[0] = u[0];
+        dir[1] = u[1];
+        dir[2] = u[2] / DECA_LEVER;
+        vmax = spread_cap(s, vmax, q, dir);
+    }
+    if (clamped) {
+        if (empty && s->touched) return keep_going(s, t, c);
+        s->events[DECA_EV_OUTSIDE_GRID]++;
+        status = DECA_CLAMPED;
+    }
+    if (!(u[0] != 0.0 || u[1] != 0.0 || u[2] != 0.0))
+        return back_off(s, t, DECA_EV_NO_COMMAND, c);
+    if (!interpolated) s->events[DECA_EV_NEAREST_NODE]++;
+    speed = s->speed;
+    if (vmax < speed) {
+        speed = vmax;
+        s->events[DECA_EV_SLOWED]++;
+    }
+    if (mode < 0) mode = interpolated ? DECA_MODE_INTERP : DECA_MODE_NEAREST;
+    if (!empty) wind_up(&e->marking, q, u, wrench);
+    put(s, c, u[0] * speed, u[1] * speed, u[2] / DECA_LEVER * speed, mode);
+    c->transition = e->transition;
+    return status;
+}
+
+/* ---- the interface ------------------------------------------------------------------- */
+
+static int finite3(const double v[3], double limit)
+{
+    int k;
+    for (k = 0; k < 3; ++k)
+        if (!(fabs(v[k]) <= limit)) return 0;       /* NaN fails too */
+    return 1;
+}
+
+static int observation_ok(const deca_state *s, const deca_observation *o)
+{
+    int k;
+    if (!finite3(o->q, DECA_Q_LIMIT) || !(fabs(o->q[2]) <= DECA_ANGLE_LIMIT)) return 0;
+    if (!finite3(o->wrench, DECA_WRENCH_LIMIT) || !(fabs(o->t) <= 1e9)) return 0;
+    if (s->has_t && o->t < s->t_prev) return 0;            /* the clock went back */
+    for (k = 0; k < DECA_MARKING_WORDS; ++k)
+        if (o->marking.bits[k] & ~DECA_PAIR_MASK[k]) return 0;
+    return 1;
+}
+
+void deca_reset(deca_state *s)
+{
+    int k;
+    s->seating = s->backing = s->touched = 0;
+    s->has_lost_since = s->has_off_since = 0;
+    s->last_contact = s->acting = -1;
+    for (k = 0; k < 3; ++k) s->last[k] = s->reverse[k] = s->kept[k] = 0.0;
+    s->backoff_until = -1.0;
+    s->lost_since = s->off_since = 0.0;
+    s->route_entry = -2;                               /* nothing cached */
+    if (DECA_START >= 0 && !DECA_NULL_COVERED) {
+        /* the task starts in contact and has no approach: no contact read at the start is
+           a contact lost (a resting contact the wrench monitor cannot see) */
+        s->touched = 1;
+        s->last_contact = DECA_START;
+    }
+    s->has_t = 0;
+    if (s->localise) loc_reset(s);
+}
+
+int deca_init(deca_state *s, const deca_config *cfg)
+{
+    int k;
+    double travel;
+    if (!s || !cfg || !(cfg->speed > 0.0 && cfg->speed <= 1e7) || !(cfg->lead >= 0.0)
+        || !(cfg->lead < 10.0) || !(cfg->backoff >= 0.0) || !(cfg->backoff < 1e3)
+        || !(cfg->regain >= 0.0) || !(cfg->regain < 1e3) || !finite3(cfg->box, 1e6))
+        return DECA_BAD_INPUT;
+    memset(s, 0, sizeof *s);
+    s->speed = cfg->speed;
+    s->lead = cfg->lead;
+    s->backoff = cfg->backoff;
+    s->regain = cfg->regain;
+    travel = DECA_REGAIN_AFTER / py_max(s->speed, 1e-9);
+    s->regain_delay = py_max(DECA_REGAIN_FLOOR, py_min(s->regain, travel));
+    s->regain_gap = travel < DECA_REGAIN_FLOOR ? DECA_REGAIN_GAP : HUGE_VAL;
+    s->localise = 0;
+    for (k = 0; k < 3; ++k) {
+        s->box[k] = cfg->box[k];
+        if (cfg->box[k] > 0.0) s->localise = 1;
+        if (cfg->box[k] < 0.0) return DECA_BAD_INPUT;
+    }
+    s->depth = sqrt(pow(s->box[0], 2.0) + pow(s->box[1], 2.0)) + 1.0;
+    s->drift[0] = s->box[0] == 0.0 ? 0.0 : pow(DECA_DRIFT, 2.0);
+    s->drift[1] = s->box[1] == 0.0 ? 0.0 : pow(DECA_DRIFT, 2.0);
+    s->drift[2] = s->box[2] == 0.0 ? 0.0 : pow(DECA_DRIFT / DECA_LEVER, 2.0);
+    deca_reset(s);
+    return DECA_OK;
+}
+
+unsigned long deca_state_size(void)
+{
+    return (unsigned long)sizeof(deca_state);
+}
+
+int deca_decide(deca_state *s, const deca_observation *o, deca_command *c)
+{
+    double q[3], w[3], qdot[3];
+    int status;
+    if (!s || !o || !c) return DECA_BAD_INPUT;
+    if (!observation_ok(s, o)) {
+        s->events[DECA_EV_BAD_INPUT]++;
+        c->qdot[0] = c->qdot[1] = c->qdot[2] = 0.0;
+        c->transition = -1;
+        c->mode = DECA_MODE_HOLD;
+        return DECA_BAD_INPUT;
+    }
+    if (!s->localise) return decide_core(s, &o->marking, o->q, o->t, o->wrench, c);
+    loc_update(s, &o->marking, o->q, o->t);
+    loc_correct(s, o->q, q);
+    loc_rotate(s, -1, o->wrench, w);
+    status = decide_core(s, &o->marking, q, o->t, w, c);
+    loc_rotate(s, 1, c->qdot, qdot);
+    c->qdot[0] = qdot[0];
+    c->qdot[1] = qdot[1];
+    c->qdot[2] = qdot[2];
+    return status;
+}
+
+void deca_estimate(const deca_state *s, double e[3], double sigma[3])
+{
+    int k;
+    for (k = 0; k < 3; ++k) {
+        e[k] = s->e[k];
+        sigma[k] = sqrt(py_max(s->P[k][k], 0.0));
+    }
+}
+
+void deca_correct(const deca_state *s, const double q_bel[3], double q[3])
+{
+    frame_invert(s->e, q_bel, q);
+}
+
+void deca_covariance(const deca_state *s, const double q[3], double cov[9])
+{
+    double D[3][3], DP[3][3], c = cos(s->e[2]), sn = sin(s->e[2]);
+    int i, j;
+    D[0][0] = -c;  D[0][1] = -sn; D[0][2] = q[1];
+    D[1][0] = sn;  D[1][1] = -c;  D[1][2] = -q[0];
+    D[2][0] = 0.0; D[2][1] = 0.0; D[2][2] = -1.0;
+    for (i = 0; i < 3; ++i) mat_vec((const double (*)[3])s->P, D[i], DP[i]);
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 3; ++j)
+            cov[3 * i + j] = 0.0 + DP[i][0] * D[j][0] + DP[i][1] * D[j][1] + DP[i][2] * D[j][2];
+}
+
+const char *deca_pair_name(int pair)
+{
+    return pair >= 0 && pair < DECA_N_PAIRS ? DECA_PAIR_NAMES[pair] : 0;
+}
+
+int deca_pair_index(const char *name)
+{
+    int i;
+    if (!name) return -1;
+    for (i = 0; i < DECA_N_PAIRS; ++i)
+        if (strcmp(DECA_PAIR_NAMES[i], name) == 0) return i;
+    return -1;
+}
+
+const char *deca_transition_name(int transition)
+{
+    return transition >= 0 && transition < DECA_N_TRANSITIONS ? DECA_TRANSITION_NAMES[transition]
+                                                               : 0;
+}
+
+const char *deca_mode_name(int mode)
+{
+    static const char *const names[DECA_N_MODES] = {
+        "interp", "nearest", "seat", "goal", "backoff", "hold", "regain", "subset",
+        "in_progress", "regain_move"};
+    return mode >= 0 && mode < DECA_N_MODES ? names[mode] : 0;
+}
+
+const char *deca_event_name(int event)
+{
+    static const char *const names[DECA_N_EVENTS] = {
+        "in_progress", "subset_state", "lost_contact", "regain_move", "unknown_state",
+        "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
+        "localise_update", "localise_reject", "localise_search", "localise_inflate",
+        "localise_slid_off", "not_stored", "bad_input"};
+    return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
+}
+
+unsigned long deca_event(const deca_state *s, int event)
+{
+    return s && event >= 0 && event < DECA_N_EVENTS ? (unsigned long)s->events[event] : 0ul;
+}
+
+int deca_expected(const deca_marking *m, deca_marking *target)
+{
+    int k;
+    if (!m || !target) return 0;
+    for (k = 0; k < DECA_N_ENTRIES; ++k)
+        if (marking_equal(&DECA_ENTRIES[k].marking, m)) {
+            *target = DECA_ENTRIES[k].target;
+            return 1;
+        }
+    return 0;
+}
