@@ -157,6 +157,7 @@ def gather(tables, setup) -> ExportModel:
     else:
         c.update({k: 1.0 for k in ("IMP_M", "IMP_COG_X", "IMP_COG_Y", "IMP_INERTIA", "IMP_K",
                                    "IMP_KR", "IMP_C", "IMP_CR", "IMP_REACTION", "IMP_LIMIT")})
+    c["BOX"] = tuple(float(b) for b in task.calibration)
     tol = plan.goal_tolerance
     c["HAS_TOLERANCE"] = 0.0 if tol is None else 1.0
     c["GOAL_POSE"] = tuple(float(v) for v in plan.goal_pose)

@@ -78,7 +78,9 @@ def header(m, precision: str, storage: str, table_name: str, file_sha: str) -> s
             + f'#define DECA_PRECISION "{precision}"\n'
             + f"#define DECA_N_PAIRS {len(m.labels)}\n"
             + f"#define DECA_MARKING_WORDS {words}\n"
-            + f"#define DECA_N_TRANSITIONS {len(m.transitions)}\n\n"
+            + f"#define DECA_N_TRANSITIONS {len(m.transitions)}\n"
+            + "/* the task's calibration half-widths (mm, mm, rad): deca_config.box's default */\n"
+            + f"#define DECA_TASK_BOX {{{', '.join(map(_num, m.constants['BOX']))}}}\n\n"
             + _csrc("deca_api.h") + f"\n#endif /* {guard} */\n")
 
 

@@ -277,7 +277,11 @@ class _LocaliserView:
 
     @property
     def events(self):
-        return {k: v for k, v in self._ctl.all_events().items() if k.startswith("localise_")}
+        """Every localise_ count, zeros included (as runtime/localise.py reports them)."""
+        lib, state = self._ctl.rule.lib, self._ctl.state
+        return {name: int(lib.deca_event(state, k))
+                for k, name in enumerate(self._ctl.rule.event_names)
+                if name.startswith("localise_")}
 
     def reset(self):
         pass

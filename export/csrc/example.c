@@ -5,7 +5,9 @@
  * robot controller the loop body runs once per servo cycle: the contact state from its
  * monitor, q from the kinematics, the wrench from the wrist sensor.
  *
- *     ./example 150 < observations.txt      (speed in mm/s; the lead and box: see below)
+ *     ./example 150 0.0035 < observations.txt     (speed mm/s, the loop's lead s)
+ * The calibration box is the task's (DECA_TASK_BOX): the estimator corrects the fixture's
+ * pose from the contact events within it.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -29,11 +31,12 @@ static int parse_marking(char *text, deca_marking *m)
 int main(int argc, char **argv)
 {
     static deca_state state;            /* ~10 KB: static, not on a small stack */
-    deca_config cfg = {150.0, 0.0035, 0.02, 0.05, {2.0, 2.0, 0.0175}};
+    deca_config cfg = {150.0, 0.0035, 0.02, 0.05, DECA_TASK_BOX};
     deca_observation o;
     deca_command c;
     char line[4096], pairs[4000];
     if (argc > 1) cfg.speed = atof(argv[1]);
+    if (argc > 2) cfg.lead = atof(argv[2]);
     if (deca_init(&state, &cfg) != DECA_OK) {
         fprintf(stderr, "deca_init: bad configuration\n");
         return 2;
