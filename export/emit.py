@@ -103,12 +103,15 @@ typedef struct {            /* a contact pair: a vertex on a surface segment */
 
 typedef struct {            /* one state's velocity table */
     double lo[3], hi[3], inv[3], top[3];
-    long n[3], nb[3];       /* nodes per axis; blocks of 4 per axis (sparse storage) */
+    long n[3];              /* nodes per axis */
     const DECA_U_T *u;      /* 3 per node: the unit command (u-space) */
     const DECA_V_T *v;      /* per node: its approach-speed cap, mm/s */
     const DECA_V_T *rv;     /* per node: the regain move's cap, mm/s */
     const uint8_t *flags;   /* per node: feasible, regain, smooth cell, regain-smooth cell */
-    const int32_t *blocks;  /* block numbers (-1: not stored); NULL: dense */
+    int axis;               /* sparse: the axis of the columns; -1: dense */
+    const uint8_t *col_lo;  /* sparse, per column: its first stored node along the axis */
+    const uint8_t *col_n;   /*   how many are stored (0: none) */
+    const DECA_START_T *col_start;  /* where the first one is in the arrays */
 } deca_grid;
 
 typedef struct {            /* one marking of the policy */
@@ -124,9 +127,11 @@ def source(m, stored: list, precision: str, storage: str, table_name: str,
     """deca_tables.c: `stored` is one export.storage.Stored per grid of m."""
     words = max(1, -(-len(m.labels) // 32))
     c = m.constants
+    wide = any(s.axis >= 0 and s.col_start.dtype == np.uint32 for s in stored)
     out = [_header_comment(m, precision, storage, table_name, file_sha),
            "#include <math.h>\n#include <stdint.h>\n#include <string.h>\n\n"
-           '#include "deca_tables.h"\n\n', _types(precision), _STRUCTS, "\n"]
+           '#include "deca_tables.h"\n\n', _types(precision),
+           f"typedef {'uint32_t' if wide else 'uint16_t'} DECA_START_T;\n", _STRUCTS, "\n"]
     for key in sorted(c):
         if isinstance(c[key], tuple):
             continue
@@ -168,17 +173,19 @@ def source(m, stored: list, precision: str, storage: str, table_name: str,
         out.append(_array("DECA_V_T", f"deca_v_{k}", s.v, fmt))
         out.append(_array("DECA_V_T", f"deca_rv_{k}", s.rv, fmt))
         out.append(_array("uint8_t", f"deca_flags_{k}", s.flags, str))
-        if s.blocks is not None:
-            out.append(_array("int32_t", f"deca_blocks_{k}", s.blocks.reshape(-1), str))
+        if s.axis >= 0:
+            out.append(_array("uint8_t", f"deca_col_lo_{k}", s.col_lo, str))
+            out.append(_array("uint8_t", f"deca_col_n_{k}", s.col_n, str))
+            out.append(_array("DECA_START_T", f"deca_col_start_{k}", s.col_start, str))
     grids = []
     for k, (g, s) in enumerate(zip(m.grids, stored)):
-        nb = (1, 1, 1) if s.blocks is None else s.blocks.shape
         grids.append(
             f"    {{{{{', '.join(map(_num, g.lo))}}}, {{{', '.join(map(_num, g.hi))}}},\n"
             f"     {{{', '.join(map(_num, g.inv))}}}, {{{', '.join(map(_num, g.top))}}},\n"
-            f"     {{{', '.join(map(str, g.shape))}}}, {{{', '.join(map(str, nb))}}},\n"
-            f"     deca_u_{k}, deca_v_{k}, deca_rv_{k}, deca_flags_{k}, "
-            f"{'0' if s.blocks is None else f'deca_blocks_{k}'}}}")
+            f"     {{{', '.join(map(str, g.shape))}}},\n"
+            f"     deca_u_{k}, deca_v_{k}, deca_rv_{k}, deca_flags_{k}, {s.axis}, "
+            + ("0, 0, 0}" if s.axis < 0 else
+               f"deca_col_lo_{k}, deca_col_n_{k}, deca_col_start_{k}}}"))
     out.append(f"static const deca_grid DECA_GRIDS[{max(1, len(grids))}] = {{\n"
                + (",\n".join(grids) if grids else "    {{0}}") + "\n};\n")
     ents = []
@@ -207,11 +214,7 @@ def makefile() -> str:
 
 def table_bytes(stored: list) -> int:
     """Bytes of the tables as the C stores them (arrays only)."""
-    total = 0
-    for s in stored:
-        total += s.u.nbytes + s.v.nbytes + s.rv.nbytes + s.flags.nbytes
-        total += 0 if s.blocks is None else s.blocks.nbytes
-    return total
+    return sum(s.nbytes for s in stored)
 
 
 __all__ = ["header", "source", "example", "makefile", "table_bytes", "Stored"]

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from compiler.errors import DecaError
 from runtime.records import Decision, _decision
 
 from .emit import _csrc
@@ -29,8 +30,8 @@ SANITIZE = ("-fsanitize=address,undefined", "-fno-omit-frame-pointer",
 STATUS = {0: "ok", 1: "clamped", 2: "no_command", 3: "bad_input"}
 
 
-class BuildError(RuntimeError):
-    pass
+class BuildError(DecaError):
+    """The export would not compile, or there is no compiler: one line for the CLI."""
 
 
 def compiler() -> str | None:

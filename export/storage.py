@@ -10,13 +10,16 @@ Precision (the C's DECA_U / DECA_V decode each stored value to a double):
 
 Storage:
   dense   every node, in the Python executor's order;
-  sparse  blocks of 4 x 4 x 4 nodes, kept where the state can occur: within `band` mm of
-          its contact manifold (every pair of the marking within `band` of its surface
-          segment), for the null state where no pair is deeper than `band` inside; a cell
-          whose corners are not all kept answers 'not stored' (deca_lookup.c). The band
-          covers what moves a query off the manifold: the estimate's error (the
-          calibration box's reach at the part), the lost contact's travel before the
-          regain move (2 mm), and a cell.
+  sparse  the table near the state's contact manifold: the nodes where the state can be
+          recognised -- every pair of its marking within `band` mm of its surface segment
+          (the null state: no pair deeper than `band` inside a body), kept as one interval
+          per line of nodes along the axis that crosses the manifold (the axis giving the
+          fewest nodes; the band grown by a node across it, so that neighbouring columns
+          overlap): a column's first node and count, its nodes contiguous. A query whose cell lies beyond the stored interval along that axis is
+          moved onto its edge, as a query beyond the grid is moved onto the grid's
+          (deca_lookup.c, counted `outside_band`, status DECA_CLAMPED): the command of the
+          nearest configuration on the band. Where the four columns of a cell share no
+          interval (the manifold's own end), the cell is not stored: no command.
 """
 from __future__ import annotations
 
@@ -26,7 +29,6 @@ import numpy as np
 
 PRECISIONS = ("float64", "float32", "int16")
 STORAGES = ("sparse", "dense")
-BLOCK = 4
 U_SCALE = 32767.0
 V_STEP = 0.1                 # mm/s per count of an int16 export's caps
 V_MAX = 65535 * V_STEP
@@ -40,8 +42,17 @@ class Stored:
     v: np.ndarray            # (M,)
     rv: np.ndarray           # (M,)
     flags: np.ndarray        # (M,) uint8
-    blocks: np.ndarray | None   # (bx, by, ba) int32 block numbers, -1 not stored; None dense
-    kept_cells: float        # share of the grid's cells whose corners are all stored
+    axis: int                # sparse: the column axis (0 x, 1 y, 2 alpha); -1: dense
+    col_lo: np.ndarray | None    # (columns,) uint8: first stored node along the axis
+    col_n: np.ndarray | None     # (columns,) uint8: stored nodes (0: none)
+    col_start: np.ndarray | None  # (columns,) uint16 | uint32: index of the first one
+    kept_cells: float        # share of the grid's cells stored whole
+
+    @property
+    def nbytes(self) -> int:
+        extra = 0 if self.axis < 0 else (self.col_lo.nbytes + self.col_n.nbytes
+                                         + self.col_start.nbytes)
+        return self.u.nbytes + self.v.nbytes + self.rv.nbytes + self.flags.nbytes + extra
 
 
 def encode(precision: str, u, v, rv):
@@ -61,60 +72,68 @@ def encode(precision: str, u, v, rv):
     raise ValueError(f"unknown precision '{precision}' ({', '.join(PRECISIONS)})")
 
 
-def decode(precision: str, u, v):
-    """The doubles the C computes from stored (u, v) (for the bound's measurement)."""
-    if precision == "int16":
-        return np.asarray(u, float) * (1.0 / U_SCALE), np.asarray(v, float) * V_STEP
-    return np.asarray(u, float), np.asarray(v, float)
+def _grow(keep: np.ndarray, axes=(0, 1, 2)) -> np.ndarray:
+    """keep and its neighbours (one node along each of `axes`)."""
+    need = keep.copy()
+    for axis in axes:
+        grown = need.copy()
+        lo, hi = [slice(None)] * 3, [slice(None)] * 3
+        lo[axis], hi[axis] = slice(1, None), slice(None, -1)
+        grown[tuple(lo)] |= need[tuple(hi)]
+        grown[tuple(hi)] |= need[tuple(lo)]
+        need = grown
+    return need
+
+
+def _intervals(need: np.ndarray, axis: int):
+    """(lo, n) per column along `axis` (the other two axes in order, C order): each
+    column's kept nodes' hull."""
+    moved = np.moveaxis(need, axis, -1)
+    cols = moved.reshape(-1, moved.shape[-1])
+    any_ = cols.any(axis=1)
+    first = np.where(any_, cols.argmax(axis=1), 0)
+    last = np.where(any_, cols.shape[1] - 1 - cols[:, ::-1].argmax(axis=1), -1)
+    return first, np.where(any_, last - first + 1, 0)
 
 
 def store(grid, precision: str, keep: np.ndarray | None) -> Stored:
     """The grid (export/data.py Grid) in `precision`; keep: (nx, ny, na) bool nodes the
     state can occur at (sparse), None for dense."""
     u, v, rv = encode(precision, grid.u, grid.v, grid.rv)
-    nx, ny, na = grid.shape
+    nx, ny, na = shape = grid.shape
     if keep is None:
-        return Stored(u, v, rv, grid.flags, None, 1.0)
-    # every corner of a cell that touches a kept node is needed: dilate by one node
-    need = keep.copy()
-    for axis in range(3):
-        grown = need.copy()
-        lo = [slice(None)] * 3
-        hi = [slice(None)] * 3
-        lo[axis], hi[axis] = slice(1, None), slice(None, -1)
-        grown[tuple(lo)] |= need[tuple(hi)]
-        grown[tuple(hi)] |= need[tuple(lo)]
-        need = grown
-    nb = tuple(-(-n // BLOCK) for n in (nx, ny, na))
-    padded = np.zeros(tuple(b * BLOCK for b in nb), bool)
-    padded[:nx, :ny, :na] = need
-    by_block = padded.reshape(nb[0], BLOCK, nb[1], BLOCK, nb[2], BLOCK).any(axis=(1, 3, 5))
-    blocks = np.full(nb, -1, np.int32)
-    blocks[by_block] = np.arange(int(by_block.sum()), dtype=np.int32)
-    # node (i, j, k) of block b is stored at b * 64 + (i % 4) * 16 + (j % 4) * 4 + k % 4
-    order = np.full((int(by_block.sum()), BLOCK ** 3), -1, np.int64)
-    ii, jj, kk = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(na), indexing="ij")
-    b = blocks[ii // BLOCK, jj // BLOCK, kk // BLOCK]
-    slot = (ii % BLOCK) * 16 + (jj % BLOCK) * 4 + kk % BLOCK
-    flat = (ii * ny + jj) * na + kk
-    sel = b >= 0
-    order[b[sel], slot[sel]] = flat[sel]
-    order = order.reshape(-1)
-    src = np.where(order >= 0, order, 0)
-    pad = order < 0
-
-    def pick(a, fill):
-        out = a[src].copy()
-        out[pad] = fill
-        return out
-    stored = np.zeros((nx, ny, na), bool)
-    stored[sel] = True
+        return Stored(u, v, rv, grid.flags, -1, None, None, None, 1.0)
+    if max(shape) > 255:
+        raise ValueError(f"sparse storage takes grids of at most 255 nodes per axis "
+                         f"(got {shape}); export this one dense")
+    # along the column axis the lookup moves a query onto the band; across it the four
+    # columns of a cell must overlap, so the band grows by a node across the axis only
+    axis = min(range(3), key=lambda a: int(_intervals(
+        _grow(keep, [b for b in range(3) if b != a]), a)[1].sum()))
+    need = _grow(keep, [b for b in range(3) if b != axis])
+    lo, n = _intervals(need, axis)
+    # a cell spans two nodes along the axis: a column of one node takes its neighbour
+    one = n == 1
+    lo = np.where(one & (lo + 1 >= shape[axis]), lo - 1, lo)
+    n = np.where(one, 2, n)
+    start = np.concatenate([[0], np.cumsum(n)[:-1]]).astype(np.int64)
+    total = int(n.sum())
+    # the stored nodes: column by column (the other axes in C order), along the axis
+    moved_index = np.moveaxis(np.arange(nx * ny * na).reshape(shape), axis, -1)
+    moved_index = moved_index.reshape(-1, shape[axis])
+    order = np.concatenate([moved_index[c, lo[c]:lo[c] + n[c]] for c in range(len(n))]
+                           ) if total else np.zeros(0, np.int64)
+    stored = np.zeros(nx * ny * na, bool)
+    stored[order] = True
+    stored = stored.reshape(shape)
     cells = stored[:-1, :-1, :-1].copy()
     for di in (0, 1):
         for dj in (0, 1):
             for dk in (0, 1):
                 cells &= stored[di:nx - 1 + di, dj:ny - 1 + dj, dk:na - 1 + dk]
-    return Stored(pick(u, 0), pick(v, 0), pick(rv, 0), pick(grid.flags, 0), blocks,
+    return Stored(u[order], v[order], rv[order], grid.flags[order], axis,
+                  lo.astype(np.uint8), n.astype(np.uint8),
+                  start.astype(np.uint16 if total < 2 ** 16 else np.uint32),
                   float(cells.mean()) if cells.size else 1.0)
 
 

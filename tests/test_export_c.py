@@ -206,3 +206,19 @@ def test_observation_record_matches_the_c_layout(rule):
     size = ctypes.sizeof(rule.Observation)
     assert size == 4 * rule.words + (4 if rule.words % 2 else 0) + 7 * 8
     assert struct.calcsize("<d") == 8
+
+
+def test_table_c_in_the_closed_loop_is_the_table_controller(dual):
+    # `deca run --controller table-c`: the same trial, the same decision time -> the same
+    # insertion (the loop's lead contains the decision time: with each controller's own
+    # measured time the trajectories part, as two Python runs at two decision times do)
+    path, tables, _, _, _, _ = dual
+    for seed in (0, 1):
+        out = {}
+        for name in ("table", "table-c"):
+            cfg = RunConfig(controller=name, speed=1500.0, seed=seed, start_lift=3.0,
+                            calibration_error=(1.0, 0.5, -0.005),
+                            latency=LatencyConfig(fixed=40e-6), record=False)
+            r = run_insertion(tables, cfg)
+            out[name] = (r.success, r.cause, r.time_s, r.peak_force_n, r.estimate)
+        assert out["table"] == out["table-c"], out

@@ -4,7 +4,7 @@ decision.
 
   float64, float32  identical bit patterns of every command, the same transition, mode
                     and event counts (the compiler stores its tables as float32, so both
-                    precisions hold them exactly);
+                    precisions hold them exactly); sparse storage the same on its band;
   int16             within the bound derived in export/storage.py: per component
                     |du| <= 0.5 / 32767, so an interpolated unit command moves by at most
                     2 sqrt(3) 0.5/32767 / |s| (s the weighted sum before normalising, |s|
@@ -88,8 +88,7 @@ def _events(py) -> dict:
 def test_every_task_replays_bit_for_bit(recorded, precision):
     modes = set()
     for name, (tables, setup, runs) in recorded.items():
-        export = build_export(tables, setup, precision, "dense" if precision == "float64"
-                              else "sparse")
+        export = build_export(tables, setup, precision, "dense")
         rule = load_rule(export.files)
         for cfg, stream in runs:
             py, c = _pair(tables, setup, cfg, rule, LEAD)
@@ -106,6 +105,28 @@ def test_every_task_replays_bit_for_bit(recorded, precision):
             modes |= {d.mode for d in expect}
     # the replays meet the executor's rules, not only the table lookup
     assert {"interp", "nearest", "seat", "goal", "regain", "regain_move"} <= modes, modes
+
+
+def test_a_sparse_export_is_the_dense_one_on_its_band(recorded):
+    # float32 sparse at the default band: a decision whose query lies on the stored band is
+    # the Python executor's to the bit; one beyond it is moved onto it (outside_band)
+    moved = total = 0
+    for name, (tables, setup, runs) in recorded.items():
+        rule = load_rule(build_export(tables, setup, "float32", "sparse").files)
+        for cfg, stream in runs:
+            py, c = _pair(tables, setup, cfg, rule, LEAD)
+            expect = [py.decide(o) for o in stream]
+            got, status = c.replay(stream)
+            events = c.all_events()
+            off = events.pop("outside_band", 0) + events.pop("not_stored", 0)
+            moved += off
+            total += len(stream)
+            differ = sum((_bits(a.qdot), a.mode) != (_bits(b.qdot), b.mode)
+                         for a, b in zip(expect, got))
+            assert differ <= off, (name, differ, off)
+            if not off:
+                assert events == _events(py), name
+    assert moved < 0.01 * total, (moved, total)
 
 
 def test_int16_stays_within_its_derived_bound(recorded):

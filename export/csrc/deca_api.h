@@ -9,9 +9,10 @@
 #include <stdint.h>
 
 #define DECA_OK 0           /* a command from the tables (or a rule of the executor)     */
-#define DECA_CLAMPED 1      /* q outside the state's table grid: its edge value was used  */
-#define DECA_NO_COMMAND 2   /* no command at q (no feasible node, unknown state, a cell
-                               the export did not store): the rule backs off, then holds */
+#define DECA_CLAMPED 1      /* q outside the state's table grid (or its stored band, in a
+                               sparse export): the edge's value was used                 */
+#define DECA_NO_COMMAND 2   /* no command at q (no feasible node, unknown state, a cell a
+                               sparse export did not store): backs off, then holds       */
 #define DECA_BAD_INPUT 3    /* NaN / infinite / absurd input, or an unknown pair bit: the
                                command is zero and the state is untouched                */
 
@@ -51,7 +52,8 @@ enum {  /* counted in deca_state.events, as the Python executor counts its event
     DECA_EV_UNKNOWN_STATE, DECA_EV_NO_COMMAND, DECA_EV_OUTSIDE_GRID, DECA_EV_NEAREST_NODE,
     DECA_EV_SLOWED, DECA_EV_SEAT, DECA_EV_GOAL, DECA_EV_LOCALISE_UPDATE,
     DECA_EV_LOCALISE_REJECT, DECA_EV_LOCALISE_SEARCH, DECA_EV_LOCALISE_INFLATE,
-    DECA_EV_LOCALISE_SLID_OFF, DECA_EV_NOT_STORED, DECA_EV_BAD_INPUT, DECA_N_EVENTS
+    DECA_EV_LOCALISE_SLID_OFF, DECA_EV_NOT_STORED, DECA_EV_OUTSIDE_BAND, DECA_EV_BAD_INPUT,
+    DECA_N_EVENTS
 };
 
 typedef struct {            /* the calibration estimate's memory of one contact pair      */

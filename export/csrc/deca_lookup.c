@@ -3,13 +3,14 @@
  * in a cell flagged smooth, renormalised, and the cell's smallest cap; elsewhere the
  * feasible corner of largest weight (the first of equal ones) with its own cap. A cell is
  * found with a multiply and a floor per axis, no search; a query outside the grid is
- * clamped to its edge. A grid stored sparsely (blocks of 4x4x4 nodes near the state's
- * contact manifold) answers NOT_STORED for a cell with a corner it did not keep.
+ * clamped to its edge. A grid stored sparsely (export/storage.py: an interval per column
+ * near the state's contact manifold) moves a query beyond the interval onto it, and
+ * answers NOT_STORED where a cell's columns share no interval.
  */
 
 #define LOOK_OK 0
 #define LOOK_NONE 1          /* no feasible corner: no command                           */
-#define LOOK_NOT_STORED 2    /* a corner outside the stored blocks                       */
+#define LOOK_NOT_STORED 2    /* the cell is not stored (sparse)                          */
 
 #define FLAG_FEASIBLE 1u     /* per node: the command is feasible                        */
 #define FLAG_REGAIN 2u       /* per node: the regain direction is defined                */
@@ -17,10 +18,11 @@
 #define FLAG_REGAIN_SMOOTH 8u
 
 typedef struct {
-    long node[8];            /* the cell's corners in interp.py's order (-1: not stored) */
+    long node[8];            /* the cell's corners' storage indices, interp.py's order   */
     double w[3];             /* the fractions along x, y, alpha                          */
-    int clamped;
-    int stored;
+    int clamped;             /* q beyond the grid (moved onto it)                        */
+    int band;                /* q beyond the stored band (moved onto it; sparse only)    */
+    int stored;              /* 0: the cell is not stored (sparse only)                  */
 } deca_cell;
 
 /* one axis: f in steps from the first node -> the cell's first node and the fraction;
@@ -52,34 +54,62 @@ static int cell_axis(double f, double top, double *ci, double *w)
     return 1;
 }
 
-static long grid_node(const deca_grid *g, long i, long j, long k)
-{
-    long b;
-    if (!g->blocks) return i * g->n[1] * g->n[2] + j * g->n[2] + k;
-    b = g->blocks[((i >> 2) * g->nb[1] + (j >> 2)) * g->nb[2] + (k >> 2)];
-    if (b < 0) return -1;
-    return b * 64 + (i & 3) * 16 + (j & 3) * 4 + (k & 3);
-}
-
+/* the cell of (x, y, a) and its 8 corners' storage indices. Sparse (g->axis >= 0): nodes
+ * are kept as one interval per column along g->axis; a cell beyond its four columns'
+ * common interval is moved onto its edge along that axis (cell->band), a cell whose
+ * columns share none is not stored */
 static void grid_cell(const deca_grid *g, double x, double y, double a, deca_cell *cell)
 {
-    double ci, cj, ck;
-    long i, j, k;
-    int c = 0, di, dj, dk;
-    cell->clamped = cell_axis((x - g->lo[0]) * g->inv[0], g->top[0], &ci, &cell->w[0]);
-    cell->clamped |= cell_axis((y - g->lo[1]) * g->inv[1], g->top[1], &cj, &cell->w[1]);
-    cell->clamped |= cell_axis((a - g->lo[2]) * g->inv[2], g->top[2], &ck, &cell->w[2]);
-    i = (long)ci;
-    j = (long)cj;
-    k = (long)ck;
+    double ci[3];
+    long idx[3];
+    int c = 0, di, dj, dk, k;
+    cell->clamped = cell_axis((x - g->lo[0]) * g->inv[0], g->top[0], &ci[0], &cell->w[0]);
+    cell->clamped |= cell_axis((y - g->lo[1]) * g->inv[1], g->top[1], &ci[1], &cell->w[1]);
+    cell->clamped |= cell_axis((a - g->lo[2]) * g->inv[2], g->top[2], &ci[2], &cell->w[2]);
+    for (k = 0; k < 3; ++k) idx[k] = (long)ci[k];
     cell->stored = 1;
-    for (di = 0; di < 2; ++di)
-        for (dj = 0; dj < 2; ++dj)
-            for (dk = 0; dk < 2; ++dk) {
-                long n = grid_node(g, i + di, j + dj, k + dk);
-                cell->node[c++] = n;
-                if (n < 0) cell->stored = 0;
+    cell->band = 0;
+    if (g->axis < 0) {
+        for (di = 0; di < 2; ++di)
+            for (dj = 0; dj < 2; ++dj)
+                for (dk = 0; dk < 2; ++dk)
+                    cell->node[c++] = ((idx[0] + di) * g->n[1] + idx[1] + dj) * g->n[2]
+                                      + idx[2] + dk;
+    } else {
+        int ax = g->axis, p = ax == 0 ? 1 : 0, r = ax == 2 ? 1 : 2, dp, dr;
+        long lo = 0, hi = g->n[ax] - 1, col[2][2];
+        for (dp = 0; dp < 2; ++dp)
+            for (dr = 0; dr < 2; ++dr) {
+                long cl = (idx[p] + dp) * g->n[r] + idx[r] + dr;
+                long first = g->col_lo[cl], last = first + (long)g->col_n[cl] - 1;
+                col[dp][dr] = cl;
+                if (first > lo) lo = first;
+                if (last < hi) hi = last;
             }
+        if (hi - 1 < lo) {                    /* no common interval: not stored */
+            cell->stored = 0;
+            return;
+        }
+        if (idx[ax] < lo) {                   /* below the band: onto its first cell */
+            idx[ax] = lo;
+            cell->w[ax] = 0.0;
+            cell->band = 1;
+        } else if (idx[ax] > hi - 1) {        /* above it: onto its last */
+            idx[ax] = hi - 1;
+            cell->w[ax] = 1.0;
+            cell->band = 1;
+        }
+        for (di = 0; di < 2; ++di)
+            for (dj = 0; dj < 2; ++dj)
+                for (dk = 0; dk < 2; ++dk) {
+                    long at[3], cl;
+                    at[0] = idx[0] + di;
+                    at[1] = idx[1] + dj;
+                    at[2] = idx[2] + dk;
+                    cl = col[at[p] - idx[p]][at[r] - idx[r]];
+                    cell->node[c++] = (long)g->col_start[cl] + at[ax] - g->col_lo[cl];
+                }
+    }
 }
 
 /* the feasible corner (flag bit) of largest weight, the first of equal ones; -1: none */
@@ -124,11 +154,12 @@ static double cell_min_cap(const DECA_V_T *v, const deca_cell *cell)
 
 /* the command of grid g at (x, y, a): u (unit, u-space), its cap, whether interpolated */
 static int grid_command(const deca_grid *g, double x, double y, double a, double u[3],
-                        double *cap, int *interpolated, int *clamped)
+                        double *cap, int *interpolated, int *clamped, int *band)
 {
     deca_cell cell;
     grid_cell(g, x, y, a, &cell);
     *clamped = cell.clamped;
+    *band = cell.band;
     if (!cell.stored) return LOOK_NOT_STORED;
     if (g->flags[cell.node[0]] & FLAG_SMOOTH) {
         double wx = cell.w[0], wy = cell.w[1], wa = cell.w[2];

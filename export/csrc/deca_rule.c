@@ -279,7 +279,8 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
 {
     deca_marking m = *seen;
     const deca_entry *e;
-    int entry, mode = -1, status = DECA_OK, look, interpolated, clamped, not_stored = 0;
+    int entry, mode = -1, status = DECA_OK, look, interpolated, clamped, band = 0;
+    int not_stored = 0;
     double u[3], vmax, vpred = HUGE_VAL, speed, x = q[0], y = q[1], a = q[2];
     int empty = marking_empty(&m);
     if (marking_subset(&DECA_GOAL, &m) || (s->seating && marking_subset(&m, &DECA_GOAL))) {
@@ -336,11 +337,13 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     if (s->lead > 0.0) {
         double px = x + s->last[0] * s->lead, py = y + s->last[1] * s->lead;
         double pa = a + s->last[2] * s->lead;
-        look = grid_command(&DECA_GRIDS[e->grid], x, y, a, u, &vmax, &interpolated, &clamped);
+        look = grid_command(&DECA_GRIDS[e->grid], x, y, a, u, &vmax, &interpolated, &clamped,
+                            &band);
         if (look == LOOK_OK)
             vpred = grid_cap(&DECA_GRIDS[e->grid], 0, px, py, pa, &not_stored);
     } else {
-        look = grid_command(&DECA_GRIDS[e->grid], x, y, a, u, &vmax, &interpolated, &clamped);
+        look = grid_command(&DECA_GRIDS[e->grid], x, y, a, u, &vmax, &interpolated, &clamped,
+                            &band);
     }
     if (look == LOOK_NOT_STORED) {
         s->events[DECA_EV_NOT_STORED]++;
@@ -359,6 +362,10 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     if (clamped) {
         if (empty && s->touched) return keep_going(s, t, c);
         s->events[DECA_EV_OUTSIDE_GRID]++;
+        status = DECA_CLAMPED;
+    }
+    if (band) {                      /* sparse storage: onto the stored band */
+        s->events[DECA_EV_OUTSIDE_BAND]++;
         status = DECA_CLAMPED;
     }
     if (!(u[0] != 0.0 || u[1] != 0.0 || u[2] != 0.0))
@@ -537,7 +544,7 @@ const char *deca_event_name(int event)
         "in_progress", "subset_state", "lost_contact", "regain_move", "unknown_state",
         "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
         "localise_update", "localise_reject", "localise_search", "localise_inflate",
-        "localise_slid_off", "not_stored", "bad_input"};
+        "localise_slid_off", "not_stored", "outside_band", "bad_input"};
     return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
 }
 
