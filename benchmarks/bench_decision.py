@@ -16,8 +16,12 @@ machine is shared and noisy: read the medians; p99 and max are the decision's ow
 JSON: {"table_file", "speed", "decisions", "repeats",
        "decision_us": {controller: {"n", "median", "p99", "max"}},
        "ratio_to_table": {controller: its median / the table's median},
+       "pose_known": bool,
        "fastest_online": controller, "table_speedup_vs_fastest_online": float}
-Without TABLE the task file's tables are compiled first (~20 s).
+Without TABLE the task file's tables are compiled first (~20 s). `table-c` is the exported
+C rule (export/, float32 dense: the tables exactly), timed in C per decision the same way
+(fastest of the repeats, the clock's own ~20 ns removed); a call through ctypes would cost
+more than the decision. --pose-known: without the calibration estimate.
 """
 from __future__ import annotations
 
@@ -41,6 +45,9 @@ def main(argv=None):
                     help="initial angle, or 'drawn' for the task's seeded initial draw")
     ap.add_argument("--repeats", type=int, default=5, help="timed passes per controller")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("--pose-known", action="store_true",
+                    help="no calibration estimate (the net controllers trust the robot's "
+                    "frame): the rule alone, without the localiser's update")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     path = args.table
@@ -51,7 +58,8 @@ def main(argv=None):
         write_result(path, compile_task(load_task(ROOT / "tasks" / "dual_peg.yaml"), workers=2))
     tables = TableSet.load(path)
     angle = None if args.angle == "drawn" else parse_angle(args.angle)
-    cfg = RunConfig(speed=parse_speed(args.speed), angle=angle, seed=0)
+    cfg = RunConfig(speed=parse_speed(args.speed), angle=angle, seed=0,
+                    calibration_box=(0.0, 0.0, 0.0) if args.pose_known else None)
     obs = reference_observations(tables, cfg)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     profiles = measure_profiles(tables, names, cfg, repeats=args.repeats, observations=obs)
@@ -59,7 +67,8 @@ def main(argv=None):
     online = [n for n in stats if n.startswith("online")]
     fastest = min(online, key=lambda n: stats[n]["median"]) if online else None
     table = stats.get("table", {}).get("median")
-    out = {"table_file": path, "speed": args.speed, "angle": args.angle, "decisions": len(obs),
+    out = {"table_file": path, "speed": args.speed, "angle": args.angle,
+           "pose_known": args.pose_known, "decisions": len(obs),
            "repeats": args.repeats, "decision_us": stats,
            "ratio_to_table": ({n: s["median"] / table for n, s in stats.items()}
                               if table else {}),

@@ -23,8 +23,9 @@ HELP = "write the tables and the decision rule as C99 (deca_tables.h/.c, example
 EPILOG = """\
 precision: float64 and float32 hold the tables exactly (the compiler stores float32); int16
   stores a command component to 1.5e-5 and a cap 0.1 mm/s below its value (docs/export.md).
-storage: sparse keeps blocks of 4x4x4 nodes within --band of each state's contact manifold
-  (a query outside them gets status DECA_NO_COMMAND: the rule backs off); dense keeps all.
+storage: sparse keeps, per state, the nodes within --band of its contact manifold (an
+  interval per column of nodes; a query beyond it is moved onto it, status DECA_CLAMPED);
+  dense keeps every node.
 The exported rule is the Python executor's, decision for decision: tests/test_export_replay.py
 replays recorded insertions of every task through both and compares the bit patterns."""
 
@@ -36,8 +37,8 @@ def add_arguments(p):
                    help="how the tables are stored (default float32, exact)")
     p.add_argument("--storage", choices=("sparse", "dense"), default="sparse",
                    help="keep only the nodes near each state's manifold (default) or all")
-    p.add_argument("--band", default="6mm", metavar="LENGTH",
-                   help="sparse storage's reach off the manifold, with a unit (default 6mm)")
+    p.add_argument("--band", default="2mm", metavar="LENGTH",
+                   help="sparse storage's reach off the manifold, with a unit (default 2mm)")
     p.add_argument("--task", dest="against", metavar="TASK.yaml",
                    help="refuse the table file unless it was compiled from this task file")
     p.add_argument("--json", action="store_true", help="print the report as JSON")

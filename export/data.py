@@ -8,6 +8,7 @@ flags), so that the C finds the same cell and fraction bit for bit.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,7 +56,7 @@ class ExportModel:
     task_sha256: str
     table_sha256: str            # the table file's seal (SHA-256 of its content)
     labels: tuple                # pair labels, sorted: pair i is labels[i]
-    pairs: tuple                 # (w, v0, v1, d0, d1, u0, u1, n0, n1, L, vertex) per pair
+    pairs: tuple                 # (w, v0, v1, d0, d1, u0, u1, n0, n1, L, vertex, radius)
     cap_pairs: tuple             # pairs the approach caps and the estimator examine
     transitions: tuple           # transition names
     entries: tuple               # Entry per policy marking
@@ -103,7 +104,10 @@ def gather(tables, setup) -> ExportModel:
     labels = tuple(sorted(geom.labels))
     index = {lab: k for k, lab in enumerate(labels)}
     raw = [geom.pairs[geom.index[lab]] for lab in labels]
-    pairs = tuple((*p, v) for p, v in zip(raw, _vertex_ids(raw)))
+    # the vertex's distance from frame b's origin, as the estimator computes it (its
+    # _radius, constant for a workpiece vertex)
+    pairs = tuple((*p, v, math.sqrt(p[1] * p[1] + p[2] * p[2]))
+                  for p, v in zip(raw, _vertex_ids(raw)))
     cap = sorted(index[p] for p in set().union(*setup.analysis.space.markings))
 
     def bits(marking) -> tuple:

@@ -99,6 +99,7 @@ typedef struct {            /* a contact pair: a vertex on a surface segment */
     int w;                  /* 1: workpiece vertex on a fixture surface, 0: the reverse */
     double v0, v1, d0, d1, u0, u1, n0, n1, L;
     int vertex;             /* the vertex's number (pairs of one vertex share it) */
+    double radius;          /* workpiece vertex: its distance from frame b's origin */
 } deca_pair_data;
 
 typedef struct {            /* one state's velocity table */
@@ -138,7 +139,7 @@ def source(m, stored: list, precision: str, storage: str, table_name: str,
         out.append(f"#define DECA_{key} {_num(c[key])}\n")
     out.append(f"#define DECA_Q_LIMIT {_num(Q_LIMIT)}\n#define DECA_ANGLE_LIMIT "
                f"{_num(ANGLE_LIMIT)}\n#define DECA_WRENCH_LIMIT {_num(WRENCH_LIMIT)}\n")
-    n_vertex = max(p[-1] for p in m.pairs) + 1
+    n_vertex = max(p[10] for p in m.pairs) + 1
     out.append(f"#define DECA_N_ENTRIES {len(m.entries)}\n#define DECA_N_CAP_PAIRS "
                f"{len(m.cap_pairs)}\n#define DECA_VERTEX_WORDS {max(1, -(-n_vertex // 32))}\n"
                f"#define DECA_START {m.start}\n#define DECA_NULL_COVERED "
@@ -157,7 +158,7 @@ def source(m, stored: list, precision: str, storage: str, table_name: str,
     out.append("static const char *const DECA_TRANSITION_NAMES[DECA_N_TRANSITIONS] = {\n    "
                + ",\n    ".join(f'"{t}"' for t in m.transitions) + "\n};\n")
     out.append("static const deca_pair_data DECA_PAIRS[DECA_N_PAIRS] = {\n" + ",\n".join(
-        f"    {{{int(p[0])}, {', '.join(_num(v) for v in p[1:10])}, {p[10]}}}"
+        f"    {{{int(p[0])}, {', '.join(_num(v) for v in p[1:10])}, {p[10]}, {_num(p[11])}}}"
         for p in m.pairs) + "\n};\n")
     out.append(_array("int32_t", "DECA_CAP_PAIRS", m.cap_pairs, str))
     for name, polys in (("FIXTURE", m.fixture), ("WORKPIECE", m.workpiece)):

@@ -14,8 +14,9 @@ Storage:
           recognised -- every pair of its marking within `band` mm of its surface segment
           (the null state: no pair deeper than `band` inside a body), kept as one interval
           per line of nodes along the axis that crosses the manifold (the axis giving the
-          fewest nodes; the band grown by a node across it, so that neighbouring columns
-          overlap): a column's first node and count, its nodes contiguous. A query whose cell lies beyond the stored interval along that axis is
+          fewest nodes; the band grown by a node across it, and each column's interval to
+          its neighbours' hull, so that a cell's four columns hold its two nodes along the
+          axis): a column's first node and count, its nodes contiguous. A query whose cell lies beyond the stored interval along that axis is
           moved onto its edge, as a query beyond the grid is moved onto the grid's
           (deca_lookup.c, counted `outside_band`, status DECA_CLAMPED): the command of the
           nearest configuration on the band. Where the four columns of a cell share no
@@ -96,6 +97,27 @@ def _intervals(need: np.ndarray, axis: int):
     return first, np.where(any_, last - first + 1, 0)
 
 
+def _cover(lo, n, shape, axis):
+    """The intervals grown so that every cell has its two nodes along the axis in all four
+    of its columns: each column takes the hull of its 3 x 3 neighbours' (a manifold that
+    slopes across the axis shifts the interval from one column to the next; without this a
+    thin band left cells whose columns shared no node -- the dual peg at 0.5 mm: 1,800 of
+    11,000 decisions without a command), and at least two nodes."""
+    others = [shape[b] for b in range(3) if b != axis]
+    top = shape[axis] - 1
+    first = np.where(n > 0, lo, top + 1).reshape(others).astype(np.int64)
+    last = np.where(n > 0, lo + n - 1, -1).reshape(others).astype(np.int64)
+    pad_f = np.pad(first, 1, constant_values=top + 1)
+    pad_l = np.pad(last, 1, constant_values=-1)
+    P, R = others
+    f = np.min([pad_f[i:i + P, j:j + R] for i in range(3) for j in range(3)], axis=0)
+    l_ = np.max([pad_l[i:i + P, j:j + R] for i in range(3) for j in range(3)], axis=0)
+    some = l_ >= f
+    l_ = np.where(some & (l_ == f), np.minimum(l_ + 1, top), l_)
+    f = np.where(some & (l_ == f), f - 1, f)            # a one-node column at the top
+    return (np.where(some, f, 0).reshape(-1), np.where(some, l_ - f + 1, 0).reshape(-1))
+
+
 def store(grid, precision: str, keep: np.ndarray | None) -> Stored:
     """The grid (export/data.py Grid) in `precision`; keep: (nx, ny, na) bool nodes the
     state can occur at (sparse), None for dense."""
@@ -111,11 +133,7 @@ def store(grid, precision: str, keep: np.ndarray | None) -> Stored:
     axis = min(range(3), key=lambda a: int(_intervals(
         _grow(keep, [b for b in range(3) if b != a]), a)[1].sum()))
     need = _grow(keep, [b for b in range(3) if b != axis])
-    lo, n = _intervals(need, axis)
-    # a cell spans two nodes along the axis: a column of one node takes its neighbour
-    one = n == 1
-    lo = np.where(one & (lo + 1 >= shape[axis]), lo - 1, lo)
-    n = np.where(one, 2, n)
+    lo, n = _cover(*_intervals(need, axis), shape, axis)
     start = np.concatenate([[0], np.cumsum(n)[:-1]]).astype(np.int64)
     total = int(n.sum())
     # the stored nodes: column by column (the other axes in C order), along the axis
@@ -131,10 +149,12 @@ def store(grid, precision: str, keep: np.ndarray | None) -> Stored:
         for dj in (0, 1):
             for dk in (0, 1):
                 cells &= stored[di:nx - 1 + di, dj:ny - 1 + dj, dk:na - 1 + dk]
-    return Stored(u[order], v[order], rv[order], grid.flags[order], axis,
-                  lo.astype(np.uint8), n.astype(np.uint8),
-                  start.astype(np.uint16 if total < 2 ** 16 else np.uint32),
-                  float(cells.mean()) if cells.size else 1.0)
+    sparse = Stored(u[order], v[order], rv[order], grid.flags[order], axis,
+                    lo.astype(np.uint8), n.astype(np.uint8),
+                    start.astype(np.uint16 if total < 2 ** 16 else np.uint32),
+                    float(cells.mean()) if cells.size else 1.0)
+    dense = Stored(u, v, rv, grid.flags, -1, None, None, None, 1.0)
+    return sparse if sparse.nbytes < dense.nbytes else dense   # the columns cost 4 B each
 
 
 def occurs(model, marking_pairs, labels, grid, band: float) -> np.ndarray:

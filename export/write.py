@@ -17,7 +17,9 @@ from . import emit
 from .data import gather
 from .storage import PRECISIONS, STORAGES, occurs, store
 
-DEFAULT_BAND = 6.0       # mm: the sparse storage's reach off a state's contact manifold
+DEFAULT_BAND = 2.0       # mm: the sparse storage's reach off a state's contact manifold
+#                          (the dual peg at +-2 mm calibration error: no decision beyond it
+#                          in 20 trials, benchmarks/bench_export.py)
 FILES = ("deca_tables.h", "deca_tables.c", "example.c", "Makefile")
 
 

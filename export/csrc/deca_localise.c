@@ -221,7 +221,7 @@ static double pair_room(const deca_state *s, int i, double h, double tt)
 static double pair_radius(int i, double x, double y)
 {
     const deca_pair_data *p = &DECA_PAIRS[i];
-    if (p->w) return sqrt(p->v0 * p->v0 + p->v1 * p->v1);
+    if (p->w) return p->radius;
     return sqrt(pow(p->v0 - x, 2.0) + pow(p->v1 - y, 2.0));
 }
 

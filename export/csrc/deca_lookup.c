@@ -206,17 +206,19 @@ static int grid_command(const deca_grid *g, double x, double y, double a, double
 }
 
 /* mm/s: the cap of the command (regain = 0) or of the regain move (1) at (x, y, a);
- * infinite where no corner is feasible; the touch speed in a cell not stored */
+ * infinite where no corner is feasible; the touch speed in a cell not stored. *moved:
+ * LOOK_NOT_STORED bit 2, beyond the stored band (moved onto it) bit 1 -- sparse only */
 static double grid_cap(const deca_grid *g, int regain, double x, double y, double a,
-                       int *not_stored)
+                       int *moved)
 {
     deca_cell cell;
     long b;
     grid_cell(g, x, y, a, &cell);
     if (!cell.stored) {
-        *not_stored = 1;
+        *moved |= 2;
         return DECA_TOUCH_SPEED;
     }
+    if (cell.band) *moved |= 1;
     if (g->flags[cell.node[0]] & (regain ? FLAG_REGAIN_SMOOTH : FLAG_SMOOTH))
         return cell_min_cap(regain ? g->rv : g->v, &cell);
     b = cell_nearest(g, &cell, regain ? FLAG_REGAIN : FLAG_FEASIBLE);

@@ -240,6 +240,13 @@ static double marking_gap(const deca_marking *m, const double q[3])
     return gap;
 }
 
+/* a sparse export's cap lookups moved onto the band (bit 1) or not stored (bit 2) */
+static void count_moved(deca_state *s, int moved)
+{
+    if (moved & 1) s->events[DECA_EV_OUTSIDE_BAND]++;
+    if (moved & 2) s->events[DECA_EV_NOT_STORED]++;
+}
+
 /* a guarded move back onto the lost contacts of entry `lost` (executor._regain_toward) */
 static int regain_toward(deca_state *s, int lost, const double q[3], deca_command *c)
 {
@@ -263,7 +270,7 @@ static int regain_toward(deca_state *s, int lost, const double q[3], deca_comman
         const deca_grid *g = &DECA_GRIDS[e->grid];
         cap = py_min(grid_cap(g, 1, x, y, a, &not_stored), grid_cap(g, 1, p[0], p[1], p[2],
                                                                     &not_stored));
-        if (not_stored) s->events[DECA_EV_NOT_STORED]++;
+        count_moved(s, not_stored);
     } else {
         cap = py_min(cap_free(q, unit, s->speed), cap_free(p, unit, s->speed));
     }
@@ -350,7 +357,7 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
         return back_off(s, t, DECA_EV_NO_COMMAND, c);
     }
     if (look == LOOK_NONE) return back_off(s, t, DECA_EV_NO_COMMAND, c);
-    if (not_stored) s->events[DECA_EV_NOT_STORED]++;
+    count_moved(s, not_stored);
     if (vpred < vmax) vmax = vpred;
     if (s->localise) {
         double dir[3];
