@@ -136,6 +136,9 @@ def write_export(export: Export, out_dir) -> Path:
     out = Path(out_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(tmp, 0o777 & ~mask)          # mkdtemp's 0700 would become the export's mode
     try:
         for name, text in export.files.items():
             (tmp / name).write_text(text, encoding="utf-8")
