@@ -81,8 +81,7 @@ from math import cos, inf, sin, sqrt
 from compiler.tables.regain import regain_direction_one
 
 from .loading import PRELOAD, spread_cap, wind_up
-from .records import (Command, Decision, Observation, Plan, _NOTHING, _decision, _new,
-                      _set_mode, _set_qdot, _set_transition)
+from .records import Command, Decision, Observation, Plan, _NOTHING, _decision
 from .sources import TableSource, _SourceField
 from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping
 from .tableset import stand_in
@@ -174,9 +173,10 @@ class NetController(_Stopping):
         return _decision(loc.to_belief(d.qdot), d.transition, d.mode)
 
     def _decide(self, obs: Observation) -> Decision:
-        # the rule of the module docstring, in Python floats: a numpy call on a 3-vector
-        # costs ~1 us, the whole table decision ~3 us (tests/test_fast_decision.py holds it
-        # to the numpy formulation it replaced)
+        # the rule of the module docstring, in Python floats (a numpy call on a 3-vector
+        # costs ~1 us; tests/test_fast_decision.py holds it to the numpy formulation it
+        # replaced). The fast path is the exported C (export/, `table-c`), checked against
+        # this one bit for bit: keep it the clear reference
         marking, q = obs.marking, obs.q
         if self.goal <= marking or (self._seating and marking <= self.goal):
             d = self._at_goal(marking, q)
@@ -240,34 +240,24 @@ class NetController(_Stopping):
             vmax = vpred
         if self.localiser is not None:
             vmax = self._spread_cap(vmax, (x, y, a), (ux, uy, ua / self.lever))
-        events = self.events
         if clamped:
             if not marking and self._touched:
                 return self._regain(obs.t)
-            events["outside_grid"] = events.get("outside_grid", 0) + 1
+            self._count("outside_grid")
         if not (ux or uy or ua):
             return self._back_off(obs.t, "no_command")
         if cmode == "nearest":
-            events["nearest_node"] = events.get("nearest_node", 0) + 1
+            self._count("nearest_node")
         # u (unit, u-space) -> qdot at the commanded speed, or the approach-speed cap when
         # that is lower (counted as `slowed`)
         speed = self.speed
         if vmax < speed:
             speed = vmax
-            events["slowed"] = events.get("slowed", 0) + 1
+            self._count("slowed")
         mode = mode or cmode                     # subset | regain | the source's
-        if mode != "regain":                     # _put's bookkeeping, inline
-            self._lost_since = None
-        self._backing = False
         if marking and self._preload is not None:
             ux, uy, ua = self._wind_up(marking, q, ux, uy, ua, obs.wrench)
-        qdot = (ux * speed, uy * speed, ua / self.lever * speed)
-        self._last = qdot
-        d = _new(Decision)                       # _decision(qdot, tname, mode), inline
-        _set_qdot(d, qdot)
-        _set_transition(d, tname)
-        _set_mode(d, mode)
-        return d
+        return self._put((ux * speed, uy * speed, ua / self.lever * speed), tname, mode)
 
     def _seat_free(self, marking, q, ex, ey, ea) -> tuple:
         """With a localiser, the goal's contacts know the pose better than the estimate
