@@ -8,6 +8,10 @@
  */
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {                /* callable from a C++ controller */
+#endif
+
 #define DECA_OK 0           /* a command from the tables (or a rule of the executor)     */
 #define DECA_CLAMPED 1      /* q outside the state's table grid (or its stored band, in a
                                sparse export): the edge's value was used                 */
@@ -104,3 +108,7 @@ const char *deca_mode_name(int mode);
 const char *deca_event_name(int event);
 unsigned long deca_event(const deca_state *s, int event);   /* its count so far */
 int deca_expected(const deca_marking *m, deca_marking *target);   /* 1: on the plan   */
+
+#ifdef __cplusplus
+}
+#endif
