@@ -112,25 +112,32 @@ static void grid_cell(const deca_grid *g, double x, double y, double a, deca_cel
     }
 }
 
+/* the trilinear weights of the cell's 8 corners, interp.py's products in its order */
+static void cell_weights(const deca_cell *cell, double w[8])
+{
+    double wx = cell->w[0], wy = cell->w[1], wa = cell->w[2];
+    double vx = 1.0 - wx, vy = 1.0 - wy, va = 1.0 - wa, p;
+    p = vx * vy;
+    w[0] = p * va;
+    w[1] = p * wa;
+    p = vx * wy;
+    w[2] = p * va;
+    w[3] = p * wa;
+    p = wx * vy;
+    w[4] = p * va;
+    w[5] = p * wa;
+    p = wx * wy;
+    w[6] = p * va;
+    w[7] = p * wa;
+}
+
 /* the feasible corner (flag bit) of largest weight, the first of equal ones; -1: none */
 static long cell_nearest(const deca_grid *g, const deca_cell *cell, unsigned flag)
 {
-    double wx = cell->w[0], wy = cell->w[1], wa = cell->w[2];
-    double vx = 1.0 - wx, vy = 1.0 - wy, va = 1.0 - wa, p, top = -1.0, wc[8];
+    double top = -1.0, wc[8];
     long best = -1;
     int c;
-    p = vx * vy;
-    wc[0] = p * va;
-    wc[1] = p * wa;
-    p = vx * wy;
-    wc[2] = p * va;
-    wc[3] = p * wa;
-    p = wx * vy;
-    wc[4] = p * va;
-    wc[5] = p * wa;
-    p = wx * wy;
-    wc[6] = p * va;
-    wc[7] = p * wa;
+    cell_weights(cell, wc);
     for (c = 0; c < 8; ++c) {
         if (!(g->flags[cell->node[c]] & flag)) continue;
         if (best < 0 || wc[c] > top) {
@@ -162,22 +169,10 @@ static int grid_command(const deca_grid *g, double x, double y, double a, double
     *band = cell.band;
     if (!cell.stored) return LOOK_NOT_STORED;
     if (g->flags[cell.node[0]] & FLAG_SMOOTH) {
-        double wx = cell.w[0], wy = cell.w[1], wa = cell.w[2];
-        double vx = 1.0 - wx, vy = 1.0 - wy, va = 1.0 - wa, p, w[8], ux, uy, ua, n;
+        double w[8], ux, uy, ua, n;
         const DECA_U_T *U = g->u;
         const long *nd = cell.node;
-        p = vx * vy;
-        w[0] = p * va;
-        w[1] = p * wa;
-        p = vx * wy;
-        w[2] = p * va;
-        w[3] = p * wa;
-        p = wx * vy;
-        w[4] = p * va;
-        w[5] = p * wa;
-        p = wx * wy;
-        w[6] = p * va;
-        w[7] = p * wa;
+        cell_weights(&cell, w);
 #define DECA_SUM(k) (w[0] * DECA_U(U[3 * nd[0] + k]) + w[1] * DECA_U(U[3 * nd[1] + k]) \
         + w[2] * DECA_U(U[3 * nd[2] + k]) + w[3] * DECA_U(U[3 * nd[3] + k])            \
         + w[4] * DECA_U(U[3 * nd[4] + k]) + w[5] * DECA_U(U[3 * nd[5] + k])            \
