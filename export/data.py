@@ -15,7 +15,7 @@ import numpy as np
 
 from compiler.synthesis.approach import BEHIND
 from compiler.synthesis.impact import IMPACT_WINDOW, impedance
-from compiler.synthesis.scalar import geometry
+from compiler.synthesis.scalar_geometry import geometry
 from runtime import executor, localise, loading, stopping
 
 FEASIBLE, REGAIN, SMOOTH, REGAIN_SMOOTH = 1, 2, 4, 8     # per-node flags (deca_lookup.c)

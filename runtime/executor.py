@@ -309,9 +309,9 @@ class NetController(_Stopping):
         return tname, self._field_of(marking, tname), contact
 
     def _geometry(self):
-        """The contact model's scalar geometry (compiler/synthesis/scalar.py), built once."""
+        """The contact model's scalar geometry (compiler/synthesis/scalar_geometry.py), built once."""
         if self._geom is None:
-            from compiler.synthesis.scalar import geometry     # numpy-free, no cvxpy
+            from compiler.synthesis.scalar_geometry import geometry     # numpy-free, no cvxpy
             self._geom = geometry(self._model)
         return self._geom
 
@@ -350,7 +350,7 @@ class NetController(_Stopping):
         if tab is not None and tab.covers(x, y, a) and tab.covers(px, py, pa):
             cap = min(tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
         else:
-            from compiler.synthesis.scalar import cap_one              # numpy-free, no cvxpy
+            from compiler.synthesis.scalar_cap import cap_one              # numpy-free, no cvxpy
             task, unit = self._model.task, (ux, uy, ua / lever)
             cap = min(cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
                               task.brake_time, self._cap_pairs, ceiling=self.speed),

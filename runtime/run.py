@@ -235,7 +235,7 @@ def build_localiser(setup: Setup, cfg: RunConfig, pairs):
     box = localiser_box(setup, cfg)
     if not any(float(b) > 0.0 for b in box):
         return None
-    from compiler.synthesis.scalar import geometry                 # numpy-free, no cvxpy
+    from compiler.synthesis.scalar_geometry import geometry                 # numpy-free, no cvxpy
     from .localise import Localiser
     task = setup.task
     return Localiser(geometry(setup.analysis.model), box, pairs, task.lever,

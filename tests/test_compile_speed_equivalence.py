@@ -151,7 +151,7 @@ def test_active_with_gathered_cone_is_the_full_one(model):
     from compiler.model.states import _active
     rng = np.random.default_rng(8)
     # configurations with contacts: a vertex put on a surface, as the search does
-    from compiler.model.states import _singles
+    from compiler.model.candidates import _singles
     q = np.concatenate([_singles(model, a) for a in rng.uniform(*model.task.region[2], 20)])
     assert np.array_equal(_active(model, q), model.active(q))
 
@@ -160,7 +160,7 @@ def test_active_with_gathered_cone_is_the_full_one(model):
 def test_no_overlap_is_the_separation_test(model):
     """Separation.no_overlap (bounding circles first) against separation >= -tol, on random
     configurations and on the search's one-contact candidates (touching, at the margin)."""
-    from compiler.model.states import _singles
+    from compiler.model.candidates import _singles
     rng = np.random.default_rng(9)
     q = np.concatenate([_random_q(model, 3000, rng)]
                        + [_singles(model, a) for a in rng.uniform(*model.task.region[2], 30)])

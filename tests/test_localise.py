@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from compiler.synthesis.scalar import geometry
+from compiler.synthesis.scalar_geometry import geometry
 from runtime.calibration import compose, invert
 from runtime import localise
 from runtime.localise import CONTACT_SIGMA, EQUALITY_ROOM, PENETRATION, Localiser
@@ -203,7 +203,7 @@ HASH_SCRIPT = """
 import sys
 from pathlib import Path
 from compiler.model.contact import ContactModel
-from compiler.synthesis.scalar import geometry
+from compiler.synthesis.scalar_geometry import geometry
 from compiler.task.load import parse_task
 from runtime.calibration import compose
 from runtime.localise import Localiser

@@ -38,7 +38,11 @@ NetController.decide with OnlineSource.command and its delay-aware cap):
 (the table decision in the same runs: 3-5 us). Without the source's own calls here its
 model.project (~270 us) and approach.speed_cap (~150 us, twice) stay numpy.
 
-runtime/online.py calls geometry(model), project_one(geom, marking, q) and
+Modules: the pair data as floats and the per-control and per-marking plans
+(scalar_geometry.py: Geometry, geometry), the speed cap and the projection for one
+configuration (scalar_cap.py: cap_one, speed_cap, project_one, project); here the rows,
+the kept contacts' tangent projector, the guard, the posture and the solvers of one
+instance. runtime/online.py calls geometry(model), project_one(geom, marking, q) and
 cap_one(geom, marking, q, qdot, touch_speed, brake_time, pairs) directly (tuples / lists
 of floats in, floats out): keep those signatures. project() and speed_cap() are the same
 two with numpy arrays in and out.
@@ -51,205 +55,28 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
 
 import numpy as np
 
-from compiler.synthesis.approach import BEHIND, NO_CAP
-from compiler.synthesis.approach import speed_cap as _speed_cap_batch
-from compiler.synthesis.controls import ENABLING, ZERO_ROW
+from compiler.synthesis.controls import ZERO_ROW
 from compiler.synthesis.fast import ExactOne, maxmin_one_conflict, posture_one
 from compiler.synthesis.guard import GUARD_PASSES, GUARD_SLACK
-from compiler.synthesis.impact import Kept, impedance, landing_force_rate
-from compiler.synthesis.keep import PRESS, keeping_contacts, kept_pairs
+from compiler.synthesis.keep import PRESS
 from compiler.synthesis.maxmin import maxmin_exact
 from compiler.synthesis.posture import POSTURE_BAND, POSTURE_RHO, POSTURE_WEIGHT
 from compiler.synthesis.qp import Daqp, maxmin_daqp_conflict, posture_daqp
 from compiler.synthesis.results import VelocityResult
 from compiler.synthesis.tolerances import INWARD_ZERO, PROJ_ZERO, RANK_SV, TINY, TOL, UNIT_RTOL
 
+# the pair data as floats and the single-configuration cap and projection live in their
+# own modules; their names stay importable from here for the callers that use the pipeline
+from compiler.synthesis.scalar_cap import (cap_one, project, project_one,  # noqa: F401
+                                           speed_cap)
+from compiler.synthesis.scalar_geometry import Geometry, geometry  # noqa: F401
+
 NAN = float("nan")
-_CACHE_MAX = 4096            # per-control plans kept per model (synthesize's callers make
-                             # new DiscreteControl objects; the online source reuses its own)
 
 
-# --- the task's pair data as floats ------------------------------------------------------
-class Geometry:
-    """A ContactModel's pairs as Python floats, and the plans built from them (per control:
-    the rows; per marking and pair set: the speed cap's groups)."""
-
-    def __init__(self, model):
-        self.n_w = model.n_w
-        self.index = model.index
-        self.labels = list(model.labels)
-        self.alpha_goal = float(model.task.goal_pose[2])
-        self.pairs = []
-        for i in range(len(self.labels)):
-            if i < model.n_w:      # workpiece vertex v on fixture surface (d, u, n, L)
-                self.pairs.append((True, *model.w_v[i].tolist(), *model.w_d[i].tolist(),
-                                   *model.w_u[i].tolist(), *model.w_n[i].tolist(),
-                                   float(model.w_len[i])))
-            else:                  # fixture vertex w on workpiece surface (d, u, m, L)
-                j = i - model.n_w
-                self.pairs.append((False, *model.f_w[j].tolist(), *model.f_d[j].tolist(),
-                                   *model.f_u[j].tolist(), *model.f_m[j].tolist(),
-                                   float(model.f_len[j])))
-        self.tol_h = float(model.tol_h)
-        self.lever = float(model.task.lever)
-        self.impedance = impedance(model.task) if model.task.force_bound else None
-        self._plans: dict = {}
-        self._caps: dict = {}
-        self._sorted: dict = {}
-
-    def sorted_pairs(self, marking):
-        """The pair indices of a marking in sorted-label order (ContactModel.project's)."""
-        idx = self._sorted.get(marking)
-        if idx is None:
-            idx = self._sorted[marking] = [self.index[p] for p in sorted(marking)]
-        return idx
-
-    # --- one pair at one configuration (c, s) = (cos alpha, sin alpha), p = (x, y) ----
-    def evaluate(self, i, c, s, x, y):
-        """(h, a, t) of pair i: ContactModel.evaluate's h, a (3-tuple) and t."""
-        w, v0, v1, d0, d1, u0, u1, n0, n1, L = self.pairs[i]
-        if w:
-            r0, r1 = x + (c * v0 - s * v1), y + (s * v0 + c * v1)
-            e0, e1 = r0 - d0, r1 - d1
-            a2 = (-s * v0 - c * v1) * n0 + (c * v0 - s * v1) * n1
-            return e0 * n0 + e1 * n1, (n0, n1, a2), (e0 * u0 + e1 * u1) / L
-        m0, m1 = n0, n1             # fixture vertex w = v, workpiece surface normal m
-        N0, N1 = c * m0 - s * m1, s * m0 + c * m1
-        U0, U1 = c * u0 - s * u1, s * u0 + c * u1
-        V0, V1 = v0 - x, v1 - y
-        e0, e1 = V0 - (c * d0 - s * d1), V1 - (s * d0 + c * d1)
-        a2 = V0 * (-s * m0 - c * m1) + V1 * (c * m0 - s * m1)
-        return e0 * N0 + e1 * N1, (-N0, -N1, a2), (e0 * U0 + e1 * U1) / L
-
-    def segment(self, i, c, s, x, y):
-        """(dist, grad): ContactModel.segment_gradients of pair i."""
-        h, a, t = self.evaluate(i, c, s, x, y)
-        if 0.0 <= t <= 1.0:
-            return h, a
-        tc = 0.0 if t < 0.0 else 1.0
-        w, v0, v1, d0, d1, u0, u1, n0, n1, L = self.pairs[i]
-        E0, E1 = d0 + tc * L * u0, d1 + tc * L * u1          # the end, its body's frame
-        if w:
-            Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
-            r0, r1 = (x + Rv0) - E0, (y + Rv1) - E1
-            dist = math.sqrt(r0 * r0 + r1 * r1)
-            den = max(dist, 1e-300)
-            h0, h1 = r0 / den, r1 / den
-            return dist, (h0, h1, h0 * -Rv1 + h1 * Rv0)
-        r0, r1 = (v0 - x) - (c * E0 - s * E1), (v1 - y) - (s * E0 + c * E1)
-        dist = math.sqrt(r0 * r0 + r1 * r1)
-        den = max(dist, 1e-300)
-        h0, h1 = r0 / den, r1 / den
-        return dist, (-h0, -h1, -(h0 * (-s * E0 - c * E1) + h1 * (c * E0 - s * E1)))
-
-    def closing(self, i, c, s, x, y, qd):
-        """(dist, rate): ContactModel.closing of pair i along qdot qd (3-tuple)."""
-        w, v0, v1, d0, d1, u0, u1, n0, n1, L = self.pairs[i]
-        px, py, ad = qd
-        if w:
-            Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
-            return _segment_closing((x + Rv0) - d0, (y + Rv1) - d1, u0, u1, n0, n1, L,
-                                    -(px + ad * -Rv1), -(py + ad * Rv0))
-        U0, U1 = c * u0 - s * u1, s * u0 + c * u1
-        N0, N1 = c * n0 - s * n1, s * n0 + c * n1
-        D0, D1 = x + (c * d0 - s * d1), y + (s * d0 + c * d1)
-        e0, e1 = v0 - D0, v1 - D1
-        f = (e0 * U0 + e1 * U1) / L
-        f = 0.0 if f < 0.0 else (1.0 if f > 1.0 else f)
-        C0, C1 = D0 + f * L * U0, D1 + f * L * U1
-        return _segment_closing(e0, e1, U0, U1, N0, N1, L,
-                                px + ad * -(C1 - y), py + ad * (C0 - x))
-
-    # --- plans ------------------------------------------------------------------------
-    def plan(self, control, recoverable):
-        """The per-control constants of rows_one (cached by the control object)."""
-        key = id(control)
-        hit = self._plans.get(key)
-        if hit is None or hit[0] is not control:
-            if len(self._plans) >= _CACHE_MAX:
-                self._plans.clear()
-            hit = self._plans[key] = (control, _Plan(self, control), {})
-        nonrec = hit[2].get(recoverable)
-        if nonrec is None:
-            kc = hit[1].kc
-            nonrec = hit[2][recoverable] = [r.kind != ENABLING and r.target not in recoverable
-                                            for r in kc.rows]
-        return hit[1], nonrec
-
-    def cap_plan(self, marking, pairs):
-        key = (marking, None if pairs is None else tuple(pairs))
-        hit = self._caps.get(key)
-        if hit is None:
-            allowed = set(self.labels if pairs is None else pairs)
-            apart = [k for k, lab in enumerate(self.labels)
-                     if lab not in marking and lab in allowed]
-            hit = self._caps[key] = _cap_groups(self, apart)
-        return hit
-
-
-def _segment_closing(e0, e1, u0, u1, n0, n1, L, w0, w1):
-    """contact._segment_closing for one point: (dist, rate) of the point e (relative to
-    the segment's start) along velocity w."""
-    t = (e0 * u0 + e1 * u1) / L
-    if 0.0 <= t <= 1.0:
-        return e0 * n0 + e1 * n1, w0 * n0 + w1 * n1
-    tc = (0.0 if t < 0.0 else 1.0) * L
-    r0, r1 = e0 - tc * u0, e1 - tc * u1
-    norm = math.sqrt(r0 * r0 + r1 * r1)
-    den = max(norm, 1e-300)
-    return norm, w0 * (r0 / den) + w1 * (r1 / den)
-
-
-_GEOMETRY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-_LAST: list = [None, None]   # (model, its Geometry): the online loop's one model, no lookup
-
-
-def geometry(model) -> Geometry:
-    """The scalar Geometry of a ContactModel (built once per model)."""
-    if _LAST[0] is model:
-        return _LAST[1]
-    g = _GEOMETRY.get(model)
-    if g is None:
-        g = _GEOMETRY[model] = Geometry(model)
-    _LAST[0], _LAST[1] = model, g
-    return g
-
-
-class _Plan:
-    """One control's rows for the scalar pipeline: the kept-contact control kc, its rows'
-    pair indices, signs and apartness, the kept pairs, the guard's gain rows."""
-
-    def __init__(self, geom, control):
-        self.control = control
-        self.kc = kc = keeping_contacts(control)
-        self.idx = [geom.index[r.pair] for r in kc.rows]
-        self.signs = [float(r.sign) for r in kc.rows]
-        self.apart = [r.pair not in kc.marking for r in kc.rows]
-        self.kept = [geom.index[p] for p in kept_pairs(control)]
-        self.ne = ne = kc.n_enabling
-        self.gains = [k for k, r in enumerate(kc.rows) if k >= ne and r.delta > 0]
-        self.loss0 = kc.rows[0].delta < 0
-        self.names = [r.transition for r in kc.rows]
-
-
-def _cap_groups(geom, apart):
-    """The cap's pairs grouped: workpiece vertices (each rotated once) with their fixture
-    surfaces, workpiece surfaces (each rotated once) with their fixture vertices."""
-    by_v, by_s = {}, {}
-    for i in apart:
-        w, v0, v1, d0, d1, u0, u1, n0, n1, L = geom.pairs[i]
-        if w:
-            by_v.setdefault((v0, v1), []).append((d0, d1, u0, u1, n0, n1, L, i))
-        else:
-            by_s.setdefault((d0, d1, u0, u1, n0, n1, L), []).append((v0, v1, i))
-    return (tuple((v, tuple(s)) for v, s in by_v.items()),
-            tuple((s, tuple(v)) for s, v in by_s.items()))
 
 
 # --- the geometry of the pipeline for one q ------------------------------------------------
@@ -429,169 +256,6 @@ def add_press_one(u, t, inward, press):
     n = math.sqrt(_dot(v, v))
     scale = 1.0 / n if n > 0 else 0.0
     return (v[0] * scale, v[1] * scale, v[2] * scale), (t * scale if on else t)
-
-
-def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=True,
-            ceiling=NO_CAP) -> float:
-    """approach.speed_cap for one configuration q and unit-speed command qd (3-tuples),
-    as min(cap, ceiling): a caller that will never command more than `ceiling` (mm/s)
-    gets the same speed, and the pairs too far to matter below it are not examined."""
-    wv, fs = geom.cap_plan(marking, pairs)
-    x, y, al = q
-    c, s = math.cos(al), math.sin(al)
-    px, py, ad = qd
-    behind = -BEHIND
-    hits = []                      # (distance mm, closing rate, pair) of every pair ahead
-    for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
-        Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
-        P0, P1 = x + Rv0, y + Rv1
-        w0, w1 = -(px + ad * -Rv1), -(py + ad * Rv0)
-        for d0, d1, u0, u1, n0, n1, L, i in surfaces:
-            e0, e1 = P0 - d0, P1 - d1
-            t = (e0 * u0 + e1 * u1) / L
-            if 0.0 <= t <= 1.0:
-                rate = w0 * n0 + w1 * n1
-                if rate <= 1e-9:
-                    continue
-                dist = e0 * n0 + e1 * n1
-            else:
-                tc = L if t > 1.0 else 0.0
-                r0, r1 = e0 - tc * u0, e1 - tc * u1
-                dist = math.sqrt(r0 * r0 + r1 * r1)
-                den = dist if dist > 1e-300 else 1e-300
-                rate = w0 * (r0 / den) + w1 * (r1 / den)
-                if rate <= 1e-9:
-                    continue
-            if dist > behind:
-                hits.append((dist, rate, i))
-    for (d0, d1, u0, u1, n0, n1, L), vertices in fs:   # a workpiece surface, rotated once
-        U0, U1 = c * u0 - s * u1, s * u0 + c * u1
-        N0, N1 = c * n0 - s * n1, s * n0 + c * n1
-        D0, D1 = x + (c * d0 - s * d1), y + (s * d0 + c * d1)
-        for v0, v1, i in vertices:
-            e0, e1 = v0 - D0, v1 - D1
-            t = (e0 * U0 + e1 * U1) / L
-            if 0.0 <= t <= 1.0:
-                C0, C1 = D0 + t * L * U0, D1 + t * L * U1
-                w0, w1 = px + ad * -(C1 - y), py + ad * (C0 - x)
-                rate = w0 * N0 + w1 * N1
-                if rate <= 1e-9:
-                    continue
-                dist = e0 * N0 + e1 * N1
-            else:
-                tc = L if t > 1.0 else 0.0
-                C0, C1 = D0 + tc * U0, D1 + tc * U1
-                w0, w1 = px + ad * -(C1 - y), py + ad * (C0 - x)
-                r0, r1 = e0 - tc * U0, e1 - tc * U1
-                dist = math.sqrt(r0 * r0 + r1 * r1)
-                den = dist if dist > 1e-300 else 1e-300
-                rate = w0 * (r0 / den) + w1 * (r1 / den)
-                if rate <= 1e-9:
-                    continue
-            if dist > behind:
-                hits.append((dist, rate, i))
-    cap = ceiling
-    near = [] if force and geom.impedance is not None else None  # (distance term, pair)
-    for dist, rate, i in hits:
-        dpos = dist if dist > 0.0 else 0.0
-        allowed = (touch_speed + dpos / brake_time) / rate
-        if allowed < cap:
-            cap = allowed
-        if near is not None:
-            near.append((dpos / (brake_time * rate), i))
-    if near:
-        cap = _force_cap_one(geom, marking, q, qd, near, cap)
-    return cap
-
-
-def _force_cap_one(geom, marking, q, qd, near, cap):
-    """approach._force_cap for one configuration: the pairs whose distance term is below
-    the closing-speed cap, nearest first, each lowered to impact.py's force bound."""
-    imp = geom.impedance
-    x, y, al = q
-    c, s = math.cos(al), math.sin(al)
-    kept = None
-    for far, i in sorted(near):
-        if far >= cap:
-            break
-        if kept is None:
-            kept = Kept.of(imp, [_closing_row(geom, k, c, s, x, y)
-                                 for k in geom.sorted_pairs(marking)], qd, al)
-        kappa = landing_force_rate(kept, _closing_row(geom, i, c, s, x, y))
-        if kappa > 0.0:
-            bound = imp.limit / kappa + far
-            if bound < cap:
-                cap = bound
-    return cap
-
-
-def _closing_row(geom, i, c, s, x, y):
-    """Pair i's closing speed per q-dot: minus its segment-distance gradient."""
-    _, g = geom.segment(i, c, s, x, y)
-    return (-g[0], -g[1], -g[2])
-
-
-def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
-              pairs=None) -> np.ndarray:
-    """approach.speed_cap, scalar for one configuration (the online controllers' cap)."""
-    Q = np.asarray(Q, float)
-    if Q.size != 3:
-        return _speed_cap_batch(model, marking, Q, qdot, touch_speed, brake_time, pairs)
-    (q,) = Q.reshape(1, 3).tolist()
-    (qd,) = np.asarray(qdot, float).reshape(1, 3).tolist()
-    if type(marking) is not frozenset:
-        marking = frozenset(marking)
-    return np.array([cap_one(geometry(model), marking, q, qd, touch_speed, brake_time,
-                             pairs)])
-
-
-def project_one(geom, marking, q, iters: int = 8):
-    """ContactModel.project for one configuration q (3-tuple): q moved onto the contact
-    manifold of `marking` by the same Gauss-Newton steps (x and y for one or two pairs, the
-    minimum-norm step in (x, y, l alpha) for three or more). Returns a 3-tuple."""
-    x, y, al = q
-    if not marking:
-        return (x, y, al)
-    idx = geom.sorted_pairs(marking)
-    tol = geom.tol_h
-    c, s = math.cos(al), math.sin(al)
-    for _ in range(iters):
-        ev = [geom.evaluate(i, c, s, x, y) for i in idx]
-        if max(abs(e[0]) for e in ev) < tol:
-            break
-        if len(idx) == 1:                        # closed form: a h / |a|^2
-            h, a = ev[0][0], ev[0][1]
-            k = h / max(a[0] * a[0] + a[1] * a[1], 1e-300)
-            x, y = x - a[0] * k, y - a[1] * k
-        elif len(idx) == 2:
-            dx, dy = _solve_2x2(ev[0][1], ev[1][1], ev[0][0], ev[1][0])
-            x, y = x - dx, y - dy
-        else:
-            lev = geom.lever
-            aw = np.array([(e[1][0], e[1][1], e[1][2] / lev) for e in ev])
-            step = np.linalg.pinv(aw) @ np.array([e[0] for e in ev])
-            x, y, al = x - step[0], y - step[1], al - step[2] / lev
-            c, s = math.cos(al), math.sin(al)
-    return (x, y, al)
-
-
-def _solve_2x2(a, b, ha, hb):
-    """contact._solve_2x2 for one system [a_xy; b_xy] x = (ha, hb)."""
-    A00, A01, A10, A11 = a[0], a[1], b[0], b[1]
-    det = A00 * A11 - A01 * A10
-    scale = max(max(abs(A00), abs(A01), abs(A10), abs(A11)) ** 2, 1e-300)
-    if abs(det) > 1e-9 * scale:
-        return (A11 * ha - A01 * hb) / det, (A00 * hb - A10 * ha) / det
-    x = np.linalg.pinv(np.array([[A00, A01], [A10, A11]])) @ np.array([ha, hb])
-    return float(x[0]), float(x[1])
-
-
-def project(model, marking, q, iters: int = 8) -> np.ndarray:
-    """model.project(marking, q[None])[0] for one q (3,): the online source's projection."""
-    q = np.asarray(q, float).reshape(3)
-    if not marking:
-        return q.copy()
-    return np.array(project_one(geometry(model), marking, q.tolist(), iters))
 
 
 # --- the solvers for one instance ----------------------------------------------------------
