@@ -267,10 +267,6 @@ class _LocaliserView:
         from runtime.calibration import rotate
         return rotate(-self.estimate[2], v)
 
-    def to_belief(self, v):
-        from runtime.calibration import rotate
-        return rotate(self.estimate[2], v)
-
     def covariance(self, q):
         out = (ctypes.c_double * 9)()
         self._ctl.rule.lib.deca_covariance(self._ctl.state, (ctypes.c_double * 3)(*q), out)
@@ -283,9 +279,6 @@ class _LocaliserView:
         return {name: int(lib.deca_event(state, k))
                 for k, name in enumerate(self._ctl.rule.event_names)
                 if name.startswith("localise_")}
-
-    def reset(self):
-        pass
 
 
 class CController:
