@@ -143,6 +143,8 @@ def gather(tables, setup) -> ExportModel:
         "TOUCH_SPEED": float(task.touch_speed), "BRAKE_TIME": float(task.brake_time),
         "PRELOAD_N": float(loading.PRELOAD * task.damage_force), "BEHIND": float(BEHIND),
         "SEAT_TIME": stopping.SEAT_TIME, "SEAT_FLOOR": stopping.SEAT_FLOOR,
+        "SEAT_LAGS": stopping.SEAT_LAGS, "SEAT_MIN_TIME": stopping.SEAT_MIN_TIME,
+        "FREE_ANGLE": executor.FREE_ANGLE,
         "REGAIN_AFTER": executor.REGAIN_AFTER, "REGAIN_FLOOR": executor.REGAIN_FLOOR,
         "REGAIN_GAP": executor.REGAIN_GAP,
         "CONTACT_VAR": localise.CONTACT_SIGMA ** 2, "RESAMPLE": localise.RESAMPLE,

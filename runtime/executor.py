@@ -37,10 +37,12 @@ normal carries more than PRELOAD x the damage force of the wrist wrench
 Defined behaviour off the map, each counted in `events`:
   seat            the goal's contacts are made (extra wall contacts allowed) but the part is
                   not yet at the goal pose (the single peg goes flush against the wall
-                  before it is deep enough): move straight into the goal pose's tolerance
-                  box (to the nearest pose inside its inner half), at the
-                  commanded speed or, within SEAT_TIME of it, proportionally slower; a
-                  contact lost on the way does not stop it.
+                  before it is deep enough), or a goal pair was lost while seating: guarded
+                  moves (_seat_guarded) -- a lost goal pair is closed along its regain
+                  direction at the approach-speed cap; with every goal contact made, the
+                  part moves along the directions they leave free to the nearest pose
+                  inside the box's inner half, at the commanded speed or, within
+                  seat_time(lead) of it (3 loop delays), proportionally slower.
   goal            the goal's contacts made at the goal pose (within its tolerance): stop.
   in_progress     a marking outside the policy between the source and the target of the
                   multi-pair event being commanded (an edge landing flush touches with one
@@ -83,7 +85,8 @@ from compiler.tables.regain import regain_direction_one
 from .loading import PRELOAD, spread_cap, wind_up
 from .records import Command, Decision, Observation, Plan, _NOTHING, _decision
 from .sources import TableSource, _SourceField
-from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping
+from .seat import FREE_ANGLE, GuardedSeat, _off_normals
+from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping, seat_time
 from .tableset import stand_in
 
 __all__ = ["Command", "Decision", "Observation", "Plan", "SEAT_FLOOR", "SEAT_TIME",
@@ -97,7 +100,7 @@ REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 c
 #                      alone let the part follow a table 30 mm off its manifold)
 
 
-class NetController(_Stopping):
+class NetController(GuardedSeat, _Stopping):
     """The discrete-event executor: the one decision rule for every command source."""
 
     def __init__(self, plan: Plan, source, speed: float, backoff: float = BACKOFF,
@@ -109,6 +112,7 @@ class NetController(_Stopping):
         self.backoff = backoff            # s of reversing after an unknown state
         self.regain = regain              # s of keeping the last command after losing contact
         self.lead = float(lead)           # s: the loop's delay, see the module docstring
+        self._seat_time = seat_time(self.lead)   # s: the guarded seat's slow-down
         self._model = model               # ContactModel: the geometric regain (None: off)
         self._regain_cap = getattr(source, "regain_cap", None)  # tabulated, if any
         self._geom = None                 # its scalar geometry, built on first use
@@ -259,47 +263,6 @@ class NetController(_Stopping):
             ux, uy, ua = self._wind_up(marking, q, ux, uy, ua, obs.wrench)
         return self._put((ux * speed, uy * speed, ua / self.lever * speed), tname, mode)
 
-    def _seat_free(self, marking, q, ex, ey, ea) -> tuple:
-        """With a localiser, the goal's contacts know the pose better than the estimate
-        along their normals: the seat moves only along the directions they leave free
-        (the error projected, in u-space, off every goal pair's normal a_i), so that an
-        estimate off by more than the goal's tolerance does not drag a flush part off its
-        wall (the single peg at its mouth onto the corner)."""
-        if self.localiser is None or self._model is None:
-            return ex, ey, ea
-        geom, lever = self._geom or self._geometry(), self.lever
-        c, s, x, y = cos(q[2]), sin(q[2]), float(q[0]), float(q[1])
-        v = [ex, ey, ea * lever]
-        basis = []
-        for p in sorted(self.goal):
-            a = geom.evaluate(geom.index[p], c, s, x, y)[1]
-            n = [a[0], a[1], a[2] / lever]
-            for b in basis:
-                d = n[0] * b[0] + n[1] * b[1] + n[2] * b[2]
-                n = [n[k] - d * b[k] for k in range(3)]
-            norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-            if norm > 1e-6:
-                basis.append([n[k] / norm for k in range(3)])
-        for b in basis:
-            d = v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
-            v = [v[k] - d * b[k] for k in range(3)]
-        return v[0], v[1], v[2] / lever
-
-    def _seat_close(self, marking, q):
-        """With a localiser, in the goal box with goal pairs lost: the goal pose is only
-        as good as the estimate, so close the lost pairs themselves -- a guarded move along
-        their regain direction (at the seat's floor speed; SEAT_TIME x floor mm of error,
-        so the seat keeps that speed), instead of hovering at the estimated goal pose."""
-        missing = self.goal - marking
-        if self.localiser is None or self._model is None or not missing:
-            return None
-        geom, lever = self._geom or self._geometry(), self.lever
-        u = regain_direction_one(geom, missing, float(q[0]), float(q[1]), float(q[2]), lever)
-        if u is None:
-            return None
-        reach = 2.0 * SEAT_TIME * SEAT_FLOOR
-        return u[0] * reach, u[1] * reach, u[2] / lever * reach
-
     def _route(self, marking, tname) -> tuple:
         """What decide needs of a policy marking the source covers, fixed by the plan:
         (its transition, its field, the last contact state it leaves: itself, or the
@@ -327,7 +290,7 @@ class NetController(_Stopping):
                 gap = d
         return gap
 
-    def _regain_toward(self, marking, q) -> Decision:
+    def _regain_toward(self, marking, q, mode="regain_move", keep=_NOTHING) -> Decision:
         """A guarded move back onto the lost contacts of `marking`: along the sum of the
         directions that close each pair's segment distance fastest (in u-space), at the
         approach-speed cap over every pair not in contact (compiler/synthesis/approach.py),
@@ -335,18 +298,30 @@ class NetController(_Stopping):
         controllers' geometry, compiler/synthesis/scalar.py): a numpy call per pair would
         cost more than the whole table decision. The cap, every pair's geometry twice, is
         looked up where the source tabulates it (the table source:
-        compiler/tables/regain.py) and both points are on its grid."""
-        self._count("regain_move")
+        compiler/tables/regain.py) and both points are on its grid. mode: "regain_move",
+        or "seat" for the goal's lost pairs (counted by the seat), which keeps the goal
+        pairs still made (`keep`): the direction loses its components along their
+        normals (the single peg, pressed on the hole's corner by the closing of its wall
+        pair, wound the wrist up to 50 N), unless nothing is left of it."""
+        if mode == "regain_move":
+            self._count("regain_move")
         geom, lever = self._geom or self._geometry(), self.lever
         x, y, a = float(q[0]), float(q[1]), float(q[2])
         u = regain_direction_one(geom, marking, x, y, a, lever)
         if u is None:
             return self._put((0.0, 0.0, 0.0), None, "hold")
+        if keep:
+            v = _off_normals(self._normals(keep, q), u)
+            n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            if n > FREE_ANGLE:
+                u = (v[0] / n, v[1] / n, v[2] / n)
         ux, uy, ua = u
         lx, ly, la = self._last
         lead = self.lead
         px, py, pa = x + lx * lead, y + ly * lead, a + la * lead
-        tab = self._regain_cap(marking) if self._regain_cap is not None else None
+        # the seat's direction is its own (projected): the scalar cap, not a table's
+        tab = (self._regain_cap(marking) if self._regain_cap is not None
+               and mode == "regain_move" else None)
         if tab is not None and tab.covers(x, y, a) and tab.covers(px, py, pa):
             cap = min(tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
         else:
@@ -359,7 +334,7 @@ class NetController(_Stopping):
         if self.localiser is not None:
             cap = self._spread_cap(cap, (x, y, a), (ux, uy, ua / lever))
         speed = min(self.speed, cap)
-        return self._put((ux * speed, uy * speed, ua / lever * speed), None, "regain_move")
+        return self._put((ux * speed, uy * speed, ua / lever * speed), None, mode)
 
     def _wind_up(self, marking, q, ux, uy, ua, wrench):
         """runtime/loading.py: wind_up with this controller's geometry and preload."""

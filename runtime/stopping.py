@@ -6,8 +6,19 @@ from math import sqrt
 
 from .records import Decision, _decision
 
-SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed
-SEAT_FLOOR = 10.0    # mm/s: the slowest seat move in the goal box (closes lost contacts)
+SEAT_TIME = 0.05     # s: the seat move slows down over its last SEAT_TIME * speed (the
+#                      controllers without a contact model: compliance, spiral)
+SEAT_FLOOR = 10.0    # mm/s: their slowest seat move in the goal box (closes lost contacts)
+SEAT_LAGS = 3.0      # with a contact model, the seat slows down over its last SEAT_LAGS loop
+#                      delays of travel (a first-order approach with a delay stays
+#                      overshoot-free for gain x delay <= 1/e: 3 delays is inside that)
+SEAT_MIN_TIME = 0.005  # s: but over no less than this (a loop modelled without delay)
+
+
+def seat_time(lead: float) -> float:
+    """s: the time constant of the guarded seat move of a controller whose loop delay is
+    `lead` s (SEAT_LAGS of it, SEAT_MIN_TIME at least)."""
+    return max(SEAT_LAGS * lead, SEAT_MIN_TIME)
 
 
 class _Stopping:
@@ -55,6 +66,11 @@ class _Stopping:
         pose's, or None (here; see NetController._seat_close)."""
         return None
 
+    def _seat_guarded(self, marking, q, inside) -> Decision | None:
+        """The seat of a controller with a contact model (NetController._seat_guarded): its
+        decision, or None to seat by the pose alone (below)."""
+        return None
+
     def _at_goal(self, marking, q) -> Decision | None:
         """The goal's contacts made: stop at the goal pose, or seat (move to it) first. A
         contact lost while seating (any sub-state of the goal, no contact included) goes on
@@ -71,6 +87,9 @@ class _Stopping:
         if inside and self.goal <= marking:
             self._count("goal")
             return self._put((0.0, 0.0, 0.0), None, "goal")
+        guarded = self._seat_guarded(marking, q, inside)
+        if guarded is not None:
+            return guarded
         floor = 0.0
         if inside:
             # in the box with a goal contact lost (the single peg leaves the wall inside its
