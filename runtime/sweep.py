@@ -22,6 +22,11 @@ summarise(trials) -> {"results": [one entry per (controller, speed)], "speed_at_
                    tested speed succeeds in >= 90 % of trials (None: not even the lowest)
   speed_at_90      per controller: the lowest tested speed (mm/s) whose success rate is
                    below 0.9, None if it never falls below
+
+A trial's record (run_trial) also carries `decisions` (how many decisions the loop made:
+one per entry of latency_s) and `tick_s` (the shortest control period, RunConfig.tick): the
+next decision comes max(tick_s, this one's latency_s) later (runtime/run.py), so the time a
+mode was in command follows from its count in `events` (benchmarks/bench_gallery.py).
 """
 from __future__ import annotations
 
@@ -102,7 +107,8 @@ def run_trial(unit: dict) -> dict:
     except Exception as exc:          # noqa: BLE001 - reported as the trial's cause
         return {**out, "success": False, "cause": "error", "detail": f"{type(exc).__name__}: {exc}",
                 "time_s": None, "peak_force_n": None, "q0": None, "trace": [],
-                "latency_s": [], "compute_s": [], "events": {}, "unwanted": 0, "recoveries": 0}
+                "latency_s": [], "compute_s": [], "events": {}, "unwanted": 0, "recoveries": 0,
+                "decisions": 0, "tick_s": float(cfg.tick)}
     return {**out, "success": bool(r.success), "cause": r.cause, "detail": r.detail,
             "time_s": float(r.time_s), "peak_force_n": float(r.peak_force_n),
             "q0": [float(v) for v in r.q0],
@@ -111,6 +117,7 @@ def run_trial(unit: dict) -> dict:
             "compute_s": [float(v) for v in r.compute_s],
             "events": {k: int(v) for k, v in r.events.items()},
             "unwanted": int(r.unwanted), "recoveries": int(r.recoveries),
+            "decisions": len(r.latency_s), "tick_s": float(cfg.tick),
             "estimate": None if r.estimate is None else [float(e) for e in r.estimate]}
 
 
