@@ -37,7 +37,9 @@ from runtime.tableset import TableSet
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 
 ROOT = Path(__file__).resolve().parents[1]
-TASKS = sorted(p.stem for p in (ROOT / "tasks").glob("*.yaml"))
+# the six tasks of the first gallery (the later ones, bench_gallery's, share their code
+# paths; the counterbore alone compiles for 90 s): CI time
+TASKS = ("chamfered_peg", "corner_block", "dual_peg", "l_bracket", "single_peg", "tight_peg")
 GRID = 8
 LEAD = 0.0035                  # s: the default loop's lead (2 ms interface + 1 ms servo / 2 + ...)
 CASES = (                      # (monitor, noise N, speed mm/s, calibration error as x the box)

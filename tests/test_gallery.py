@@ -30,11 +30,18 @@ SPEEDS = {"tight_peg": 100.0}
 # 16^3 179 N, at 20^3 one of three seeds 58 N; at its default 24^3 three of three insert
 # the chamfered peg's peak force at 37 cm/s runs close to its 50 N limit: 52 N at 10^3
 # (seed 0), 38-43 N at 12^3 (seeds 0-2), 51 N at 16^3 (seed 0)
-GRIDS = {"tight_peg": 24, "chamfered_peg": 12}
+# the T-part's stem rocks against the slot's wall until the time is up at 10^3 (its file's
+# grid is 16 x 32 x 16); at 16^3 seed 0 inserts
+GRIDS = {"tight_peg": 24, "chamfered_peg": 12, "t_slot": 16}
+
+
+# compiled elsewhere only: the counterbore's plan stage takes 90 s (its first contacts from
+# no contact drop 6-7 of 23 disabling rows, searched exhaustively: issue 23's note)
+SLOW = {"counterbore_peg"}
 
 
 def _names():
-    return sorted(p.stem for p in TASKS.glob("*.yaml"))
+    return sorted(p.stem for p in TASKS.glob("*.yaml") if p.stem not in SLOW)
 
 
 def _params():
