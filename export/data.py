@@ -168,6 +168,7 @@ def gather(tables, setup) -> ExportModel:
     c["HAS_TOLERANCE"] = 0.0 if tol is None else 1.0
     c["GOAL_POSE"] = tuple(float(v) for v in plan.goal_pose)
     c["GOAL_TOL"] = (0.0, 0.0, 0.0) if tol is None else tuple(float(v) for v in tol)
+    c["REGION"] = tuple(float(v) for lo_hi in task.region for v in lo_hi)
     return ExportModel(
         task.name, tables.file.meta.get("task_sha256", ""), tables.file.meta.get(
             "content_sha256", ""),

@@ -148,6 +148,7 @@ def source(m, stored: list, precision: str, storage: str, table_name: str,
                f"#define DECA_N_WORKPIECE_POLYS {len(m.workpiece)}\n\n")
     out.append(f"static const double DECA_GOAL_POSE[3] = {{{', '.join(map(_num, c['GOAL_POSE']))}}};\n")
     out.append(f"static const double DECA_GOAL_TOL[3] = {{{', '.join(map(_num, c['GOAL_TOL']))}}};\n")
+    out.append(f"static const double DECA_REGION[6] = {{{', '.join(map(_num, c['REGION']))}}};\n")
     out.append(f"static const deca_marking DECA_GOAL = {_marking(m.goal, words)};\n")
     mask = [0] * words
     for i in range(len(m.labels)):

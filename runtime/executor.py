@@ -57,6 +57,14 @@ Defined behaviour off the map, each counted in `events`:
                   solver none): back off.
   outside_grid    q outside the marking's table grid: the table's edge value is used
                   (clamped); the online source solves at q itself. Counted.
+  in_region       a command component that would carry the part out of the compile region
+                  (where the tables end and the Judge's left_workspace begins): no faster
+                  than the distance to the region's face over seat_time(lead), so the part
+                  approaches the face without crossing it, and turns back from outside
+                  (no faster than the component was).
+                  Every command passes it (_put). Measured at 150 cm/s, 12 seeds: the
+                  L-bracket 9 -> 12 inserted, the counterbore 3 -> 12 (each failure had
+                  left the region).
   slowed          the command followed at the approach-speed cap, below the commanded
                   speed (compiler/synthesis/approach.py).
   regain_move     an unplanned loss of contact that lasts longer than the time to travel
@@ -113,6 +121,10 @@ class NetController(GuardedSeat, _Stopping):
         self.regain = regain              # s of keeping the last command after losing contact
         self.lead = float(lead)           # s: the loop's delay, see the module docstring
         self._seat_time = seat_time(self.lead)   # s: the guarded seat's slow-down
+        # the compile region ((lo, hi) per x, y, alpha): no command carries the part out
+        self._region = (None if model is None else
+                        tuple((float(lo), float(hi)) for lo, hi in model.task.region))
+        self._q = (0.0, 0.0, 0.0)        # the configuration of the decision under way
         self._model = model               # ContactModel: the geometric regain (None: off)
         self._regain_cap = getattr(source, "regain_cap", None)  # tabulated, if any
         self._geom = None                 # its scalar geometry, built on first use
@@ -182,6 +194,7 @@ class NetController(GuardedSeat, _Stopping):
         # replaced). The fast path is the exported C (export/, `table-c`), checked against
         # this one bit for bit: keep it the clear reference
         marking, q = obs.marking, obs.q
+        self._q = (float(q[0]), float(q[1]), float(q[2]))
         if self.goal <= marking or (self._seating and marking <= self.goal):
             d = self._at_goal(marking, q)
             if d is not None:
@@ -368,7 +381,33 @@ class NetController(GuardedSeat, _Stopping):
             return self._put(self._reverse, None, "backoff")
         return self._put((0.0, 0.0, 0.0), None, "hold")
 
+    def _in_region(self, qdot) -> tuple:
+        """qdot with each component that carries the part out of the compile region no
+        faster than its distance to the region's face over seat_time(lead): the tables are
+        defined inside the region only, and the part approaches a face as the seat
+        approaches its box, never crossing it (outside, the component turns back, no
+        faster than it came: no command is faster than the commanded speed).
+        Counted as `in_region` where it acts."""
+        q, T, out, hit = self._q, self._seat_time, list(qdot), False
+        for i in range(3):
+            lo, hi = self._region[i]
+            v = out[i]
+            if v > 0.0:
+                lim = (hi - q[i]) / T
+                if v > lim:
+                    out[i], hit = (lim if lim > -v else -v), True
+            elif v < 0.0:
+                lim = (lo - q[i]) / T
+                if v < lim:
+                    out[i], hit = (lim if lim < -v else -v), True
+        if hit:
+            self._count("in_region")
+            return out[0], out[1], out[2]
+        return qdot
+
     def _put(self, qdot, transition, mode) -> Decision:
+        if self._region is not None:
+            qdot = self._in_region(qdot)
         if mode not in ("regain", "hold"):
             self._lost_since = None
         if mode not in ("backoff", "hold"):

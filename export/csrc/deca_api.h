@@ -57,7 +57,7 @@ enum {  /* counted in deca_state.events, as the Python executor counts its event
     DECA_EV_SLOWED, DECA_EV_SEAT, DECA_EV_GOAL, DECA_EV_LOCALISE_UPDATE,
     DECA_EV_LOCALISE_REJECT, DECA_EV_LOCALISE_SEARCH, DECA_EV_LOCALISE_INFLATE,
     DECA_EV_LOCALISE_SLID_OFF, DECA_EV_NOT_STORED, DECA_EV_OUTSIDE_BAND, DECA_EV_BAD_INPUT,
-    DECA_N_EVENTS
+    DECA_EV_IN_REGION, DECA_N_EVENTS
 };
 
 typedef struct {            /* the calibration estimate's memory of one contact pair      */
@@ -77,6 +77,7 @@ typedef struct {
     int seating, backing, touched, has_lost_since, has_off_since;
     int last_contact, acting;            /* policy entries, -1: none                      */
     double last[3], reverse[3], kept[3];
+    double q_now[3];        /* the configuration of the decision under way (the region)   */
     double backoff_until, lost_since, off_since;
     deca_marking route_marking;          /* cache: the last marking looked up ...         */
     int route_entry;                     /* ... and its policy entry (-1: none)           */

@@ -1,8 +1,41 @@
 /* ---- the moves every rule shares: put, back off, keep going, the spread cap, the
  * preload (runtime/executor.py, runtime/loading.py: spread_cap, wind_up) ---------- */
 
+/* each component that carries the part out of the compile region no faster than its
+ * distance to the face over seat_time(lead), turning back from outside no faster than it
+ * came (executor._in_region) */
+static void in_region(deca_state *s, double v[3])
+{
+    double T = py_max(DECA_SEAT_LAGS * s->lead, DECA_SEAT_MIN_TIME), lim;
+    int i, hit = 0;
+    for (i = 0; i < 3; ++i) {
+        if (v[i] > 0.0) {
+            lim = (DECA_REGION[2 * i + 1] - s->q_now[i]) / T;
+            if (v[i] > lim) {
+                v[i] = lim > -v[i] ? lim : -v[i];
+                hit = 1;
+            }
+        } else if (v[i] < 0.0) {
+            lim = (DECA_REGION[2 * i] - s->q_now[i]) / T;
+            if (v[i] < lim) {
+                v[i] = lim < -v[i] ? lim : -v[i];
+                hit = 1;
+            }
+        }
+    }
+    if (hit) s->events[DECA_EV_IN_REGION]++;
+}
+
 static void put(deca_state *s, deca_command *c, double qx, double qy, double qa, int mode)
 {
+    double v[3];
+    v[0] = qx;
+    v[1] = qy;
+    v[2] = qa;
+    in_region(s, v);
+    qx = v[0];
+    qy = v[1];
+    qa = v[2];
     if (mode != DECA_MODE_REGAIN && mode != DECA_MODE_HOLD) s->has_lost_since = 0;
     if (mode != DECA_MODE_BACKOFF && mode != DECA_MODE_HOLD) s->backing = 0;
     s->last[0] = qx;

@@ -97,6 +97,9 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     int not_stored = 0;
     double u[3], vmax, vpred = HUGE_VAL, speed, x = q[0], y = q[1], a = q[2];
     int empty = marking_empty(&m);
+    s->q_now[0] = x;
+    s->q_now[1] = y;
+    s->q_now[2] = a;
     if (marking_subset(&DECA_GOAL, &m) || (s->seating && marking_subset(&m, &DECA_GOAL))) {
         at_goal(s, &m, q, c);
         return DECA_OK;
@@ -358,7 +361,7 @@ const char *deca_event_name(int event)
         "in_progress", "subset_state", "lost_contact", "regain_move", "unknown_state",
         "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
         "localise_update", "localise_reject", "localise_search", "localise_inflate",
-        "localise_slid_off", "not_stored", "outside_band", "bad_input"};
+        "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region"};
     return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
 }
 
