@@ -35,13 +35,8 @@ SPEEDS = {"tight_peg": 100.0}
 GRIDS = {"tight_peg": 24, "chamfered_peg": 12, "t_slot": 16}
 
 
-# compiled elsewhere only: the counterbore's plan stage takes 90 s (its first contacts from
-# no contact drop 6-7 of 23 disabling rows, searched exhaustively: issue 23's note)
-SLOW = {"counterbore_peg"}
-
-
 def _names():
-    return sorted(p.stem for p in TASKS.glob("*.yaml") if p.stem not in SLOW)
+    return sorted(p.stem for p in TASKS.glob("*.yaml"))
 
 
 def _params():

@@ -49,6 +49,62 @@ def prepare(control, G, recoverable):
     return valid, forced, dead, np.broadcast_to(nonrec, G.shape[:2])
 
 
+HIT_BUDGET = 20000       # candidate drop sets per size before the plain enumeration is cheaper
+
+
+def _candidate_drops(masks, conf, m: int, k: int, ne: int = 1):
+    """The drop sets of size k that the conflict filter of relax_batch can let through, in
+    _drop_sets order: those that hit every conflict of at least one instance (a set that
+    keeps all the rows of one of an instance's conflicts is certified infeasible for it).
+    The same sets, in the same order, as filtering _drop_sets(m, k, ne) -- without
+    visiting the C(m - ne, k) sets the filter rejects (the counterbore peg's first
+    contacts, 23 disabling rows and 6-7 dropped: 390,000 sets, 85 s of filtering). Falls
+    back to _drop_sets where the hitting sets would number more than HIT_BUDGET."""
+    allowed = sum(1 << r for r in range(ne, m))
+    found: set = set()
+    for n in range(conf.shape[0]):
+        family = sorted({int(v) for v in masks[conf[n]]}, key=lambda b: bin(b).count("1"))
+        # a conflict containing a smaller one adds nothing; one of enabling rows only can
+        # never be hit: the instance is certified infeasible at every size
+        minimal = []
+        for b in family:
+            if not any(a & b == a for a in minimal):
+                minimal.append(b)
+        if any(b & allowed == 0 for b in minimal):
+            continue
+        if not _hitting_sets(minimal, allowed, k, found):
+            return _drop_sets(m, k, ne)
+    rows = [tuple(r for r in range(m) if b >> r & 1) for b in found]
+    return np.array(sorted(rows), dtype=np.intp).reshape(-1, k)
+
+
+def _hitting_sets(family, allowed: int, k: int, out: set) -> bool:
+    """Add to `out` every k-row bitmask within `allowed` that hits each mask of `family`;
+    False when that would pass HIT_BUDGET (out then incomplete)."""
+    free_rows = [r for r in range(allowed.bit_length()) if allowed >> r & 1]
+
+    def grow(D: int, size: int) -> bool:
+        miss = next((b for b in family if b & D == 0), None)
+        if miss is None:                       # every conflict hit: any k - size more rows
+            rest = [r for r in free_rows if not D >> r & 1]
+            for extra in itertools.combinations(rest, k - size):
+                out.add(D | sum(1 << r for r in extra))
+                if len(out) > HIT_BUDGET:
+                    return False
+            return True
+        if size == k:
+            return True
+        choice = miss & allowed
+        while choice:
+            r = choice & -choice
+            choice ^= r
+            if not grow(D | r, size + 1):
+                return False
+        return True
+
+    return grow(0, 0)
+
+
 def _drop_sets(m: int, k: int, ne: int = 1):
     """Every set of k disabling rows (indices ne..m-1, ne the enabling rows), as a
     (D, k) array."""
@@ -151,7 +207,7 @@ def relax_batch(G, valid, nonrec, tol, ne=1):
         u_k = np.zeros((len(idx), 3))
         d_k = np.zeros((len(idx), m), bool)
         conf_s = conf[idx]
-        for D in _drop_sets(m, k, ne):
+        for D in _candidate_drops(masks, conf_s, m, k, ne):
             # certified infeasible: some conflict keeps all its rows
             bD = int(sum(1 << int(r) for r in D))
             live = (masks & bD) == 0
