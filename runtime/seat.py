@@ -4,10 +4,12 @@
 The goal's contacts made but the part outside the goal's tolerance box: it moves along the
 directions those contacts leave free (their normals fix the pose better than the sensed pose
 or the estimate), slowing down over the last seat_time(lead) of travel (runtime/stopping.py:
-three loop delays), not the fixed 50 ms of the pose rule. A goal pair lost while seating:
-a guarded move closes it along its regain direction at the approach-speed cap, keeping the
-goal pairs still made -- unless the estimate cannot tell the lost pair open, where the pose
-rule of runtime/stopping.py and _seat_close go on as before.
+three loop delays), not the fixed 50 ms of the pose rule, and at the approach-speed cap.
+A goal pair lost while seating: a guarded move closes it along its regain direction at the
+approach-speed cap, keeping the goal pairs still made -- unless the estimate cannot tell
+the lost pair open, or pairs are kept on a task with the force bound (the scalar cap has
+no kept pairs' squeeze), where the pose rule of runtime/stopping.py and _seat_close go on
+as before.
 
 Mixed into NetController, whose geometry, localiser, lead, last command and _regain_toward
 it uses. The exported C (export/csrc/deca_seat.c) does the same operations in the same
@@ -18,7 +20,7 @@ from math import cos, sin, sqrt
 
 from compiler.tables.regain import regain_direction_one
 
-from .records import Decision
+from .records import _NOTHING, Decision
 from .stopping import SEAT_FLOOR, SEAT_TIME
 
 FREE_ANGLE = 0.2     # sin of the least angle (~12 deg) between a seat pair's normal and the
@@ -49,7 +51,13 @@ class GuardedSeat:
             return None
         missing = self.goal - marking
         if missing:
-            if self._gap_min(missing, q) <= self._closing_spread(missing, q):
+            keep = marking & self.goal
+            if ((keep and self._model.task.force_bound)
+                    or self._gap_min(missing, q) <= self._closing_spread(missing, q)):
+                # with goal pairs kept and the task's force bound, the landing force needs
+                # the squeeze through the kept pairs, which the scalar cap (and the C's)
+                # leaves out: the single peg, pose known, 150 cm/s, seeds 230-259, landed
+                # its wall pair pivoting on the corner at 51 N in 5 of 30. Or
                 # the estimate cannot tell the lost pair open: along its normal it is off
                 # by as much, and so would be the regain direction (the single peg, its
                 # wall pair 0.02-0.04 mm open by an estimate 0.35 mm off, was pivoted on
@@ -58,7 +66,7 @@ class GuardedSeat:
                 return None
             self._count("seat")
             self._seating = True
-            return self._regain_toward(missing, q, "seat", keep=marking & self.goal)
+            return self._regain_toward(missing, q, "seat", keep=keep)
         self._count("seat")
         self._seating = True
         x, y, a = float(q[0]), float(q[1]), float(q[2])
@@ -76,7 +84,31 @@ class GuardedSeat:
         if dist <= 1e-9:
             return self._put((0.0, 0.0, 0.0), None, "seat")
         speed = min(self.speed, dist / self._seat_time)
-        return self._put((ex / dist * speed, ey / dist * speed, ea / dist * speed), None, "seat")
+        # a guarded move like any other: at the approach-speed cap at q and where the
+        # delay leaves the part (the single peg slid down its wall at 1.5 m/s onto the
+        # bottom, 51 N, before the cap)
+        unit = (ex / dist, ey / dist, ea / dist)
+        cap = self._free_cap(q, unit)
+        if cap < speed:
+            speed = cap
+        return self._put((unit[0] * speed, unit[1] * speed, unit[2] * speed), None, "seat")
+
+    def _free_cap(self, q, unit) -> float:
+        """mm/s: the approach-speed cap of the unit q-velocity `unit` over every pair
+        (compiler/synthesis/scalar_cap.py cap_one, no pair taken as kept), at q and at
+        q + last command x lead, lowered by the localiser's spread along it."""
+        from compiler.synthesis.scalar_cap import cap_one              # numpy-free, no cvxpy
+        geom, task, lead = self._geom or self._geometry(), self._model.task, self.lead
+        x, y, a = float(q[0]), float(q[1]), float(q[2])
+        lx, ly, la = self._last
+        p = (x + lx * lead, y + ly * lead, a + la * lead)
+        cap = min(cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed, task.brake_time,
+                          self._cap_pairs, ceiling=self.speed),
+                  cap_one(geom, _NOTHING, p, unit, task.touch_speed, task.brake_time,
+                          self._cap_pairs, ceiling=self.speed))
+        if self.localiser is not None:
+            cap = self._spread_cap(cap, (x, y, a), unit)
+        return cap
 
     def _free_error(self, q, ex, ey, ea) -> tuple:
         """The seat's error (mm, mm, rad) along the directions the goal's contacts leave

@@ -51,15 +51,24 @@ def _slow(tables, angle):
                                            robot=RobotConfig(latency=0.004), record=False))
 
 
+@pytest.fixture
+def no_region(monkeypatch):
+    """The region rule off (runtime/executor.py in_region): with 34 ms of delay it brakes
+    within 0.1 s of travel of every face of the region, and at 45 deg the 30 Hz loop then
+    inserts (51.8 N); these tests are the loop rate's own limit at the fixture."""
+    from runtime.executor import NetController
+    monkeypatch.setattr(NetController, "_in_region", lambda self, qdot: qdot)
+
+
 @pytest.mark.parametrize("angle", [30.0, 45.0], ids=["30deg", "45deg"])
-def test_a_30_hz_controller_does_not_insert_at_150cm_s(tables, angle):
+def test_a_30_hz_controller_does_not_insert_at_150cm_s(tables, angle, no_region):
     """30 ms per decision and a 4 ms interface: 34 ms in which the part closes on the
     fixture at up to the commanded speed before a command can change -- it hits too hard."""
     r = _slow(tables, angle)
     assert not r.success and r.cause == "damage"
 
 
-def test_a_30_hz_controller_lands_near_the_limit_where_it_inserts(tables):
+def test_a_30_hz_controller_lands_near_the_limit_where_it_inserts(tables, no_region):
     """At 20 deg the 30 Hz loop inserts since the preload rule (runtime/loading.py), but at
     92.2 N of the 100 N limit; the table-rate loop at 20 deg peaks at 48.4 N."""
     r = _slow(tables, 20.0)

@@ -61,11 +61,8 @@ def test_the_cap_is_the_minimum_over_the_commands_in_flight(single):
 
 
 def test_bounding_the_in_flight_commands_saves_a_landing(single, monkeypatch):
-    """The physical scenario both ways: the same seed fails over the damage limit with only
-    the current command bounded and inserts with the commands in flight bounded -- with
-    the preload rule (runtime/loading.py) off. With it on, this seed inserts either way
-    (measured 25.7 N with only the current command bounded)."""
-    import runtime.executor as executor
+    """The same seed inserts with the commands in flight bounded and, the preload rule
+    (runtime/loading.py) on, with only the current command bounded."""
     import runtime.run as run
     r = run_insertion(single, _cfg())
     assert r.success, (r.cause, r.detail)
@@ -73,10 +70,9 @@ def test_bounding_the_in_flight_commands_saves_a_landing(single, monkeypatch):
     monkeypatch.setattr(run, "in_flight_commands", lambda cfg: 0)
     r = run_insertion(single, _cfg())
     assert r.success and r.peak_force_n < single.task.damage_force, r.cause
-    monkeypatch.setattr(executor, "PRELOAD", 0.0)
-    r = run_insertion(single, _cfg())
-    assert not r.success and r.cause == "damage"
-    assert r.peak_force_n > single.task.damage_force
+    # with the preload rule off too it landed at 76 N; since the guarded seat (issue 23,
+    # runtime/seat.py) this seed inserts that way as well (35.4 N): the counterfactual no
+    # longer shows on it
 
 
 def test_without_the_force_bound_nothing_is_kept(dual_table_8):

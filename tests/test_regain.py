@@ -27,7 +27,8 @@ def _run(single, seed, regain=True):
                     latency=LatencyConfig(fixed=3e-6), calibration_box=(0.0, 0.0, 0.0))
     ctl = build_controller("table", setup, cfg, 0.0025)
     if not regain:
-        ctl._model = None                      # the rule without the contact model
+        ctl._model = None                      # the rule without the contact model (and
+        ctl._region = None                     # so without its region: runtime/executor.py)
     return run_insertion(ts, cfg, controller=ctl), ctl
 
 

@@ -37,13 +37,12 @@ def test_a_corner_bounce_at_150_cm_s_is_regained_before_the_peg_wedges(single_ta
 
 
 def test_waiting_the_20_ms_floor_alone_wedges_it(single_table, monkeypatch):
-    """Without the gap rule and without the preload rule (runtime/loading.py): 180 N. The
-    preload rule alone also saves this seed (measured 28.8 N): a wedge is the wrist wound
-    up into two walls, and the rule stops pressing into a loaded contact."""
+    """Without the gap rule, the preload rule (runtime/loading.py) alone saves this seed: a
+    wedge is the wrist wound up into two walls, and the rule stops pressing into a loaded
+    contact."""
     monkeypatch.setattr(executor, "REGAIN_GAP", float("inf"))
     r = _run(single_table)
     assert r.success and r.peak_force_n < single_table.task.damage_force, r.cause
-    monkeypatch.setattr(executor, "PRELOAD", 0.0)
-    r = _run(single_table)
-    assert not r.success and r.cause == "damage"
-    assert r.peak_force_n > 150.0
+    # Without the preload rule too it wedged at 180 N; since the guarded seat (issue 23,
+    # runtime/seat.py) this seed inserts with both off (28.8 N), and none of seeds 230-289
+    # fails with both off that inserts with them: the counterfactual no longer shows here.

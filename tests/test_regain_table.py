@@ -69,6 +69,7 @@ def test_a_regain_decision_looks_up_what_it_would_compute(single):
     """Off the nodes the lookup is the smallest cap of the cell's corners: never more than
     the computed cap by more than the cell's own spread, and the direction is the same."""
     ts, ctl = single
+    ctl._region = None          # the regain's own command (the region rule acts after it)
     rng = np.random.default_rng(1)
     ratios = []
     for marking, entry in sorted(ts.entries.items(), key=lambda kv: sorted(kv[0])):

@@ -118,6 +118,7 @@ static int seat_guarded(deca_state *s, const deca_marking *m, const double q[3],
 {
     deca_marking missing, keep;
     double x = q[0], y = q[1], a = q[2], err[3], v[3], basis[3][3], el, dist, speed;
+    double unit[3], p[3], cap;
     double gx = DECA_GOAL_POSE[0], gy = DECA_GOAL_POSE[1], ga = DECA_GOAL_POSE[2];
     double hx = 0.5 * DECA_GOAL_TOL[0], hy = 0.5 * DECA_GOAL_TOL[1];
     double ha = 0.5 * DECA_GOAL_TOL[2];
@@ -128,7 +129,8 @@ static int seat_guarded(deca_state *s, const deca_marking *m, const double q[3],
         any |= missing.bits[k] != 0;
     }
     if (any) {
-        if (marking_gap_min(&missing, q) <= closing_spread(s, &missing, q)) {
+        if ((!marking_empty(&keep) && DECA_HAS_IMPEDANCE)
+            || marking_gap_min(&missing, q) <= closing_spread(s, &missing, q)) {
             s->seating = 1;
             return 0;
         }
@@ -157,8 +159,17 @@ static int seat_guarded(deca_state *s, const deca_marking *m, const double q[3],
         return 1;
     }
     speed = py_min(s->speed, dist / py_max(DECA_SEAT_LAGS * s->lead, DECA_SEAT_MIN_TIME));
-    put(s, c, err[0] / dist * speed, err[1] / dist * speed, err[2] / dist * speed,
-        DECA_MODE_SEAT);
+    /* a guarded move like any other: the approach-speed cap at q and at the lead point */
+    unit[0] = err[0] / dist;
+    unit[1] = err[1] / dist;
+    unit[2] = err[2] / dist;
+    p[0] = x + s->last[0] * s->lead;
+    p[1] = y + s->last[1] * s->lead;
+    p[2] = a + s->last[2] * s->lead;
+    cap = py_min(cap_free(q, unit, s->speed), cap_free(p, unit, s->speed));
+    cap = spread_cap(s, cap, q, unit);
+    if (cap < speed) speed = cap;
+    put(s, c, unit[0] * speed, unit[1] * speed, unit[2] * speed, DECA_MODE_SEAT);
     return 1;
 }
 
