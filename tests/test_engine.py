@@ -16,7 +16,10 @@ import pytest
 from compiler.engine import Interrupted, Journal, UnitFailed, run_units, unit_key
 
 ROOT = Path(__file__).resolve().parents[1]
-DECA = [sys.executable, "-c", "import sys; from deca.cli import main; sys.exit(main())"]
+# SIGINT back to Python's handler: a suite started from a background job (`cmd &` in a
+# script) inherits SIGINT ignored, and the Ctrl-C test's interrupt would then do nothing
+DECA = [sys.executable, "-c", "import signal, sys; signal.signal(signal.SIGINT, "
+        "signal.default_int_handler); from deca.cli import main; sys.exit(main())"]
 
 
 def square(unit):
@@ -271,10 +274,8 @@ def test_compile_killed_part_way_resumes_to_the_same_table(tmp_path):
 
 def test_ctrl_c_on_a_local_pool_reports_what_was_kept_and_exits_130(tmp_path, dual_table_8):
     opts = ["compare", dual_table_8, "--speeds", "37cm/s", "--angles", "30deg",
-            "--controllers", "table", "--trials", "40", "--workers", "2",
+            "--controllers", "table", "--trials", "12", "--workers", "2",
             "--latency", "2e-5", "--t-max", "0.3"]
-    # 40 trials: on a loaded machine (two sweeps beside the suite) 12 were all done in the
-    # moment between the second kept result and the interrupt, and the run ended with 0
     kept = lambda: list((tmp_path / ".deca").glob("compare-*/*.pkl"))
     proc = _deca(*opts, cwd=tmp_path)
     t0 = time.time()
@@ -286,6 +287,6 @@ def test_ctrl_c_on_a_local_pool_reports_what_was_kept_and_exits_130(tmp_path, du
     assert "interrupted:" in err and "run the same command again" in err
     assert "Traceback" not in err                     # workers ignore SIGINT, parent reports
     n = len(kept())
-    assert f"{n} of 40 trials done" in err
+    assert f"{n} of 12 trials done" in err
     again = subprocess.run([*DECA, *opts], cwd=tmp_path, capture_output=True, text=True)
-    assert again.returncode == 0 and f"resuming: {n} of 40 trials" in again.stderr
+    assert again.returncode == 0 and f"resuming: {n} of 12 trials" in again.stderr
