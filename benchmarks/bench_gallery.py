@@ -63,20 +63,10 @@ table between the markers <!-- gallery:begin --> and <!-- gallery:end --> of REA
 alone). --json prints the JSON report on stdout instead of the markdown. --quick: a
 smoke run -- grid 8^3, 2 trials, into /tmp/deca-gallery-quick, README.md untouched.
 
-With the pose known (no calibration error: the default here), the compliance peer's
-peak force reads about 0 N (0-2 N with the wrench noise): its insert move is a straight
-line to the goal pose, which it knows exactly, slowing within SEAT_TIME of it, so it
-arrives with the goal's contacts just touching, and the Judge ends the trial in that servo
-cycle, before any force builds; for the same reason its seat share is 0 (it reaches the
-goal's contacts inside the tolerance). Where the straight line does not pass (the inclined
-slot in the quick run), it fails.
-
-Run time, on 2 shared cores: the quick run of the dual and single pegs (8^3 grids;
-2 trials x 2 controllers x 2 monitors x 3 speeds: 48 trials) takes 100-130 s; over all 11
-tasks the quick sweeps took 690 s (528 trials, 1.3 s per trial) on a loaded machine. The
-default run (30 trials: 360 per task) is 15x the trials: about 1 hour for 6 tasks and 2-3
-hours for 11, plus the compiles at the tasks' own grids; a trial costs roughly in
-proportion to its simulated time, so timeouts at 10 cm/s (61 s budget) cost most.
+With the pose known (the default here) the compliance peer's peak force reads about 0 N:
+its insert move ends at the goal pose it knows exactly, and the Judge ends the trial as
+the goal's contacts touch (docs/results.md#gallery). Run time on 2 shared cores: the
+default run (11 tasks, 3,960 trials) took 39 min at 5abae0f; --quick on two tasks 2 min.
 """
 from __future__ import annotations
 
