@@ -26,6 +26,14 @@ static void in_region(deca_state *s, double v[3])
     if (hit) s->events[DECA_EV_IN_REGION]++;
 }
 
+/* where the command in force leaves the part after the loop's delay: q + last x lead */
+static void lead_point(const deca_state *s, const double q[3], double p[3])
+{
+    p[0] = q[0] + s->last[0] * s->lead;
+    p[1] = q[1] + s->last[1] * s->lead;
+    p[2] = q[2] + s->last[2] * s->lead;
+}
+
 static void put(deca_state *s, deca_command *c, double qx, double qy, double qa, int mode)
 {
     double v[3];

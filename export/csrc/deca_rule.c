@@ -59,16 +59,14 @@ static int regain_toward(deca_state *s, int lost, const double q[3], deca_comman
 {
     const deca_entry *e = &DECA_ENTRIES[lost];
     double u[3], p[3], cap, speed, unit[3];
-    double lead = s->lead, x = q[0], y = q[1], a = q[2];
+    double x = q[0], y = q[1], a = q[2];
     int not_stored = 0;
     s->events[DECA_EV_REGAIN_MOVE]++;
     if (!regain_direction(&e->marking, x, y, a, u)) {
         put(s, c, 0.0, 0.0, 0.0, DECA_MODE_HOLD);
         return DECA_OK;
     }
-    p[0] = x + s->last[0] * lead;
-    p[1] = y + s->last[1] * lead;
-    p[2] = a + s->last[2] * lead;
+    lead_point(s, q, p);
     unit[0] = u[0];
     unit[1] = u[1];
     unit[2] = u[2] / DECA_LEVER;

@@ -85,7 +85,7 @@ static double closing_spread(deca_state *s, const deca_marking *pairs, const dou
 static void seat_regain(deca_state *s, const deca_marking *missing, const deca_marking *keep,
                         const double q[3], deca_command *c)
 {
-    double u[3], p[3], unit[3], cap, speed, lead = s->lead, x = q[0], y = q[1], a = q[2];
+    double u[3], p[3], unit[3], cap, speed, x = q[0], y = q[1], a = q[2];
     int k;
     if (!regain_direction(missing, x, y, a, u)) {
         put(s, c, 0.0, 0.0, 0.0, DECA_MODE_HOLD);
@@ -100,9 +100,7 @@ static void seat_regain(deca_state *s, const deca_marking *missing, const deca_m
         if (n > DECA_FREE_ANGLE)
             for (k = 0; k < 3; ++k) u[k] = v[k] / n;
     }
-    p[0] = x + s->last[0] * lead;
-    p[1] = y + s->last[1] * lead;
-    p[2] = a + s->last[2] * lead;
+    lead_point(s, q, p);
     unit[0] = u[0];
     unit[1] = u[1];
     unit[2] = u[2] / DECA_LEVER;
@@ -163,9 +161,7 @@ static int seat_guarded(deca_state *s, const deca_marking *m, const double q[3],
     unit[0] = err[0] / dist;
     unit[1] = err[1] / dist;
     unit[2] = err[2] / dist;
-    p[0] = x + s->last[0] * s->lead;
-    p[1] = y + s->last[1] * s->lead;
-    p[2] = a + s->last[2] * s->lead;
+    lead_point(s, q, p);
     cap = py_min(cap_free(q, unit, s->speed), cap_free(p, unit, s->speed));
     cap = spread_cap(s, cap, q, unit);
     if (cap < speed) speed = cap;
