@@ -79,12 +79,10 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:                  # run as a script from anywhere
-    sys.path.insert(0, str(ROOT))
+from runtime.run import LatencyConfig, MonitorConfig, RunConfig
+from runtime.sweep import SweepGrid, summarise, sweep
 
-from runtime.run import LatencyConfig, MonitorConfig, RunConfig  # noqa: E402
-from runtime.sweep import SweepGrid, summarise, sweep    # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 OUT = ROOT / "docs" / "results"
 README = ROOT / "README.md"

@@ -338,16 +338,25 @@ class NetController(GuardedSeat, _Stopping):
         if tab is not None and tab.covers(x, y, a) and tab.covers(px, py, pa):
             cap = min(tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
         else:
-            from compiler.synthesis.scalar_cap import cap_one              # numpy-free, no cvxpy
-            task, unit = self._model.task, (ux, uy, ua / lever)
-            cap = min(cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
-                              task.brake_time, self._cap_pairs, ceiling=self.speed),
-                      cap_one(geom, _NOTHING, (px, py, pa), unit, task.touch_speed,
-                              task.brake_time, self._cap_pairs, ceiling=self.speed))
+            cap = self._scalar_cap((x, y, a), (ux, uy, ua / lever))
         if self.localiser is not None:
             cap = self._spread_cap(cap, (x, y, a), (ux, uy, ua / lever))
         speed = min(self.speed, cap)
         return self._put((ux * speed, uy * speed, ua / lever * speed), None, mode)
+
+    def _scalar_cap(self, q, unit) -> float:
+        """mm/s: the approach-speed cap of the unit q-velocity `unit` over the cap pairs,
+        none taken as kept (compiler/synthesis/scalar_cap.py cap_one), the lower of its
+        values at q and at q + the command in force x lead, no faster than the speed."""
+        from compiler.synthesis.scalar_cap import cap_one              # numpy-free, no cvxpy
+        geom, task, lead = self._geom or self._geometry(), self._model.task, self.lead
+        x, y, a = float(q[0]), float(q[1]), float(q[2])
+        lx, ly, la = self._last
+        p = (x + lx * lead, y + ly * lead, a + la * lead)
+        return min(cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed,
+                           task.brake_time, self._cap_pairs, ceiling=self.speed),
+                   cap_one(geom, _NOTHING, p, unit, task.touch_speed, task.brake_time,
+                           self._cap_pairs, ceiling=self.speed))
 
     def _wind_up(self, marking, q, ux, uy, ua, wrench):
         """runtime/loading.py: wind_up with this controller's geometry and preload."""

@@ -20,7 +20,7 @@ from math import cos, sin, sqrt
 
 from compiler.tables.regain import regain_direction_one
 
-from .records import _NOTHING, Decision
+from .records import Decision
 from .stopping import SEAT_FLOOR, SEAT_TIME
 
 FREE_ANGLE = 0.2     # sin of the least angle (~12 deg) between a seat pair's normal and the
@@ -39,14 +39,15 @@ def _off_normals(basis, v) -> list:
 class GuardedSeat:
     """NetController's seat (module docstring)."""
 
-    def _seat_guarded(self, marking, q, inside) -> Decision | None:
+    def _seat_guarded(self, marking, q) -> Decision | None:
         """The seat as guarded moves (needs the contact model; without it, None: the pose
         rule of runtime/stopping.py). A goal pair lost: close the lost pairs along their
         regain direction at the approach-speed cap (_regain_toward), in the box or not --
         aiming at a pose instead left the dual peg standing on one leg, rotated, lifting
         toward the box at a few mm/s for 0.4 s. The goal's contacts made but outside the
         box: move along the directions those contacts leave free (_free_error), slowing
-        down over the last seat_time(lead) of travel, not a fixed 50 ms."""
+        down over the last seat_time(lead) of travel, not a fixed 50 ms, and at the
+        approach-speed cap."""
         if self._model is None:
             return None
         missing = self.goal - marking
@@ -88,27 +89,12 @@ class GuardedSeat:
         # delay leaves the part (the single peg slid down its wall at 1.5 m/s onto the
         # bottom, 51 N, before the cap)
         unit = (ex / dist, ey / dist, ea / dist)
-        cap = self._free_cap(q, unit)
+        cap = self._scalar_cap(q, unit)
+        if self.localiser is not None:
+            cap = self._spread_cap(cap, (float(q[0]), float(q[1]), float(q[2])), unit)
         if cap < speed:
             speed = cap
         return self._put((unit[0] * speed, unit[1] * speed, unit[2] * speed), None, "seat")
-
-    def _free_cap(self, q, unit) -> float:
-        """mm/s: the approach-speed cap of the unit q-velocity `unit` over every pair
-        (compiler/synthesis/scalar_cap.py cap_one, no pair taken as kept), at q and at
-        q + last command x lead, lowered by the localiser's spread along it."""
-        from compiler.synthesis.scalar_cap import cap_one              # numpy-free, no cvxpy
-        geom, task, lead = self._geom or self._geometry(), self._model.task, self.lead
-        x, y, a = float(q[0]), float(q[1]), float(q[2])
-        lx, ly, la = self._last
-        p = (x + lx * lead, y + ly * lead, a + la * lead)
-        cap = min(cap_one(geom, _NOTHING, (x, y, a), unit, task.touch_speed, task.brake_time,
-                          self._cap_pairs, ceiling=self.speed),
-                  cap_one(geom, _NOTHING, p, unit, task.touch_speed, task.brake_time,
-                          self._cap_pairs, ceiling=self.speed))
-        if self.localiser is not None:
-            cap = self._spread_cap(cap, (x, y, a), unit)
-        return cap
 
     def _free_error(self, q, ex, ey, ea) -> tuple:
         """The seat's error (mm, mm, rad) along the directions the goal's contacts leave

@@ -66,7 +66,7 @@ class _Stopping:
         pose's, or None (here; see NetController._seat_close)."""
         return None
 
-    def _seat_guarded(self, marking, q, inside) -> Decision | None:
+    def _seat_guarded(self, marking, q) -> Decision | None:
         """The seat of a controller with a contact model (NetController._seat_guarded): its
         decision, or None to seat by the pose alone (below)."""
         return None
@@ -87,7 +87,7 @@ class _Stopping:
         if inside and self.goal <= marking:
             self._count("goal")
             return self._put((0.0, 0.0, 0.0), None, "goal")
-        guarded = self._seat_guarded(marking, q, inside)
+        guarded = self._seat_guarded(marking, q)
         if guarded is not None:
             return guarded
         floor = 0.0
