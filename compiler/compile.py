@@ -21,6 +21,7 @@ from compiler.synthesis.controls import discrete_control
 from compiler.tables.interp import Table
 from compiler.task.records import Task, marking_list
 from compiler.model.petri import PetriNet, Transition, build_net
+from compiler.plan.entry import ENTRY
 from compiler.plan.planner import Plan, guarded_moves, plan as make_plan, require_plan
 from compiler.model.analysis import require_goal
 from compiler.synthesis.pipeline import synthesize_batch
@@ -206,6 +207,8 @@ def _table_units(an: Analysis, plan: Plan, shape) -> list:
     step = max(1, BLOCK_NODES // per_slice)
     units = []
     for m, tname in sorted(plan.policy.items(), key=lambda kv: _marking_key(kv[0])):
+        if tname == ENTRY:
+            continue              # the aligned entry is a move, not a table (plan/entry.py)
         g = grid_for(plan.support[m], an.task.region, shape, an.task.initial_uncertainty)
         outgoing = controlled_transitions(an, plan, m)
         where = manifold_of(an.model, m, plan.support[m], an.task.lever)
@@ -356,12 +359,11 @@ def write_result(path, result: CompileResult) -> int:
 def plan_json(result: CompileResult) -> dict:
     an, plan = result.analysis, result.plan
     order = an.order()
-    by_name = an.net.by_name
-    return {
+    doc = {
         "trajectory": [marking_list(m, order) for m in plan.trajectory],
         "transitions": list(plan.transitions),
         "policy": [{"from": marking_list(m, order), "transition": t,
-                    "to": marking_list(by_name[t].target, order),
+                    "to": marking_list(plan.target(an.net, t), order),
                     "cost_to_go": round(plan.cost_to_go[m], 4)}
                    for m, t in sorted(plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))],
         "dead_ends": [marking_list(m, order) for m in plan.dead_ends],
@@ -371,3 +373,6 @@ def plan_json(result: CompileResult) -> dict:
                          "infeasible_fraction": round(e.infeasible_fraction, 4),
                          "dropped": list(e.dropped)} for name, e in plan.edges.items()},
     }
+    if plan.entry is not None:
+        doc["entry"] = plan.entry.to_json()
+    return doc

@@ -39,13 +39,15 @@ def _layout(graph):
     return pos, max(len(c) for c in layers.values())
 
 
-def write_graph(an, path, trajectory=()) -> None:
+def write_graph(an, path, trajectory=(), transitions=()) -> None:
     """The reachability graph as .dot, .png, .svg or .pdf.
 
     One box per reachable contact state, in columns by number of contacts; an arrow per
     transition, labelled with its name. The initial state is blue, the goal green, dead ends
     (no path to the goal) red; `trajectory` (markings, e.g. a table file's plan) is drawn
-    bold in red, its states numbered 0, 1, 2, ... as in the paper's section 5.
+    bold in red, its states numbered 0, 1, 2, ... as in the paper's section 5. `transitions`
+    (the plan's names along it) label its arrows: the aligned entry from no contact is a
+    move the net has no transition for (it is drawn on the arrow of the state it meets).
     """
     import networkx as nx
 
@@ -57,6 +59,10 @@ def write_graph(an, path, trajectory=()) -> None:
     traj = [frozenset(m) for m in trajectory]
     number = {m: k for k, m in enumerate(traj)}
     plan_edges = set(zip(traj, traj[1:]))
+    planned = dict(zip(zip(traj, traj[1:]), transitions))     # (a, b) -> the plan's name
+
+    def name(a, b, data):
+        return planned.get((a, b), data["transition"])
     dead = ({m for m in graph.nodes if not nx.has_path(graph, m, goal)}
             if goal in graph else set(graph.nodes))
 
@@ -77,7 +83,7 @@ def write_graph(an, path, trajectory=()) -> None:
                          f'fillcolor="{fill(m)}"{bold}];')
         for a, b, data in graph.edges(data=True):
             bold = f', color="{PLAN}", penwidth=2' if (a, b) in plan_edges else ""
-            lines.append(f'  {ids[a]} -> {ids[b]} [label="{data["transition"]}", '
+            lines.append(f'  {ids[a]} -> {ids[b]} [label="{name(a, b, data)}", '
                          f'fontsize=8{bold}];')
         lines.append("}")
         path.write_text("\n".join(lines) + "\n")
@@ -114,7 +120,7 @@ def write_graph(an, path, trajectory=()) -> None:
             (x1, y1), (x2, y2) = to_px(pos[a]), to_px(pos[b])     # arc3's midpoint, in pixels
             mid = to_data((0.5 * (x1 + x2) + 0.5 * rad * (y2 - y1),
                            0.5 * (y1 + y2) - 0.5 * rad * (x2 - x1)))
-            ax.text(*mid, data["transition"], fontsize=6.5 if on else 5, ha="center", va="center",
+            ax.text(*mid, name(a, b, data), fontsize=6.5 if on else 5, ha="center", va="center",
                     color=PLAN if on else "#555555", zorder=5 if on else 2,
                     fontweight="bold" if on else "normal",
                     bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.85))
@@ -126,7 +132,7 @@ def write_graph(an, path, trajectory=()) -> None:
         names = ["initial", "goal", "dead end (goal unreachable)"]
         if traj:
             handles.append(plt.Line2D([], [], color=PLAN, lw=1.8))
-            fired = [graph.edges[a, b]["transition"] for a, b in zip(traj, traj[1:])
+            fired = [name(a, b, graph.edges[a, b]) for a, b in zip(traj, traj[1:])
                      if graph.has_edge(a, b)]
             names.append("planned trajectory (states numbered): " + ", ".join(fired))
         ax.legend(handles, names, fontsize=7, loc="lower center", ncol=len(names),

@@ -125,7 +125,7 @@ def compile_report(result, out, size, seconds) -> dict:
         "transitions": len(an.net.transitions),
         "trajectory": [marking_list(m, order) for m in plan.trajectory],
         "trajectory_transitions": list(plan.transitions),
-        "policy": {_label(m, order): _label(by_name[t].target, order)
+        "policy": {_label(m, order): _label(plan.target(an.net, t), order)
                    for m, t in sorted(plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))},
         "dead_ends": [marking_list(m, order) for m in plan.dead_ends],
         "tables": tables,
@@ -138,6 +138,8 @@ def compile_report(result, out, size, seconds) -> dict:
                    for k in ("search", "net", "plan", "tables", "accuracy", "write")},
         "stage_seconds": {k: round(v, 3) for k, v in result.seconds.items()},
         "bytes": int(size),
+        "entry": None if plan.entry is None else {
+            **plan.entry.to_json(), "to": marking_list(plan.entry_target, order)},
         "warnings": table_warnings(tables),
     }
 
@@ -147,6 +149,16 @@ def table_warnings(tables) -> list:
     return [f"table {_state(t['from'])} -> {_state(t['to'])} ({t['transition']}): no grid "
             f"node is feasible, every command there is relaxed" for t in tables
             if t["feasible_fraction"] == 0.0]
+
+
+def _entry_line(e) -> str:
+    """The aligned entry (compiler/plan/entry.py) in one line, mm and degrees."""
+    import math
+    across = "x" if e["axis"] == 1 else "y"
+    return (f"  {'null':<28} {'entry':<6} aligned entry: along {'xy'[e['axis']]}, centred at "
+            f"{across} = {e['cross_mm']:.4g} mm, {math.degrees(e['angle_rad']):.4g} deg, within "
+            f"{e['tol_mm']:.3g} mm (clearance {e['clearance_mm']:.3g} mm per side), "
+            f"first contact {_state(e['to'])}")
 
 
 def _label(m, order):
@@ -177,6 +189,8 @@ def _print_text(r) -> None:
         print(f"  {_state(t['from']):<28} {t['transition']:<6} {'x'.join(map(str, t['grid'])):<10} "
               f"{t['feasible_fraction']:>8.3f} {t['relaxed_fraction']:>8.3f}  "
               f"{', '.join(t['dropped']) or '-'}")
+    if r["entry"] is not None:
+        print(_entry_line(r["entry"]))
     for w in r["warnings"]:
         print(f"warning: {w}")
     a = r["accuracy_deg"]

@@ -55,7 +55,8 @@ def run(args) -> int:
     report = inspect_report(an)
     if args.graph or args.draw:
         from compiler.plan.planner import plan
-        _figures(an, args, plan(an).trajectory, report)
+        p = plan(an)
+        _figures(an, args, p.trajectory, report, p.transitions)
     if args.json:
         emit_json(report)
         return 0
@@ -77,12 +78,12 @@ def _fmt(pairs):
     return marking_label(pairs, list(pairs))
 
 
-def _figures(an, args, trajectory, report: dict) -> None:
+def _figures(an, args, trajectory, report: dict, transitions=()) -> None:
     """--graph (the net, its plan drawn bold) and --draw (the task with the plan's
     configurations); the files written are named in the report."""
     if args.graph:
         from compiler.draw import write_graph
-        write_graph(an, args.graph, trajectory=trajectory)
+        write_graph(an, args.graph, trajectory=trajectory, transitions=transitions)
         report["graph"] = args.graph
     if args.draw:
         _draw_task(an, args.draw, trajectory)
@@ -140,6 +141,7 @@ def table_report(tf) -> dict:
         "tables": [{"from": sorted(t.marking), "transition": t.transition,
                     "grid": list(t.arrays["u"].shape[:3]),
                     "feasible_fraction": float(t.arrays["feasible"].mean())} for t in tf.tables],
+        "entry": tf.plan.get("entry"),
         "stats": __import__("json").loads(meta["stats"]),
     }
 
@@ -150,7 +152,8 @@ def _inspect_table(args) -> int:
     r = table_report(tf)
     if args.graph or args.draw:
         an = _table_analysis(tf, quiet=args.json)
-        _figures(an, args, [frozenset(m) for m in tf.plan["trajectory"]], r)
+        _figures(an, args, [frozenset(m) for m in tf.plan["trajectory"]], r,
+                 tf.plan["transitions"])
     if args.json:
         emit_json(r)
         return 0
@@ -169,6 +172,10 @@ def _inspect_table(args) -> int:
     for t in r["tables"]:
         print(f"  {marking_label(t['from'], order):<28} {t['transition']:<6} "
               f"{'x'.join(map(str, t['grid']))}  feasible {t['feasible_fraction']:.3f}")
+    if r["entry"] is not None:
+        from deca.cmd_compile import _entry_line
+        to = next(p["to"] for p in r["policy"] if not p["from"])
+        print(_entry_line({**r["entry"], "to": to}))
     if args.graph:
         print(f"reachability graph written to {args.graph}")
     if args.draw:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from compiler.plan.entry import ALIGN_TOL, ENTRY, RETREAT_MARGIN
 from compiler.synthesis.approach import BEHIND
 from compiler.synthesis.impact import IMPACT_WINDOW, impedance
 from compiler.synthesis.scalar_geometry import geometry
@@ -169,6 +170,14 @@ def gather(tables, setup) -> ExportModel:
     c["GOAL_POSE"] = tuple(float(v) for v in plan.goal_pose)
     c["GOAL_TOL"] = (0.0, 0.0, 0.0) if tol is None else tuple(float(v) for v in tol)
     c["REGION"] = tuple(float(v) for lo_hi in task.region for v in lo_hi)
+    spec = plan.entry                     # the aligned entry (runtime/entry.py), if planned
+    c.update({"HAS_ENTRY": 0.0 if spec is None else 1.0,
+              "ENTRY_AXIS": 0.0 if spec is None else float(spec.axis),
+              "ENTRY_CROSS": 0.0 if spec is None else spec.cross,
+              "ENTRY_ANGLE": 0.0 if spec is None else spec.angle,
+              "ENTRY_TOL": 0.0 if spec is None else spec.tol,
+              "ENTRY_TRANSITION": float(names.index(ENTRY)) if spec is not None else -1.0,
+              "ALIGN_TOL": ALIGN_TOL, "RETREAT_MARGIN": RETREAT_MARGIN})
     return ExportModel(
         task.name, tables.file.meta.get("task_sha256", ""), tables.file.meta.get(
             "content_sha256", ""),

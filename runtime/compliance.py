@@ -39,64 +39,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from compiler.plan.entry import ALIGN_TOL, RETREAT_MARGIN, entry_opening, insertion_axis
+
 from .executor import SEAT_TIME, Decision, Observation, _Stopping
 
-ALIGN_TOL = 0.5              # mm (and mm / l in angle): the align move has arrived
-RETREAT_MARGIN = 2.0         # mm: clearance added to the retreat's sweep
 ACCOMMODATION_SHARE = 0.5    # of the damage force at which the correction equals the speed
 STABILITY = 0.5              # a k T: per-period decay of the force error (< 1: no overshoot)
-
-
-def entry_opening(task, axis: int, entry_along: float):
-    """The opening the part passes, at the goal's orientation, on its way from the entry
-    level (entry_along, mm along the axis) to the goal: the fixture edges in
-    that band of the axis on either side of the part's centre bound the opening; an edge
-    reaching across the centre (a hole's bottom, a post between two holes) is not a side.
-    Returns (shift mm across the axis that centres the part in it, clearance mm per side),
-    or None where the goal's part does not lie within such an opening."""
-    cross = 1 - axis
-    gx, gy, ga = task.goal_pose
-    c, s_ = np.cos(ga), np.sin(ga)
-    part = np.array([(gx + c * x - s_ * y, gy + s_ * x + c * y)
-                     for poly in task.workpiece.polygons for x, y in poly.vertices])
-    lo_c, hi_c = part[:, cross].min(), part[:, cross].max()
-    shift_along = entry_along - task.goal_pose[axis]
-    band = (min(part[:, axis].min(), part[:, axis].min() + shift_along),
-            max(part[:, axis].max(), part[:, axis].max() + shift_along))
-    centre = 0.5 * (lo_c + hi_c)
-    left, right = -np.inf, np.inf
-    for poly in task.fixture.polygons:
-        v = np.asarray(poly.vertices, float)
-        for p, q in zip(v, np.roll(v, -1, axis=0)):
-            span = _clip_along(p, q, axis, band)
-            if span is None:
-                continue
-            a, b = span
-            if b <= centre:
-                left = max(left, b)
-            elif a >= centre:
-                right = min(right, a)
-    # the goal must lie in the opening (a hole), else this is not a hole to aim into
-    if not (np.isfinite(left) and np.isfinite(right)) or not (
-            left - 1e-6 <= lo_c and hi_c <= right + 1e-6):
-        return None
-    return float(0.5 * (left + right) - centre), float(0.5 * (right - left - (hi_c - lo_c)))
-
-
-def _clip_along(p, q, axis, band):
-    """The cross-axis range of segment pq within band (lo, hi) of the axis, or None."""
-    cross = 1 - axis
-    pa, qa = p[axis], q[axis]
-    lo, hi = band
-    if max(pa, qa) < lo or min(pa, qa) > hi:
-        return None
-    if pa == qa:
-        ts = (0.0, 1.0)
-    else:
-        t0, t1 = (lo - pa) / (qa - pa), (hi - pa) / (qa - pa)
-        ts = (max(0.0, min(t0, t1)), min(1.0, max(t0, t1)))
-    xs = [p[cross] + t * (q[cross] - p[cross]) for t in ts]
-    return min(xs), max(xs)
 
 
 def accommodation_gain(speed: float, damage_force: float, stiffness: float,
@@ -118,8 +66,8 @@ class ComplianceController(_Stopping):
         self.gain = accommodation_gain(speed, task.damage_force, stiffness, loop_delay)
         self._w = np.array([1.0, 1.0, self.lever])
         self._A = np.array([self.gain, self.gain, self.gain / self.lever ** 2])
-        start, goal = task.initial_pose, task.goal_pose
-        self.axis = 0 if abs(goal[0] - start[0]) > abs(goal[1] - start[1]) else 1
+        start = task.initial_pose
+        self.axis = insertion_axis(task)
         self.task = task
         self._nominal_along = float(start[self.axis])
         self.entry = self.retreat = None  # set with the tolerance at the first decision

@@ -44,6 +44,9 @@ Defined behaviour off the map, each counted in `events`:
                   inside the box's inner half, at the commanded speed or, within
                   seat_time(lead) of it (3 loop delays), proportionally slower.
   goal            the goal's contacts made at the goal pose (within its tolerance): stop.
+  entry           no contact, where the plan's transition from no contact is the aligned
+                  entry (compiler/plan/entry.py): retreat, align over the opening, insert
+                  straight to the goal (runtime/entry.py), at the approach-speed cap.
   in_progress     a marking outside the policy between the source and the target of the
                   multi-pair event being commanded (an edge landing flush touches with one
                   end first; a flush edge lifting leaves one end first): the event is under
@@ -93,6 +96,7 @@ from compiler.tables.regain import regain_direction_one
 from .loading import PRELOAD, spread_cap, wind_up
 from .records import Command, Decision, Observation, Plan, _NOTHING, _decision
 from .sources import TableSource, _SourceField
+from .entry import AlignedEntry
 from .seat import FREE_ANGLE, GuardedSeat, _off_normals
 from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping, seat_time
 from .tableset import stand_in
@@ -108,7 +112,7 @@ REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 c
 #                      alone let the part follow a table 30 mm off its manifold)
 
 
-class NetController(GuardedSeat, _Stopping):
+class NetController(AlignedEntry, GuardedSeat, _Stopping):
     """The discrete-event executor: the one decision rule for every command source."""
 
     def __init__(self, plan: Plan, source, speed: float, backoff: float = BACKOFF,
@@ -167,6 +171,7 @@ class NetController(GuardedSeat, _Stopping):
             # the start is a contact lost (a resting contact the wrench monitor cannot see)
             self._touched, self._last_contact = True, start
         self._acting = None               # the policy marking whose command was sent last
+        self._reset_entry()
         if getattr(self, "localiser", None) is not None:
             self.localiser.reset()
 
@@ -203,8 +208,11 @@ class NetController(GuardedSeat, _Stopping):
             self._seating = False
         policy = self._policy
         mode = None
+        if not marking and self.plan.entry is not None:
+            return self._entry_move(obs)
         if marking:
             self._touched = True
+            self._entry_phase = None
             if marking not in policy:
                 span = self._multi.get(self._acting)
                 if span is not None and span[0] <= marking <= span[1]:

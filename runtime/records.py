@@ -66,10 +66,12 @@ class Plan:
     goal_tolerance: tuple | None  # (mm, mm, rad) half-widths; None: contacts alone
     lever: float              # mm: l of eq. (21)
     start: frozenset = frozenset()  # the planned trajectory's first state (the task's start)
+    entry: object = None      # compiler.plan.entry.EntrySpec where the policy takes the
+    #                           aligned entry from no contact, else None
 
     @classmethod
     def of(cls, tables) -> "Plan":
         traj = tables.trajectory
         return cls(dict(tables.policy), dict(tables.targets), dict(tables.cost_to_go),
                    tables.goal, tables.goal_pose, tables.goal_tolerance, tables.lever,
-                   frozenset(traj[0]) if traj else frozenset())
+                   frozenset(traj[0]) if traj else frozenset(), tables.entry)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from compiler.plan.entry import EntrySpec
 from compiler.tables.interp import Table
 from compiler.tables.tablefile import TableFile, read_table_file
 
@@ -57,6 +58,8 @@ class TableSet:
                 _regain_table(rec))
         self.lever = float(tf.meta["lever_mm"])
         self.cost_to_go = {frozenset(p["from"]): float(p["cost_to_go"]) for p in tf.plan["policy"]}
+        entry = tf.plan.get("entry")       # the aligned entry from no contact, if planned
+        self.entry = None if entry is None else EntrySpec.from_json(entry)
         task = tf.task()                                   # numpy, yaml, pydantic: no solver
         self.task = task                                   # compiler.task.records.Task
         self.goal_pose = tuple(task.goal_pose)             # mm, mm, rad

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from compiler.model.contact import ContactModel
+from compiler.plan.entry import ENTRY
 from runtime.run import LatencyConfig, RunConfig, run_insertion
 from runtime.tableset import TableSet
 
@@ -21,18 +22,14 @@ TABLE_LATENCY = 2e-5         # s: fixed, as tests/test_insertion.py (reproducibl
 
 # name -> reason, for the tasks that do not insert at GRID^3 (pytest.mark.xfail, strict)
 XFAIL: dict = {}
-# name -> mm/s where a task is inserted slower than SPEED: the 0.02 mm-per-side peg wedges
-# in the hole above about 20 cm/s (damage at 37 cm/s: the contact force grows with the
-# speed at which the wedge closes); it inserts in 9 of 10 trials at 5 and 10 cm/s
-SPEEDS = {"tight_peg": 100.0}
-# name -> n where a task needs a finer grid than GRID: at 10^3 a cell is 6.7 mm x 5.6 deg
-# against the tight peg's 0.02 mm / 0.08 deg fit and it wedges at 52 N (limit 50 N); at
-# 16^3 179 N, at 20^3 one of three seeds 58 N; at its default 24^3 three of three insert
-# the chamfered peg's peak force at 37 cm/s runs close to its 50 N limit: 52 N at 10^3
-# (seed 0), 38-43 N at 12^3 (seeds 0-2), 51 N at 16^3 (seed 0)
-# the T-part's stem rocks against the slot's wall until the time is up at 10^3 (its file's
-# grid is 16 x 32 x 16); at 16^3 seed 0 inserts
-GRIDS = {"tight_peg": 24, "chamfered_peg": 12, "t_slot": 16}
+# name -> mm/s where a task is inserted slower than SPEED (none since the aligned entry:
+# the tight peg wedged above about 20 cm/s along its contact route)
+SPEEDS: dict = {}
+# name -> n where a task needs a finer grid than GRID: the T-part's stem rocks against the
+# slot's wall until the time is up at 10^3 (its file's grid is 16 x 32 x 16); at 16^3 seed 0
+# inserts. (The tight peg needed 24^3 and the chamfered peg 12^3 along their contact
+# routes; both take the aligned entry now, which no grid limits.)
+GRIDS = {"t_slot": 16}
 
 
 def _names():
@@ -76,6 +73,8 @@ def test_goal_reachable_and_planned(tables, name):
     assert traj[-1] == ts.task.goal_marking == ts.goal
     assert ts.task.goal_marking in set(map(frozenset, net.markings))
     steps = {(frozenset(t.source), frozenset(t.target)) for t in net.transitions}
+    if ts.entry is not None:          # the aligned entry: a move from no contact, no table
+        steps.add((frozenset(), ts.targets[ENTRY]))
     assert all((a, b) in steps for a, b in zip(traj, traj[1:])), "a step is not a transition"
 
 

@@ -1,8 +1,9 @@
 """Multi-pair events (issue 13): a transition that gains or loses several pairs at once.
 
 The corner block lands flush on the wall from flush on the floor: {a-12, b-12} ->
-{a-12, a-13, b-12, d-13} gains a-13 and d-13 together (its plan's last step), and the net
-has the reverse losses. Such a transition has one enabling row per pair, its kept contacts
+{a-12, a-13, b-12, d-13} gains a-13 and d-13 together (the policy's step from the floor;
+the plan, which enters aligned and lands on the wall first, ends with the mirror event
+{a-13, d-13} -> the corner, gaining a-12 and b-12), and the net has the reverse losses. Such a transition has one enabling row per pair, its kept contacts
 are the ones it does not lose, a transition that changes only pairs the chosen one changes
 puts no disabling row on the command, and the table file keeps every transition's pairs.
 """
@@ -24,6 +25,7 @@ from compiler.task.load import load_task
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 FLOOR = frozenset({"a-12", "b-12"})
 CORNER = frozenset({"a-12", "a-13", "b-12", "d-13"})
+WALL = frozenset({"a-13", "d-13"})
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +40,11 @@ def _between(an, src, dst):
 
 def test_the_corner_block_plan_ends_with_a_multi_pair_gain(corner):
     an, plan = corner
-    assert plan.trajectory[-2:] == (FLOOR, CORNER)
+    assert plan.trajectory[-2:] == (WALL, CORNER)
+    last = an.net.by_name[plan.transitions[-1]]
+    assert last.multi and last.pairs == {"a-12", "b-12"} and last.delta == +1
     t = _between(an, FLOOR, CORNER)
+    assert plan.policy[FLOOR] == t.name
     assert t.multi and t.pairs == {"a-13", "d-13"} and t.delta == +1
     back = _between(an, CORNER, FLOOR)
     assert back.multi and back.pairs == t.pairs and back.delta == -1

@@ -21,7 +21,10 @@ them all first from where it starts: arcs out of the null marking are kept only 
 first contacts of guarded straight moves from the initial uncertainty box (guarded.py),
 costed at those contact configurations, plus 20 (1 - p) where p is the largest fraction of
 the initial box that one straight motion brings to that contact first: a first contact
-that only a lucky start reaches is as bad as an infeasible command. The optimal event trajectory is the cheapest path from the initial marking to the
+that only a lucky start reaches is as bad as an infeasible command. One more arc leaves no
+contact where the goal lies in an opening: the aligned entry (entry.py), costed 1 + 20 (1 - p)
+by the share p of its entry poses that meet the goal's contacts first, and kept only where
+no contact is a stage of the task. The optimal event trajectory is the cheapest path from the initial marking to the
 goal (Dijkstra); the contingency policy is the first transition of the cheapest path from
 every reachable marking to the goal, so that after any unwanted transition the executor
 knows its recovery (the paper's 4-5-3, then 6-7-3 in §5.2).
@@ -36,6 +39,7 @@ import numpy as np
 from compiler.model.analysis import Analysis
 from compiler.synthesis.controls import discrete_control
 from compiler.task.records import marking_label
+from compiler.plan.entry import ENTRY, EntrySpec, entry_outcome, entry_spec
 from compiler.plan.guarded import first_contacts, initial_box, sphere_directions
 from compiler.synthesis.pipeline import synthesize_batch
 
@@ -68,6 +72,12 @@ class Plan:
     null_targets: tuple = ()  # first contacts of guarded moves from the initial box
     null_hits: dict = None    # first contact -> configurations where guarded moves meet it
     starts: np.ndarray = None  # the initial box's sample configurations
+    entry: EntrySpec | None = None  # the aligned entry, where the policy takes it from null
+    entry_target: frozenset | None = None  # the contact state the entry meets first
+
+    def target(self, net, tname: str) -> frozenset:
+        """The contact state the policy's transition `tname` leads to."""
+        return self.entry_target if tname == ENTRY else net.by_name[tname].target
 
 
 def guarded_moves(model):
@@ -159,6 +169,7 @@ def plan(an: Analysis, guarded=None) -> Plan:
     sup, hits = support(an, guarded)
     edges = edge_costs(an, sup=sup, hits=hits)
     goal, initial = an.task.goal_marking, an.initial
+    null = frozenset()
     g = nx.DiGraph()
     g.add_nodes_from(an.graph.nodes)
     for e in edges.values():
@@ -166,7 +177,41 @@ def plan(an: Analysis, guarded=None) -> Plan:
     if goal not in g:
         return Plan((), (), {}, {}, tuple(sorted(g.nodes, key=_key)), edges, sup,
                     tuple(hits["configurations"]), hits["configurations"], hits["starts"])
-    # cheapest path from every marking to the goal: Dijkstra on the reversed graph
+    spec, arrival = _entry_arc(an, edges)
+    if spec is not None:
+        with_entry = g.copy()
+        e = edges[ENTRY]
+        if not (g.has_edge(null, arrival) and g.edges[null, arrival]["weight"] <= e.cost):
+            with_entry.add_edge(null, arrival, weight=e.cost, transition=ENTRY)
+        solved = _solve(with_entry, goal, initial)
+        # the entry is kept where the policy takes it from no contact and no contact is a
+        # stage of the task (it starts there, or its trajectory passes through it); else
+        # the plan is the one without it, so that nothing else routes through a move the
+        # executor will not make
+        if solved[0].get(null) == ENTRY and (not initial or null in solved[3]):
+            policy, dist, dead, traj, names = solved
+        else:
+            spec, arrival = None, None
+            del edges[ENTRY]
+    if spec is None:
+        policy, dist, dead, traj, names = _solve(g, goal, initial)
+        if initial:
+            # No contact is not a stage of this task (it starts in contact): when contact
+            # is lost the executor keeps its last command to regain it, rather than follow
+            # a command computed for the whole region.
+            policy.pop(null, None)
+    if null in policy and spec is None:
+        # the table from no contact covers the way from the initial box to the chosen
+        # first contact, not every first contact in the region
+        target = an.net.by_name[policy[null]].target
+        sup[null] = np.vstack([hits["starts"], hits["configurations"][target]])
+    return Plan(traj, names, policy, dict(dist), dead, edges, sup, tuple(hits["configurations"]),
+                hits["configurations"], hits["starts"], spec, arrival)
+
+
+def _solve(g, goal, initial):
+    """(policy, cost-to-go, dead ends, trajectory, its transitions): the cheapest path from
+    every marking to the goal, by Dijkstra on the reversed graph."""
     dist, paths = nx.single_source_dijkstra(g.reverse(copy=False), goal, weight="weight")
     policy = {}
     for m, path in paths.items():
@@ -175,24 +220,33 @@ def plan(an: Analysis, guarded=None) -> Plan:
         nxt = path[-2]          # reversed path: goal ... m; the step after m is path[-2]
         policy[m] = g.edges[m, nxt]["transition"]
     dead = tuple(sorted((m for m in g.nodes if m not in dist), key=_key))
-    if initial:
-        # No contact is not a stage of this task (it starts in contact): when contact is
-        # lost the executor keeps its last command to regain it, rather than follow a
-        # command computed for the whole region.
-        policy.pop(frozenset(), None)
     if initial in dist:
         traj = tuple(reversed(paths[initial]))
         names = tuple(g.edges[a, b]["transition"] for a, b in zip(traj, traj[1:]))
     else:
         traj, names = (), ()
+    return policy, dist, dead, traj, names
+
+
+def _entry_arc(an: Analysis, edges: dict):
+    """(EntrySpec, first marking) of the task's aligned entry (entry.py), its arc added to
+    `edges` under ENTRY; (None, None) where the task has none or it meets nothing known.
+    Costed as the guarded moves from no contact are: 1 + 20 (1 - p), p the share of entry
+    poses whose insertion meets it first (no max-min margin: the move is not synthesized,
+    and p already counts every entry that meets another state)."""
     null = frozenset()
-    if null in policy:
-        # the table from no contact covers the way from the initial box to the chosen
-        # first contact, not every first contact in the region
-        target = an.net.by_name[policy[null]].target
-        sup[null] = np.vstack([hits["starts"], hits["configurations"][target]])
-    return Plan(traj, names, policy, dict(dist), dead, edges, sup, tuple(hits["configurations"]),
-                hits["configurations"], hits["starts"])
+    if null not in an.graph:
+        return None, None
+    spec = entry_spec(an.task)
+    if spec is None:
+        return None, None
+    outcome = entry_outcome(an.model, spec)
+    if outcome is None or outcome[0] not in an.graph:
+        return None, None
+    target, p, _ = outcome
+    edges[ENTRY] = EdgeCost(ENTRY, null, target, 1.0 + W_INFEASIBLE * (1.0 - p), 1.0, 0.0,
+                            1.0 - p, ())
+    return spec, target
 
 
 def require_plan(an: Analysis, p: Plan) -> None:

@@ -48,7 +48,7 @@ typedef struct {
 enum {
     DECA_MODE_INTERP, DECA_MODE_NEAREST, DECA_MODE_SEAT, DECA_MODE_GOAL, DECA_MODE_BACKOFF,
     DECA_MODE_HOLD, DECA_MODE_REGAIN, DECA_MODE_SUBSET, DECA_MODE_IN_PROGRESS,
-    DECA_MODE_REGAIN_MOVE, DECA_N_MODES
+    DECA_MODE_REGAIN_MOVE, DECA_MODE_ENTRY, DECA_N_MODES
 };
 
 enum {  /* counted in deca_state.events, as the Python executor counts its events */
@@ -57,7 +57,7 @@ enum {  /* counted in deca_state.events, as the Python executor counts its event
     DECA_EV_SLOWED, DECA_EV_SEAT, DECA_EV_GOAL, DECA_EV_LOCALISE_UPDATE,
     DECA_EV_LOCALISE_REJECT, DECA_EV_LOCALISE_SEARCH, DECA_EV_LOCALISE_INFLATE,
     DECA_EV_LOCALISE_SLID_OFF, DECA_EV_NOT_STORED, DECA_EV_OUTSIDE_BAND, DECA_EV_BAD_INPUT,
-    DECA_EV_IN_REGION, DECA_N_EVENTS
+    DECA_EV_IN_REGION, DECA_EV_ENTRY, DECA_N_EVENTS
 };
 
 typedef struct {            /* the calibration estimate's memory of one contact pair      */
@@ -81,6 +81,8 @@ typedef struct {
     double backoff_until, lost_since, off_since;
     deca_marking route_marking;          /* cache: the last marking looked up ...         */
     int route_entry;                     /* ... and its policy entry (-1: none)           */
+    int entry_phase;                     /* the aligned entry's move (deca_entry.c)       */
+    double entry_target[3], entry_align[3];
     /* the calibration estimate (an extended Kalman filter on the fixture's offset) */
     double e[3], P[3][3], t_prev;
     double trig_angle, trig[4];          /* cos, sin of e[2] and of -e[2], for e[2] = ... */

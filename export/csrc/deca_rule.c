@@ -106,6 +106,7 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     entry = policy_entry(s, &m);
     if (!empty) {
         s->touched = 1;
+        s->entry_phase = ENTRY_NONE;
         if (entry < 0) {
             const deca_entry *acting = s->acting >= 0 ? &DECA_ENTRIES[s->acting] : 0;
             if (acting && acting->multi && marking_subset(&acting->span_lo, &m)
@@ -122,6 +123,8 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
                 }
             }
         }
+    } else if (DECA_HAS_ENTRY) {
+        return entry_move(s, q, c);
     } else if (s->touched && s->last_contact >= 0) {
         s->events[DECA_EV_LOST_CONTACT]++;
         if (!s->has_off_since) {
@@ -229,6 +232,7 @@ void deca_reset(deca_state *s)
     s->backoff_until = -1.0;
     s->lost_since = s->off_since = 0.0;
     s->route_entry = -2;                               /* nothing cached */
+    s->entry_phase = ENTRY_NONE;
     if (DECA_START >= 0 && !DECA_NULL_COVERED) {
         /* the task starts in contact and has no approach: no contact read at the start is
            a contact lost (a resting contact the wrench monitor cannot see) */
@@ -349,7 +353,7 @@ const char *deca_mode_name(int mode)
 {
     static const char *const names[DECA_N_MODES] = {
         "interp", "nearest", "seat", "goal", "backoff", "hold", "regain", "subset",
-        "in_progress", "regain_move"};
+        "in_progress", "regain_move", "entry"};
     return mode >= 0 && mode < DECA_N_MODES ? names[mode] : 0;
 }
 
@@ -359,7 +363,7 @@ const char *deca_event_name(int event)
         "in_progress", "subset_state", "lost_contact", "regain_move", "unknown_state",
         "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
         "localise_update", "localise_reject", "localise_search", "localise_inflate",
-        "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region"};
+        "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region", "entry"};
     return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
 }
 
