@@ -112,13 +112,16 @@ def _clip_along(p, q, axis, band):
     return min(xs), max(xs)
 
 
-def entry_spec(task) -> EntrySpec | None:
-    """The task's aligned entry, or None where its goal lies in no opening along the
-    insertion axis (a part pushed into a corner, a socket whose opening is the part's)."""
+def entry_spec(task) -> EntrySpec:
+    """The task's aligned entry: centred in the opening the goal lies in, within half its
+    clearance; where the goal lies in no opening along the insertion axis (a bar seated
+    across a slot's top, a socket whose cavity is the part's), aimed at the goal itself
+    within ALIGN_TOL, as the compliance peer aims (clearance reported as 0)."""
     axis = insertion_axis(task)
     opening = entry_opening(task, axis, task.initial_pose[axis])
     if opening is None:
-        return None
+        return EntrySpec(axis, float(task.goal_pose[1 - axis]), float(task.goal_pose[2]),
+                         ALIGN_TOL, 0.0)
     shift, clearance = opening
     # aligned within half the clearance, or the straight insert meets the mouth's corner
     tol = min(ALIGN_TOL, 0.5 * clearance)

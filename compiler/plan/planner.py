@@ -238,8 +238,6 @@ def _entry_arc(an: Analysis, edges: dict):
     if null not in an.graph:
         return None, None
     spec = entry_spec(an.task)
-    if spec is None:
-        return None, None
     outcome = entry_outcome(an.model, spec)
     if outcome is None or outcome[0] not in an.graph:
         return None, None
