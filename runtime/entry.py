@@ -1,8 +1,9 @@
 """The aligned entry as the net controller follows it (the plan's side: compiler/plan/entry.py).
 
-Where the policy's transition from no contact is ENTRY, every decision without contact is
-one step of three straight moves in u = (x, y, l alpha), begun afresh each time contact
-is lost:
+Where the policy's transition from no contact is ENTRY, a decision without contact before
+any contact, or after the plan's own loss into no contact (the tight peg lifting off the
+top surface), is one step of three straight moves in u = (x, y, l alpha), begun afresh
+each time (with the insert where the part is aligned already):
   retreat  (after a contact) back along the insertion axis, away from the goal, by the
            sweep of the turn still to come (l |alpha* - alpha|) plus RETREAT_MARGIN, so the
            turn cannot drag the part across the surface it left; ends within ALIGN_TOL;
@@ -44,14 +45,30 @@ class AlignedEntry:
         self._entry_phase = None          # None | "retreat" | "align" | "insert"
         self._entry_target = None         # (x, y, alpha) the phase moves to
 
+    def _entry_due(self) -> bool:
+        """No contact is the entry's: before any contact, or after the planned loss into
+        it (the last state acted in planned to lose its contacts: _route's contact is
+        null). A contact lost otherwise (a bounce, a contact the wrench monitor cannot
+        see) is the executor's lost_contact, as on a plan without the entry: measured on
+        the inclined slot with the wrench monitor at 37 cm/s, the entry there timed out
+        in 6 of 30 trials (2,100 entry decisions each), pulling the part off contacts
+        the monitor had lost sight of."""
+        last = self._last_contact
+        return not self._touched or (last is not None and not last)
+
     def _entry_begin(self, q):
-        """The first decision of a move: retreat after a contact, else align where it is."""
+        """The first decision of a move: insert if the part is aligned already (a bounce
+        off the goal's contacts), else retreat after a contact, else align where it is."""
         spec, goal = self.plan.entry, self._goal
         axis = spec.axis
         target = [0.0, 0.0, spec.angle]
         target[1 - axis] = spec.cross
         target[axis] = q[axis]
-        if self._touched:
+        across = spec.cross - q[1 - axis]
+        turn = self.lever * (spec.angle - q[2])
+        if sqrt(across * across + turn * turn) <= spec.tol:
+            self._entry_phase, self._entry_target = "insert", self._goal
+        elif self._touched:
             away = -1.0 if goal[axis] >= q[axis] else 1.0
             target[axis] = q[axis] + away * (self.lever * abs(spec.angle - q[2])
                                              + RETREAT_MARGIN)

@@ -208,7 +208,7 @@ class NetController(AlignedEntry, GuardedSeat, _Stopping):
             self._seating = False
         policy = self._policy
         mode = None
-        if not marking and self.plan.entry is not None:
+        if not marking and self.plan.entry is not None and self._entry_due():
             return self._entry_move(obs)
         if marking:
             self._touched = True

@@ -90,16 +90,23 @@ def test_the_entry_inserts_the_tight_and_the_friction_fit_at_every_speed(compile
             assert r.events.get("entry", 0) > 0
 
 
-def test_a_bounce_after_the_entry_begins_it_again_with_a_retreat(compiled_table):
-    """After a contact, the move backs off along the axis (the retreat) before it turns:
-    a contact lost at the mouth of the tight hole is not dragged across the corner."""
+def test_the_planned_lift_off_retreats_and_a_bounce_is_a_lost_contact(compiled_table):
+    """After the plan's own loss into no contact ({b-5} -> null, the tight peg lifting off
+    the top surface) the move backs off along the axis before it turns, so the turn does not
+    drag the part across the surface. A contact lost otherwise (a bounce off {b-9} at the
+    bottom) is the executor's lost_contact, as on a plan without the entry."""
     from runtime.executor import Observation, table_controller
     ts = TableSet.load(compiled_table("tight_peg", 8))
+    start = frozenset({"b-5"})
+    assert ts.targets[ts.policy[start]] == frozenset()
     c = table_controller(ts, speed=370.0)
-    task = ts.task
-    q = (task.goal_pose[0] + 0.3, 21.0, 0.02)
-    c.decide(Observation(frozenset({"1-f"}), q, 0.0))
+    q = ts.task.initial_pose
+    c.decide(Observation(start, q, 0.0))
     d = c.decide(Observation(frozenset(), q, 0.001))
     assert d.mode == "entry" and c._entry_phase == "retreat"
     assert d.qdot[1] < 0.0 and abs(d.qdot[0]) < 1e-12      # straight up (y is down)
-    assert c.plan.entry == ts.entry
+    c = table_controller(ts, speed=370.0)
+    bottom = (ts.task.goal_pose[0], ts.task.goal_pose[1] - 0.2, 0.0)
+    c.decide(Observation(frozenset({"b-9"}), bottom, 0.0))
+    d = c.decide(Observation(frozenset(), bottom, 0.001))
+    assert d.mode != "entry" and c.events.get("lost_contact") == 1

@@ -11,12 +11,18 @@ enum { ENTRY_NONE, ENTRY_RETREAT, ENTRY_ALIGN, ENTRY_INSERT };
 static void entry_begin(deca_state *s, const double q[3])
 {
     int axis = DECA_ENTRY_AXIS, k;
-    double target[3];
+    double target[3], across, turn;
     target[0] = target[1] = 0.0;
     target[2] = DECA_ENTRY_ANGLE;
     target[1 - axis] = DECA_ENTRY_CROSS;
     target[axis] = q[axis];
-    if (s->touched) {
+    across = DECA_ENTRY_CROSS - q[1 - axis];
+    turn = DECA_LEVER * (DECA_ENTRY_ANGLE - q[2]);
+    if (sqrt(across * across + turn * turn) <= DECA_ENTRY_TOL) {
+        /* aligned already (a bounce off the goal's contacts): go on inserting */
+        for (k = 0; k < 3; ++k) s->entry_target[k] = DECA_GOAL_POSE[k];
+        s->entry_phase = ENTRY_INSERT;
+    } else if (s->touched) {
         double away = DECA_GOAL_POSE[axis] >= q[axis] ? -1.0 : 1.0;
         target[axis] = q[axis] + away * (DECA_LEVER * fabs(DECA_ENTRY_ANGLE - q[2])
                                          + DECA_RETREAT_MARGIN);

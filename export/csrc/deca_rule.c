@@ -123,8 +123,10 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
                 }
             }
         }
-    } else if (DECA_HAS_ENTRY) {
-        return entry_move(s, q, c);
+    } else if (DECA_HAS_ENTRY
+               && (!s->touched || (s->last_contact >= 0
+                                   && marking_empty(&DECA_ENTRIES[s->last_contact].marking)))) {
+        return entry_move(s, q, c);   /* before any contact, or after the planned loss */
     } else if (s->touched && s->last_contact >= 0) {
         s->events[DECA_EV_LOST_CONTACT]++;
         if (!s->has_off_since) {
