@@ -15,10 +15,12 @@ from every entry pose and the planner takes it where it is cheaper than the cont
 with a calibration box wider than the clearance most entries land on the mouth, and the
 contact route stays.
 
-The move itself (runtime/entry.py) is three straight moves in u = (x, y, l alpha): retreat
-along the insertion axis by the sweep of the turn, align at that level to the entry pose,
-insert to the goal. The insertion axis is the one of x, y along which the goal lies
-farther from the initial pose. numpy only.
+Where the goal lies in no opening along the axis (a T-part's bar seated across a slot, a
+socket over a post) the move aims at the goal itself within ALIGN_TOL, as the compliance
+peer does, and the same share p decides. The move itself (runtime/entry.py) is three
+straight moves in u = (x, y, l alpha): retreat along the insertion axis by the sweep of
+the turn, align at that level to the entry pose, insert to the goal. The insertion axis is
+the one of x, y along which the goal lies farther from the initial pose. numpy only.
 """
 from __future__ import annotations
 
@@ -42,7 +44,8 @@ class EntrySpec:
     cross: float             # mm: the entry pose across the axis (the opening's centre)
     angle: float             # rad: the goal's orientation
     tol: float               # mm in u: the align move's arrival tolerance
-    clearance: float         # mm per side of the opening at the goal's orientation
+    clearance: float         # mm per side of the opening at the goal's orientation (0: the
+    #                          goal lies in no opening, the move aims at the goal itself)
 
     def to_json(self) -> dict:
         return {"axis": self.axis, "cross_mm": self.cross, "angle_rad": self.angle,
