@@ -14,9 +14,11 @@ from runtime.executor import Observation
 from runtime.run import LatencyConfig, RunConfig, build_controller, run_insertion, setup_of
 from runtime.stopping import seat_time
 from runtime.tableset import TableSet
+from runtime.world import WorldSettings
 
 LEAD = 0.003        # s
 DT = 5e-4           # s: the kinematic integration step (a sixth of the loop delay)
+TOUCH = WorldSettings().truth_gap   # mm: the separation truth() counts as contact
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +73,10 @@ def _null_runs(setup, rule: bool):
             d = ctl.decide(Observation(frozenset(), tuple(q), k * DT))
             q = q + np.array(d.qdot) * DT
             out |= bool(np.any(q < region[:, 0] - 1e-9) or np.any(q > region[:, 1] + 1e-9))
-            if model.separation(q[None])[0] <= 0.0:   # touching or past it: first contact
+            # within the Judge's contact gap or past it: the first contact (the aligned
+            # entry approaches its goal, a pose in contact, proportionally: exactly 0 is
+            # only reached in the limit)
+            if model.separation(q[None])[0] <= TOUCH:
                 reached += 1
                 break
         left += out
