@@ -1,6 +1,7 @@
 """deca compile TASK.yaml: plan, policy and velocity tables, written to one table file."""
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -153,7 +154,6 @@ def table_warnings(tables) -> list:
 
 def _entry_line(e) -> str:
     """The aligned entry (compiler/plan/entry.py) in one line, mm and degrees."""
-    import math
     across = "x" if e["axis"] == 1 else "y"
     return (f"  {'null':<28} {'entry':<6} aligned entry: along {'xy'[e['axis']]}, centred at "
             f"{across} = {e['cross_mm']:.4g} mm, {math.degrees(e['angle_rad']):.4g} deg, within "

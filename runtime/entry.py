@@ -44,6 +44,7 @@ class AlignedEntry:
     def _reset_entry(self):
         self._entry_phase = None          # None | "retreat" | "align" | "insert"
         self._entry_target = None         # (x, y, alpha) the phase moves to
+        self._entry_align = None          # (x, y, alpha): the align's target, once begun
 
     def _entry_due(self) -> bool:
         """No contact is the entry's: before any contact, or after the planned loss into
@@ -79,7 +80,7 @@ class AlignedEntry:
             self._entry_phase, self._entry_target = "align", tuple(target)
         self._entry_align = tuple(target)
 
-    def _entry_move(self, obs) -> Decision:
+    def _entry_move(self) -> Decision:
         x, y, a = self._q
         if self._entry_phase is None:
             self._entry_begin((x, y, a))

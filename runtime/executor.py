@@ -209,7 +209,7 @@ class NetController(AlignedEntry, GuardedSeat, _Stopping):
         policy = self._policy
         mode = None
         if not marking and self.plan.entry is not None and self._entry_due():
-            return self._entry_move(obs)
+            return self._entry_move()
         if marking:
             self._touched = True
             self._entry_phase = None
