@@ -82,15 +82,33 @@ class ArbiterLabels:
         return [lab for lab, a in zip(cands, act) if a]
 
 
+CONE_SLACK = 1e-3     # cone margin always accepted (a vertex exactly on its cone's edge)
+CONE_DIP = 0.1        # cone margins down to -CONE_DIP (an edge dipping ~6 deg into the
+#                       surface) count when the bodies overlap by no more than tol_h: see below
+
+
 def _loose_active(model: ContactModel, q, tol_h, idx=None, gap=None):
-    """ContactModel.active with tolerances sized for a simulation: -tol_h <= h <= gap (mm)."""
+    """ContactModel.active with tolerances sized for a simulation: -tol_h <= h <= gap (mm).
+
+    The cone test is held to the same overlap: a vertex whose edge dips into the surface by
+    a margin c overlaps it along that edge by c times the edge's run over the surface. In a
+    flush contact (the single peg's side against the hole's wall between the corner and the
+    wall's top) that run is short, and a tilt of 0.06 deg (c = -1.05e-3) overlaps by 2 um,
+    inside tol_h. Such a vertex is in contact as much as its h says: it counts when the
+    bodies' deepest overlap (ContactModel.separation) is within tol_h."""
     gap = tol_h if gap is None else gap
-    ev = model.evaluate(np.asarray(q, float)[None], None if idx is None else np.asarray(idx))
+    q = np.asarray(q, float)
+    ev = model.evaluate(q[None], None if idx is None else np.asarray(idx))
     h, t, cone = ev.h[0], ev.t[0], ev.cone[0]
     lengths = np.concatenate([model.w_len, model.f_len])
     L = lengths if idx is None else lengths[np.asarray(idx)]
     tt = tol_h / L
-    return (h >= -tol_h) & (h <= gap) & (t >= -tt) & (t <= 1 + tt) & (cone >= -1e-3)
+    near = (h >= -tol_h) & (h <= gap) & (t >= -tt) & (t <= 1 + tt)
+    act = near & (cone >= -CONE_SLACK)
+    dipping = near & ~act & (cone >= -CONE_DIP)
+    if dipping.any() and float(model.separation(q[None])[0]) >= -tol_h:
+        act |= dipping
+    return act
 
 
 def truth_marking(model: ContactModel, q, tol_h: float, gap: float | None = None) -> frozenset:
