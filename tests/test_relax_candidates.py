@@ -47,3 +47,22 @@ def test_over_budget_the_plain_enumeration_is_returned(monkeypatch):
     conf[:] = False                                      # no conflict: every set passes
     out = _candidate_drops(masks, conf, 8, 3, 1)
     assert np.array_equal(out, _drop_sets(8, 3, 1))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(3, 10), ne=st.integers(1, 2))
+def test_repeated_instances_give_the_sets_of_one(seed, m, ne):
+    # instances with the same conflicts are enumerated once (_minimal_families): repeating
+    # them, or adding one whose enabling rows alone conflict, changes nothing
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(2, m, 3))
+    masks, conf = _conflicts(G, None)
+    many = np.concatenate([conf, conf[::-1], conf], 0)
+    blocked = np.zeros((1, conf.shape[1]), bool)
+    blocked[0, 0] = True                      # rows 0 and 1: both enabling when ne = 2
+    for k in range(1, m - ne + 1):
+        one = _candidate_drops(masks, conf, m, k, ne)
+        assert np.array_equal(_candidate_drops(masks, many, m, k, ne), one)
+        if ne == 2:
+            assert np.array_equal(_candidate_drops(masks, np.concatenate([conf, blocked]),
+                                                   m, k, ne), one)

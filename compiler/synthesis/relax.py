@@ -62,20 +62,66 @@ def _candidate_drops(masks, conf, m: int, k: int, ne: int = 1):
     back to _drop_sets where the hitting sets would number more than HIT_BUDGET."""
     allowed = sum(1 << r for r in range(ne, m))
     found: set = set()
-    for n in range(conf.shape[0]):
-        family = sorted({int(v) for v in masks[conf[n]]}, key=lambda b: bin(b).count("1"))
-        # a conflict containing a smaller one adds nothing; one of enabling rows only can
-        # never be hit: the instance is certified infeasible at every size
-        minimal = []
-        for b in family:
-            if not any(a & b == a for a in minimal):
-                minimal.append(b)
-        if any(b & allowed == 0 for b in minimal):
-            continue
+    # instances with the same conflicts have the same hitting sets, and the result is
+    # their union (whatever the order: so is the budget test), so each family is
+    # enumerated once
+    for minimal in _minimal_families(masks, conf, m, allowed):
         if not _hitting_sets(minimal, allowed, k, found):
             return _drop_sets(m, k, ne)
     rows = [tuple(r for r in range(m) if b >> r & 1) for b in found]
     return np.array(sorted(rows), dtype=np.intp).reshape(-1, k)
+
+
+def _minimal_families(masks, conf, m: int, allowed: int) -> list:
+    """Each distinct instance's minimal conflicts (row bitmasks; a conflict containing a
+    smaller one adds nothing), leaving out the instances with a conflict of enabling rows
+    only: that one can never be hit, the instance is certified infeasible at every size."""
+    if not conf.shape[0]:
+        return []
+    can_hit = (masks & allowed) != 0
+    conf = conf[conf[:, ~can_hit].sum(1) == 0] if not can_hit.all() else conf
+    if not conf.shape[0]:
+        return []
+    if not conf.shape[1]:
+        return [[]]
+    packed = np.packbits(conf, axis=1)
+    _, first = np.unique(packed, axis=0, return_index=True)
+    conf = conf[np.sort(first)]
+    subs = _sub_conflicts(m) if len(masks) == len(_conflict_index(m)[1]) else None
+    if subs is None:                  # not _conflicts' layout: the plain subset test
+        out = []
+        for row in conf:
+            family = sorted({int(v) for v in masks[row]}, key=lambda b: bin(b).count("1"))
+            minimal = []
+            for b in family:
+                if not any(a & b == a for a in minimal):
+                    minimal.append(b)
+            out.append(minimal)
+        return out
+    minimal = conf.copy()
+    for cols, sub in subs:            # triples (by their pairs), quadruples (pairs, triples)
+        inner = np.zeros((conf.shape[0], len(cols)), bool)
+        for s in sub.T:
+            inner |= conf[:, s]
+        minimal[:, cols] &= ~inner
+    return [masks[row].tolist() for row in minimal]
+
+
+@functools.lru_cache(maxsize=None)
+def _sub_conflicts(m: int):
+    """For the triples and the quadruples of _conflict_index(m): their columns, and the
+    columns of their proper subsets of two or more rows ((cols,), (cols, subsets))."""
+    sets = _conflict_index(m)[0]
+    col = {c: i for i, c in enumerate(sets)}
+    out = []
+    for size in (3, 4):
+        cols = [i for i, c in enumerate(sets) if len(c) == size]
+        if not cols:
+            continue
+        sub = np.array([[col[x] for r in range(2, size) for x in itertools.combinations(sets[i], r)]
+                        for i in cols], dtype=np.intp)
+        out.append((np.array(cols, dtype=np.intp), sub))
+    return out
 
 
 def _hitting_sets(family, allowed: int, k: int, out: set) -> bool:
