@@ -187,3 +187,15 @@ def test_speed_cap_is_the_closing_formula(model):
     want = np.where((r > 1e-9) & (d > -approach.BEHIND),
                     (50.0 + np.maximum(d, 0.0) / 0.04) / np.maximum(r, 1e-300), np.inf).min(1)
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=NAMES)
+def test_pair_gradients_are_segment_gradients_to_the_bit(model):
+    # the approach cap's force bound takes each landing pair's gradient at its own
+    # configuration only (compiler/synthesis/approach.py)
+    rng = np.random.default_rng(7)
+    q = _random_q(model, 400, rng)
+    _, full = model.segment_gradients(q)
+    n = np.repeat(np.arange(len(q)), 3)
+    k = rng.integers(0, len(model.labels), len(n))
+    assert np.array_equal(model.pair_gradients(q[n], k), full[n, k])

@@ -139,6 +139,26 @@ class ContactModel:
             dist[n_i[rows], k_j[rows]], a[n_i[rows], k_j[rows]] = g.end_distance(tc[rows])
         return dist, a
 
+    def pair_gradients(self, q, idx, R=None):
+        """segment_gradients' gradient of pair idx[k] at configuration q[k] only (one pair
+        per row, the same arithmetic to the bit), (N, 3); R: rotation(q[:, 2]) if at hand.
+        The approach cap's force bound needs a few landing pairs per configuration, not
+        every pair at each."""
+        q = np.atleast_2d(np.asarray(q, float))
+        idx = np.asarray(idx, int)
+        R = geometry.rotation(q[:, 2]) if R is None else R
+        a, t = np.empty((len(q), 3)), np.empty(len(q))
+        for rows, g in PairGeometry.gathered(self, R, q[:, :2], idx):
+            a[rows], t[rows] = g.a(), g.t()
+        out = (t < 0) | (t > 1)
+        if out.any():
+            tc = np.clip(t[out], 0.0, 1.0)
+            grad = np.empty((int(out.sum()), 3))
+            for rows, g in PairGeometry.gathered(self, R[out], q[out, :2], idx[out]):
+                grad[rows] = g.end_distance(tc[rows])[1]
+            a[out] = grad
+        return a
+
     def project(self, marking, q, iters: int = 8, rowwise: bool = False):
         """Configurations q (N, 3) moved onto the contact manifold of `marking` (every pair's
         h = 0), by Gauss-Newton steps in x and y (alpha kept) for one or two pairs, and

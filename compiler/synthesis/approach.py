@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from compiler.model import geometry
 from compiler.model.contact import closing_rate
 from compiler.synthesis.impact import (IMPACT_SHARE, IMPACT_WINDOW, force_bound, force_rate,
                                        impedance_of, inverse_mass)
@@ -88,13 +89,16 @@ def _force_cap(model, kept, checked, Q, U, dist, rate, closing, allowed, brake_t
     if not len(n):
         return
     imp = impedance_of(model)
-    # closing rows = -gradient of the segment distance, per configuration
-    idx = sorted(set(kept) | {checked[k] for k in set(pj.tolist())})
-    col = {p: c for c, p in enumerate(idx)}
+    # closing rows = -gradient of the segment distance, per configuration: the kept pairs'
+    # at each configuration used, the landing pair's at its own only
     at, where = np.unique(n, return_inverse=True)                 # the configurations used
-    _, g = model.segment_gradients(Q[at], which=idx)              # (N', len(idx), 3)
-    rows_kept = -g[:, [col[p] for p in kept], :]                  # (N', k, 3)
-    land = -g[where, [col[checked[k]] for k in pj], :]            # (E, 3)
+    Qa = Q[at]
+    R = geometry.rotation(Qa[:, 2])
+    if kept:
+        rows_kept = -model.segment_gradients(Qa, which=kept)[1]  # (N', k, 3)
+    else:
+        rows_kept = np.zeros((len(at), 0, 3))
+    land = -model.pair_gradients(Qa[where], np.asarray(checked)[pj], R[where])   # (E, 3)
     A = np.concatenate([rows_kept[where], land[:, None, :]], 1)   # (E, k + 1, 3)
     kappa = force_rate(imp, A, U[n], inverse_mass(imp, Q[n, 2]))
     allowed[pj, n] = np.minimum(allowed[pj, n], force_bound(imp, kappa, dist[pj, n],
