@@ -147,16 +147,14 @@ class ContactModel:
         q = np.atleast_2d(np.asarray(q, float))
         idx = np.asarray(idx, int)
         R = geometry.rotation(q[:, 2]) if R is None else R
-        a, t = np.empty((len(q), 3)), np.empty(len(q))
+        a = np.empty((len(q), 3))
         for rows, g in PairGeometry.gathered(self, R, q[:, :2], idx):
-            a[rows], t[rows] = g.a(), g.t()
-        out = (t < 0) | (t > 1)
-        if out.any():
-            tc = np.clip(t[out], 0.0, 1.0)
-            grad = np.empty((int(out.sum()), 3))
-            for rows, g in PairGeometry.gathered(self, R[out], q[out, :2], idx[out]):
-                grad[rows] = g.end_distance(tc[rows])[1]
-            a[out] = grad
+            # beyond a segment's end the gradient of the distance to that end (as
+            # segment_gradients): evaluated on the kind's rows at once, kept where out
+            t = g.t()
+            out = (t < 0) | (t > 1)
+            a[rows] = np.where(out[:, None], g.end_distance(np.clip(t, 0.0, 1.0))[1], g.a()) \
+                if out.any() else g.a()
         return a
 
     def project(self, marking, q, iters: int = 8, rowwise: bool = False):
@@ -242,7 +240,9 @@ class ContactModel:
         geom = ClosingGeometry(sign, *(np.concatenate(pair, 0) for pair in (
             (dist_w, dist_f), (h0_w, h0_f), (h1_w, h1_f), (-Rv1, -(C1 - y)), (Rv0, C0 - x))))
         if which is not None:
-            geom = geom.rows(self._caller_order(which))
+            inv = self._caller_order(which)
+            if (inv != np.arange(len(inv))).any():    # sorted pairs are in order: no copy
+                geom = geom.rows(inv)
         return geom
 
     def _caller_order(self, which):
