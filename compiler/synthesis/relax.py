@@ -167,6 +167,25 @@ def _conflict_index(m: int):
     return sets, masks, trip
 
 
+@functools.lru_cache(maxsize=None)
+def _conflict_layout(m: int):
+    """_conflicts' index arrays, which depend on m only (built once: the quadruples' lists
+    alone were most of _conflicts' time): the pairs' rows (i, j); the triples' first rows
+    and the columns of their pairs (j, k), (i, k), (i, j); for each of a quadruple's four
+    rows, the column of the triple without it."""
+    ix = lambda v: np.array(v, dtype=np.intp)
+    pairs = list(itertools.combinations(range(m), 2))
+    triples = list(itertools.combinations(range(m), 3))
+    pidx = {p: q for q, p in enumerate(pairs)}
+    trip = _conflict_index(m)[2]
+    quads = list(itertools.combinations(range(m), 4))
+    return (ix([p[0] for p in pairs]), ix([p[1] for p in pairs]), ix([t[0] for t in triples]),
+            ix([pidx[(j, k)] for _, j, k in triples]), ix([pidx[(i, k)] for i, _, k in triples]),
+            ix([pidx[(i, j)] for i, j, _ in triples]),
+            tuple(ix([trip[tuple(q[r] for r in range(4) if r != drop)] for q in quads])
+                  for drop in range(4)))
+
+
 def _conflicts(G, valid):
     """Row sets that certify infeasibility: 0 lies in (or within CERT of) their hull.
 
@@ -178,11 +197,10 @@ def _conflicts(G, valid):
     Returns (masks (F,) int64, conf (n, F)).
     """
     n, m, _ = G.shape
-    sets, masks, trip = _conflict_index(m)
+    masks = _conflict_index(m)[1]
     if m < 2:
         return masks, np.zeros((n, 0), bool)
-    pairs = list(itertools.combinations(range(m), 2))
-    i2, j2 = (np.array(v) for v in zip(*pairs))
+    i2, j2, i3, c_jk, c_ik, c_ij, c_quad = _conflict_layout(m)
     X = np.cross(G[:, i2], G[:, j2])                                 # (n, C2, 3)
     d = G[:, j2] - G[:, i2]
     dd = np.einsum("npd,npd->np", d, d)
@@ -192,12 +210,7 @@ def _conflicts(G, valid):
     conf_e = (dd > 0) & (lam >= -FOOT_IN) & (lam <= 1 + FOOT_IN) & (dist_e <= CERT)
     parts = [conf_e]
     if m >= 3:
-        triples = list(itertools.combinations(range(m), 3))
-        i3, j3, k3 = (np.array(v) for v in zip(*triples))
-        pidx = {p: q for q, p in enumerate(pairs)}
-        x_jk = X[:, [pidx[(j, k)] for _, j, k in triples]]
-        x_ik = X[:, [pidx[(i, k)] for i, _, k in triples]]
-        x_ij = X[:, [pidx[(i, j)] for i, j, _ in triples]]
+        x_jk, x_ik, x_ij = X[:, c_jk], X[:, c_ik], X[:, c_ij]
         nrm = x_ij + x_jk - x_ik                                     # (g_j-g_i) x (g_k-g_i)
         nn = np.einsum("ntd,ntd->nt", nrm, nrm)
         det = np.einsum("ntd,ntd->nt", G[:, i3], x_jk)                # [g_i, g_j, g_k]
@@ -210,11 +223,9 @@ def _conflicts(G, valid):
                   & (dist_t <= CERT))
         parts.append(conf_t)
         if m >= 4:
-            quads = list(itertools.combinations(range(m), 4))
             sg = []
             for drop, sign in ((0, 1), (1, -1), (2, 1), (3, -1)):
-                cols = [trip[tuple(q[r] for r in range(4) if r != drop)] for q in quads]
-                sg.append(sign * det[:, cols])
+                sg.append(sign * det[:, c_quad[drop]])
             sg = np.stack(sg)                                        # (4, n, C4)
             # strictly: four signs that agree at rounding level are a flat set (two equal
             # rows, e.g. the single peg's 2-f and c-8 at a corner-on-corner configuration),
