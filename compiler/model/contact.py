@@ -20,7 +20,8 @@ from typing import NamedTuple
 import numpy as np
 
 from compiler.model import geometry
-from compiler.model.pairs import FixtureVertex, PairGeometry, WorkpieceVertex
+from compiler.model.pairs import (FixtureVertex, PairGeometry, WorkpieceVertex,
+                                  segment_gradient_rows)
 from compiler.task.records import Pair, Task
 
 @dataclass(frozen=True, eq=False)
@@ -147,15 +148,7 @@ class ContactModel:
         q = np.atleast_2d(np.asarray(q, float))
         idx = np.asarray(idx, int)
         R = geometry.rotation(q[:, 2]) if R is None else R
-        a = np.empty((len(q), 3))
-        for rows, g in PairGeometry.gathered(self, R, q[:, :2], idx):
-            # beyond a segment's end the gradient of the distance to that end (as
-            # segment_gradients): evaluated on the kind's rows at once, kept where out
-            t = g.t()
-            out = (t < 0) | (t > 1)
-            a[rows] = np.where(out[:, None], g.end_distance(np.clip(t, 0.0, 1.0))[1], g.a()) \
-                if out.any() else g.a()
-        return a
+        return segment_gradient_rows(self, R, q[:, :2], idx)
 
     def project(self, marking, q, iters: int = 8, rowwise: bool = False):
         """Configurations q (N, 3) moved onto the contact manifold of `marking` (every pair's

@@ -91,7 +91,10 @@ def _force_cap(model, kept, checked, Q, U, dist, rate, closing, allowed, brake_t
     imp = impedance_of(model)
     # closing rows = -gradient of the segment distance, per configuration: the kept pairs'
     # at each configuration used, the landing pair's at its own only
-    at, where = np.unique(n, return_inverse=True)                 # the configurations used
+    used = np.zeros(len(Q), bool)
+    used[n] = True
+    at = np.flatnonzero(used)                                     # the configurations used
+    where = (np.cumsum(used) - 1)[n]                              # n's row among them
     Qa = Q[at]
     R = geometry.rotation(Qa[:, 2])
     if kept:
