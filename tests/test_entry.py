@@ -110,3 +110,42 @@ def test_the_planned_lift_off_retreats_and_a_bounce_is_a_lost_contact(compiled_t
     c.decide(Observation(frozenset({"b-9"}), bottom, 0.0))
     d = c.decide(Observation(frozenset(), bottom, 0.001))
     assert d.mode != "entry" and c.events.get("lost_contact") == 1
+
+
+def _first_contacts_one_by_one(model, starts, delta, tol=1e-6):
+    """first_contacts_along as it was: each move's bisection on its own."""
+    from compiler.plan.entry import STEP
+    travel = float(np.linalg.norm(delta * [1.0, 1.0, model.task.lever]))
+    n = max(int(np.ceil(1.2 * travel / STEP)), 1)
+    s = np.linspace(0.0, 1.2, n + 1)
+    Q = starts[:, None, :] + s[None, :, None] * delta
+    sep = model.separation(Q.reshape(-1, 3)).reshape(len(starts), n + 1)
+    out_q, out_m = [], []
+    for k in range(len(starts)):
+        over = np.flatnonzero(sep[k] <= tol)
+        if not len(over) or over[0] == 0:
+            continue
+        lo, hi = s[over[0] - 1], s[over[0]]
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if model.separation((starts[k] + mid * delta)[None])[0] < 0:
+                hi = mid
+            else:
+                lo = mid
+        qc = starts[k] + lo * delta
+        act = model.active(qc[None], tol_h=10 * tol)[0]
+        out_q.append(qc)
+        out_m.append(frozenset(model.labels[i] for i in np.flatnonzero(act)))
+    return np.array(out_q).reshape(-1, 3), out_m
+
+
+@pytest.mark.parametrize("name", ["counterbore_peg", "tight_peg"])
+def test_the_batched_bisection_is_each_move_alone(name):
+    model = ContactModel(load_task(TASKS / f"{name}.yaml"))
+    rng = np.random.default_rng(4)
+    starts = np.asarray(model.task.initial_pose, float) + rng.normal(
+        scale=[0.3, 0.3, 0.01], size=(16, 3))
+    delta = np.asarray(model.task.goal_pose, float) - starts[0]
+    q, marks = first_contacts_along(model, starts, delta)
+    want_q, want_m = _first_contacts_one_by_one(model, starts, delta)
+    assert np.array_equal(q, want_q) and marks == want_m

@@ -185,20 +185,18 @@ def first_contacts_along(model, starts, delta, step=STEP, tol=1e-6):
     s = np.linspace(0.0, 1.2, n + 1)
     Q = starts[:, None, :] + s[None, :, None] * delta                  # (K, n + 1, 3)
     sep = model.separation(Q.reshape(-1, 3)).reshape(len(starts), n + 1)
-    out_q, out_m = [], []
-    for k in range(len(starts)):
-        over = np.flatnonzero(sep[k] <= tol)
-        if not len(over) or over[0] == 0:
-            continue
-        lo, hi = s[over[0] - 1], s[over[0]]
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            if model.separation((starts[k] + mid * delta)[None])[0] < 0:
-                hi = mid
-            else:
-                lo = mid
-        qc = starts[k] + lo * delta
-        act = model.active(qc[None], tol_h=10 * tol)[0]
-        out_q.append(qc)
-        out_m.append(frozenset(model.labels[i] for i in np.flatnonzero(act)))
-    return np.array(out_q).reshape(-1, 3), out_m
+    first = [(k, over[0]) for k in range(len(starts))
+             for over in [np.flatnonzero(sep[k] <= tol)] if len(over) and over[0] != 0]
+    if not first:
+        return np.zeros((0, 3)), []
+    ks, i = (np.array(v) for v in zip(*first))
+    lo, hi = s[i - 1], s[i]
+    S = starts[ks]
+    # every move's bisection at once (row-wise arithmetic: each row as alone)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        below = model.separation(S + mid[:, None] * delta) < 0
+        hi, lo = np.where(below, mid, hi), np.where(below, lo, mid)
+    qc = S + lo[:, None] * delta
+    act = model.active(qc, tol_h=10 * tol)
+    return qc, [frozenset(model.labels[j] for j in np.flatnonzero(a)) for a in act]
