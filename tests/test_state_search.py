@@ -127,3 +127,19 @@ def test_fast_separation_is_the_same_to_the_bit():
         assert np.array_equal(np.concatenate([fast(q[i:i + 40]) for i in range(0, 300, 40)]),
                               want)
         assert np.array_equal(np.array([fast(qk[None])[0] for qk in q[:50]]), want[:50])
+
+
+def test_component_many_is_component_point_by_point():
+    # component_many batches the slice lookups (compiler/model/freespace.py): the same
+    # component for every point, on a slice's angle or between slices
+    from compiler.model.states import _free_space, flush_angles
+    model = ContactModel(load_task(Path(__file__).resolve().parents[1] / "tasks"
+                                   / "counterbore_peg.yaml"))
+    (xlo, xhi), (ylo, yhi), (alo, ahi) = model.task.region
+    alphas = np.unique(np.concatenate([np.linspace(alo, ahi, 61),
+                                       flush_angles(model, alo, ahi)]))
+    fs = _free_space(model, model.task.region, alphas)
+    rng = np.random.default_rng(0)
+    a = np.where(rng.random(800) < 0.5, rng.choice(alphas, 800), rng.uniform(alo, ahi, 800))
+    Q = np.stack([rng.uniform(xlo, xhi, 800), rng.uniform(ylo, yhi, 800), a], 1)
+    assert fs.component_many(Q) == [fs.component(q) for q in Q]

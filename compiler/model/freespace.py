@@ -326,8 +326,31 @@ class FreeSpace:
         if not len(Q):
             return []
         sep = separation(self.model, Q)
-        return [self._component(float(x), float(y), float(a), c)
-                for (x, y, a), c in zip(Q, sep)]
+        # _component's tests point by point, its slice lookups batched per slice (locate
+        # is row-wise): each point's slices to try, in _component's order
+        keys = np.array(sorted(self.slices))
+        tries = []
+        for (x, y, a), c in zip(Q, sep):
+            a = float(a)
+            if c <= 0:
+                tries.append(())
+            elif a in self.slices:
+                tries.append((a,))
+            else:
+                k = int(np.searchsorted(keys, a))
+                tries.append(tuple(float(keys[j]) for j in (k - 1, k) if 0 <= j < len(keys)
+                                   and c > self.radius * abs(keys[j] - a) + _TOL))
+        out = [None] * len(Q)
+        for r in range(2):
+            groups: dict = {}
+            for i, t in enumerate(tries):
+                if out[i] is None and len(t) > r:
+                    groups.setdefault(t[r], []).append(i)
+            for a, rows in groups.items():
+                for i, g in zip(rows, self.slices[a].locate_many(Q[rows, 0], Q[rows, 1])):
+                    if g >= 0:
+                        out[i] = self.uf.find(int(g))
+        return out
 
     def _component(self, x, y, a, clearance):
         if clearance <= 0:

@@ -22,8 +22,16 @@ import numpy as np
 def _rot(R, x):
     """R x for R (..., 2, 2) and x (..., 2), broadcast."""
     x0, x1 = x[..., 0], x[..., 1]
-    return np.stack([R[..., 0, 0] * x0 + R[..., 0, 1] * x1,
-                     R[..., 1, 0] * x0 + R[..., 1, 1] * x1], -1)
+    return _pair(R[..., 0, 0] * x0 + R[..., 0, 1] * x1, R[..., 1, 0] * x0 + R[..., 1, 1] * x1)
+
+
+def _pair(a, b):
+    """np.stack([a, b], -1) for two arrays of one shape, without stack's overhead (these
+    run millions of times in a compile)."""
+    out = np.empty(a.shape + (2,), np.result_type(a, b))
+    out[..., 0] = a
+    out[..., 1] = b
+    return out
 
 
 def _dot(x, y):
@@ -32,7 +40,7 @@ def _dot(x, y):
 
 def _perp(x):
     """J x: (J R) x = J (R x) to the bit (J's entries are 0 and +-1)."""
-    return np.stack([-x[..., 1], x[..., 0]], -1)
+    return _pair(-x[..., 1], x[..., 0])
 
 
 class PairGeometry:
