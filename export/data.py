@@ -17,7 +17,7 @@ from compiler.plan.entry import ALIGN_TOL, ENTRY, RETREAT_MARGIN
 from compiler.synthesis.approach import BEHIND
 from compiler.synthesis.impact import IMPACT_WINDOW, impedance
 from compiler.synthesis.scalar_geometry import geometry
-from runtime import executor, localise, loading, stopping
+from runtime import corners, executor, localise, loading, stopping
 
 FEASIBLE, REGAIN, SMOOTH, REGAIN_SMOOTH = 1, 2, 4, 8     # per-node flags (deca_lookup.c)
 
@@ -177,7 +177,8 @@ def gather(tables, setup) -> ExportModel:
               "ENTRY_ANGLE": 0.0 if spec is None else spec.angle,
               "ENTRY_TOL": 0.0 if spec is None else spec.tol,
               "ENTRY_TRANSITION": float(names.index(ENTRY)) if spec is not None else -1.0,
-              "ALIGN_TOL": ALIGN_TOL, "RETREAT_MARGIN": RETREAT_MARGIN})
+              "ALIGN_TOL": ALIGN_TOL, "RETREAT_MARGIN": RETREAT_MARGIN,
+              "CLOSING_EPS": corners.CLOSING_EPS, "CLOSING_NEAR": corners.CLOSING_NEAR})
     return ExportModel(
         task.name, tables.file.meta.get("task_sha256", ""), tables.file.meta.get(
             "content_sha256", ""),

@@ -70,6 +70,12 @@ Defined behaviour off the map, each counted in `events`:
                   left the region).
   slowed          the command followed at the approach-speed cap, below the commanded
                   speed (compiler/synthesis/approach.py).
+  closing_corner  a table cell of two regimes (nearest mode) whose nearest corner's command
+                  does not close the planned pair where its vertex projects past its
+                  surface's end: the heaviest feasible corner whose command does
+                  (runtime/corners.py). The single peg at 10 cm/s, wrench monitor: 26 -> 30
+                  of 30 (its bottom on the hole's corner, b just past it, was pushed along
+                  the top and jammed).
   regain_move     an unplanned loss of contact that lasts longer than the time to travel
                   2 mm at the commanded speed (20 ms to `regain` s; 5 ms at 150 cm/s was
                   measured to turn brief bounces into impacts) or, where that floor is
@@ -89,20 +95,21 @@ Defined behaviour off the map, each counted in `events`:
 """
 from __future__ import annotations
 
-from math import cos, inf, sin, sqrt
-
-from compiler.tables.regain import regain_direction_one
+from math import inf
 
 from .loading import PRELOAD, spread_cap, wind_up
 from .records import Command, Decision, Observation, Plan, _NOTHING, _decision
 from .sources import TableSource, _SourceField
+from .corners import CornerChoice
 from .entry import AlignedEntry
-from .seat import FREE_ANGLE, GuardedSeat, _off_normals
+from .regain import RegainMoves
+from .seat import FREE_ANGLE, GuardedSeat
 from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping, seat_time
 from .tableset import stand_in
 
-__all__ = ["Command", "Decision", "Observation", "Plan", "SEAT_FLOOR", "SEAT_TIME",
-           "NetController", "TableSource", "table_controller", "_Stopping", "_decision"]
+__all__ = ["Command", "Decision", "FREE_ANGLE", "Observation", "Plan", "SEAT_FLOOR",
+           "SEAT_TIME", "NetController", "TableSource", "table_controller", "_Stopping",
+           "_decision"]
 
 BACKOFF = 0.02       # s of reversing after an unknown state (unknown_state, no_command)
 REGAIN = 0.05        # s of keeping the last command after losing contact (lost_contact)
@@ -112,7 +119,7 @@ REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 c
 #                      alone let the part follow a table 30 mm off its manifold)
 
 
-class NetController(AlignedEntry, GuardedSeat, _Stopping):
+class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopping):
     """The discrete-event executor: the one decision rule for every command source."""
 
     def __init__(self, plan: Plan, source, speed: float, backoff: float = BACKOFF,
@@ -243,7 +250,7 @@ class NetController(AlignedEntry, GuardedSeat, _Stopping):
             if tname is None or not self._covers(marking):
                 return self._regain(obs.t) if not marking else self._back_off(obs.t, "unknown_state")
             route = self._routes[marking] = self._route(marking, tname)
-        tname, field, contact = route
+        tname, field, contact, pair = route
         if marking and mode != "regain":
             self._last_contact = contact
             self._acting = marking
@@ -261,6 +268,10 @@ class NetController(AlignedEntry, GuardedSeat, _Stopping):
         if cmd is None:
             return self._back_off(obs.t, "no_command")
         ux, uy, ua, vmax, cmode, clamped, vpred = cmd
+        if cmode == "nearest" and pair is not None:
+            alt = self._closing_corner(field, pair, x, y, a, ux, uy, ua)
+            if alt is not None:
+                ux, uy, ua, vmax = alt
         if vpred < vmax:
             vmax = vpred
         if self.localiser is not None:
@@ -290,7 +301,10 @@ class NetController(AlignedEntry, GuardedSeat, _Stopping):
         target of its planned loss)."""
         target = self._targets.get(tname, _NOTHING)
         contact = target if target < marking and target in self._policy else marking
-        return tname, self._field_of(marking, tname), contact
+        gained = target - marking
+        pair = (self._model.index.get(next(iter(gained))) if len(gained) == 1
+                and self._model is not None and target > marking else None)
+        return tname, self._field_of(marking, tname), contact, pair
 
     def _geometry(self):
         """The contact model's scalar geometry (compiler/synthesis/scalar_geometry.py), built once."""
@@ -298,59 +312,6 @@ class NetController(AlignedEntry, GuardedSeat, _Stopping):
             from compiler.synthesis.scalar_geometry import geometry     # numpy-free, no cvxpy
             self._geom = geometry(self._model)
         return self._geom
-
-    def _gap(self, marking, q) -> float:
-        """mm: the largest segment distance of `marking`'s pairs at q (scalar geometry)."""
-        geom = self._geom or self._geometry()
-        a = float(q[2])
-        c, s, x, y = cos(a), sin(a), float(q[0]), float(q[1])
-        gap = 0.0
-        for p in marking:
-            d = geom.segment(geom.index[p], c, s, x, y)[0]
-            if d > gap:
-                gap = d
-        return gap
-
-    def _regain_toward(self, marking, q, mode="regain_move", keep=_NOTHING) -> Decision:
-        """A guarded move back onto the lost contacts of `marking`: along the sum of the
-        directions that close each pair's segment distance fastest (in u-space), at the
-        approach-speed cap over every pair not in contact (compiler/synthesis/approach.py),
-        at q and where the loop's delay leaves the part. In scalar code (the online
-        controllers' geometry, compiler/synthesis/scalar.py): a numpy call per pair would
-        cost more than the whole table decision. The cap, every pair's geometry twice, is
-        looked up where the source tabulates it (the table source:
-        compiler/tables/regain.py) and both points are on its grid. mode: "regain_move",
-        or "seat" for the goal's lost pairs (counted by the seat), which keeps the goal
-        pairs still made (`keep`): the direction loses its components along their
-        normals (the single peg, pressed on the hole's corner by the closing of its wall
-        pair, wound the wrist up to 50 N), unless nothing is left of it."""
-        if mode == "regain_move":
-            self._count("regain_move")
-        geom, lever = self._geom or self._geometry(), self.lever
-        x, y, a = float(q[0]), float(q[1]), float(q[2])
-        u = regain_direction_one(geom, marking, x, y, a, lever)
-        if u is None:
-            return self._put((0.0, 0.0, 0.0), None, "hold")
-        if keep:
-            v = _off_normals(self._normals(keep, q), u)
-            n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            if n > FREE_ANGLE:
-                u = (v[0] / n, v[1] / n, v[2] / n)
-        ux, uy, ua = u
-        lx, ly, la = self._last
-        lead = self.lead
-        px, py, pa = x + lx * lead, y + ly * lead, a + la * lead
-        # the seat's direction is its own (projected): the scalar cap, not a table's
-        tab = (self._regain_cap(marking) if self._regain_cap is not None
-               and mode == "regain_move" else None)
-        if tab is not None and tab.covers(x, y, a) and tab.covers(px, py, pa):
-            cap = min(tab.cap_at(x, y, a), tab.cap_at(px, py, pa))
-        else:
-            cap = self._scalar_cap((x, y, a), (ux, uy, ua / lever))
-        if self.localiser is not None:
-            cap = self._spread_cap(cap, (x, y, a), (ux, uy, ua / lever))
-        speed = min(self.speed, cap)
-        return self._put((ux * speed, uy * speed, ua / lever * speed), None, mode)
 
     def _scalar_cap(self, q, unit) -> float:
         """mm/s: the approach-speed cap of the unit q-velocity `unit` over the cap pairs,
@@ -378,25 +339,6 @@ class NetController(AlignedEntry, GuardedSeat, _Stopping):
         if self._model is None:
             return cap
         return spread_cap(cap, self.localiser.margin(q, direction), self._model.task)
-
-    def _regain(self, t) -> Decision:
-        self._count("lost_contact")
-        if self._lost_since is None:
-            self._lost_since, self._kept = t, self._last
-        if t - self._lost_since <= self.regain:
-            return self._put(self._kept, None, "regain")
-        return self._put((0.0, 0.0, 0.0), None, "hold")
-
-    def _back_off(self, t, why) -> Decision:
-        self._count(why)
-        if not self._backing:        # a new episode: reverse the last move, once
-            self._backing = True
-            lx, ly, la = self._last
-            self._reverse = (-lx, -ly, -la)
-            self._backoff_until = t + self.backoff
-        if t <= self._backoff_until:
-            return self._put(self._reverse, None, "backoff")
-        return self._put((0.0, 0.0, 0.0), None, "hold")
 
     def _in_region(self, qdot) -> tuple:
         """qdot with each component that carries the part out of the compile region no

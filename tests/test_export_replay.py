@@ -94,7 +94,7 @@ SOME = ("dual_peg", "single_peg", "tight_peg")   # the paper's two tasks and the
 def test_every_task_replays_bit_for_bit(recorded, precision):
     # float64 on every task; float32 holds the same values (the compiler's own precision),
     # so three tasks show it
-    modes = set()
+    modes, closing = set(), 0
     for name, (tables, setup, runs) in recorded.items():
         if precision == "float32" and name not in SOME:
             continue
@@ -113,8 +113,11 @@ def test_every_task_replays_bit_for_bit(recorded, precision):
             if py.localiser is not None:
                 assert c.localiser.estimate == py.localiser.estimate
             modes |= {d.mode for d in expect}
-    # the replays meet the executor's rules, not only the table lookup
+            closing += py.events.get("closing_corner", 0)
+    # the replays meet the executor's rules, not only the table lookup: a nearest corner
+    # replaced by one whose command closes the planned pair among them
     assert {"interp", "nearest", "seat", "goal", "regain", "regain_move"} <= modes, modes
+    assert closing > 0
 
 
 def test_a_sparse_export_is_the_dense_one_on_its_band(recorded):

@@ -115,6 +115,31 @@ class Table:
         return Lookup(self.u[best].copy(), float(self.t[best]), NEAREST, clamped,
                       int(self.dropped[best]), float(self.vmax[best]))
 
+    def corners_at(self, x, y, a) -> list:
+        """The feasible corners of lookup()'s cell at (x, y, a), heaviest first (the first
+        of equal weights in lookup()'s corner order): [(ux, uy, ua, vmax)], Python floats.
+        The executor's choice in a cell of two regimes (runtime/executor.py)."""
+        cell, frac = [], []
+        for k, v in enumerate((x, y, a)):
+            f = (float(v) - self._lo[k]) * self._inv[k]
+            top = self._top[k]
+            f = 0.0 if f < 0.0 else (top if f > top else f)
+            i = min(int(f), top - 1)
+            cell.append(i)
+            frac.append(f - i)
+        wx, wy, wa = frac
+        vx, vy, va = 1.0 - wx, 1.0 - wy, 1.0 - wa
+        weights = (vx * vy * va, vx * vy * wa, vx * wy * va, vx * wy * wa,
+                   wx * vy * va, wx * vy * wa, wx * wy * va, wx * wy * wa)
+        base = cell[0] * self._sx + cell[1] * self._sy + cell[2]
+        order = sorted(range(8), key=lambda c: -weights[c])          # stable: corner order
+        out = []
+        for c in order:
+            n = int(self._offsets[c]) + base
+            if self.feasible[n]:
+                u = self.u[n]
+                out.append((float(u[0]), float(u[1]), float(u[2]), float(self.vmax[n])))
+        return out
 
 # --- the executor's single queries, in Python floats ---------------------------------------
 

@@ -54,6 +54,54 @@ static void count_moved(deca_state *s, int moved)
     if (moved & 2) s->events[DECA_EV_NOT_STORED]++;
 }
 
+/* In a cell of two regimes the nearest corner's command may have been computed with the
+ * planned pair's vertex past its surface's end: there, more than CLOSING_NEAR from it,
+ * keep it if it closes that distance, else take the heaviest feasible corner whose
+ * command does (executor._closing_corner) */
+static void closing_corner(deca_state *s, const deca_entry *e, const deca_grid *g,
+                           double x, double y, double a, double u[3], double *vmax)
+{
+    double gr[3], w[8], top = -1.0, d, h, tp;
+    deca_cell cell;
+    long best = -1;
+    int i, gained = -1, n = 0, c;
+    if (!marking_subset(&e->marking, &e->target) || marking_equal(&e->marking, &e->target))
+        return;
+    FOR_PAIRS(i, &e->target) {
+        if (!marking_has(&e->marking, i)) {
+            gained = i;
+            ++n;
+        }
+    }
+    if (n != 1) return;
+    pair_evaluate(gained, cos(a), sin(a), x, y, &h, gr, &tp);
+    if (0.0 <= tp && tp <= 1.0) return;       /* within the segment's span */
+    d = pair_segment(gained, cos(a), sin(a), x, y, gr);
+    if (d <= DECA_CLOSING_NEAR) return;
+    if (gr[0] * u[0] + gr[1] * u[1] + gr[2] * u[2] / DECA_LEVER < -DECA_CLOSING_EPS) return;
+    grid_cell(g, x, y, a, &cell);
+    cell_weights(&cell, w);
+    for (c = 0; c < 8; ++c) {
+        long nd = cell.node[c];
+        double cx, cy, ca;
+        if (!(g->flags[nd] & FLAG_FEASIBLE)) continue;
+        cx = DECA_U(g->u[3 * nd]);
+        cy = DECA_U(g->u[3 * nd + 1]);
+        ca = DECA_U(g->u[3 * nd + 2]);
+        if (!(gr[0] * cx + gr[1] * cy + gr[2] * ca / DECA_LEVER < -DECA_CLOSING_EPS)) continue;
+        if (best < 0 || w[c] > top) {
+            best = nd;
+            top = w[c];
+        }
+    }
+    if (best < 0) return;
+    u[0] = DECA_U(g->u[3 * best]);
+    u[1] = DECA_U(g->u[3 * best + 1]);
+    u[2] = DECA_U(g->u[3 * best + 2]);
+    *vmax = DECA_V(g->v[best]);
+    s->events[DECA_EV_CLOSING_CORNER]++;
+}
+
 /* a guarded move back onto the lost contacts of entry `lost` (executor._regain_toward) */
 static int regain_toward(deca_state *s, int lost, const double q[3], deca_command *c)
 {
@@ -170,6 +218,7 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
         return back_off(s, t, DECA_EV_NO_COMMAND, c);
     }
     if (look == LOOK_NONE) return back_off(s, t, DECA_EV_NO_COMMAND, c);
+    if (!interpolated) closing_corner(s, e, &DECA_GRIDS[e->grid], x, y, a, u, &vmax);
     count_moved(s, not_stored);
     if (vpred < vmax) vmax = vpred;
     if (s->localise) {
@@ -365,7 +414,8 @@ const char *deca_event_name(int event)
         "in_progress", "subset_state", "lost_contact", "regain_move", "unknown_state",
         "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
         "localise_update", "localise_reject", "localise_search", "localise_inflate",
-        "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region", "entry"};
+        "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region", "entry",
+        "closing_corner"};
     return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
 }
 

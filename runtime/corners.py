@@ -1,0 +1,47 @@
+"""The executor's choice of corner in a table cell of two regimes (the `closing_corner`
+event of runtime/executor.py): a mixin of NetController.
+
+A cell whose corners are not one regime (runtime lookups take the nearest feasible corner
+there, compiler/tables/grid.py) may hold commands solved on both sides of a surface's end.
+Where the planned pair's vertex projects past that end, the nearest corner's command is
+kept only if it closes the pair's distance to its segment at q.
+
+numpy (the contact model's evaluation); the exported C does the same (deca_rule.c
+closing_corner).
+"""
+from __future__ import annotations
+
+CLOSING_EPS = 1e-9       # 1 (mm per mm of command): a closing rate below this is none
+CLOSING_NEAR = 0.01      # mm: within this of contact the nearest corner's command stands
+
+
+class CornerChoice:
+    """NetController's corner choice (needs: _model, lever, _count)."""
+
+    def _closing_corner(self, field, pair, x, y, a, ux, uy, ua):
+        """In a cell of two regimes the stored command of the nearest corner may have been
+        computed where the planned pair's vertex lies on the other side of its surface's
+        end (the single peg's bottom on the hole's corner 1, its corner b a little past the
+        corner over the top: the command that makes b-6 from inside the hole pushes b along
+        the top instead). Where the vertex projects past an end of the segment, more than
+        CLOSING_NEAR from it, keep the command if it closes that distance, else take the
+        heaviest feasible corner whose command does. None: keep it. Not within the
+        segment's span: there the nodes' commands are one regime's (the dual peg's
+        sliding toward 2-e opens it at first, and replacing that command damaged it)."""
+        model = self._model
+        t = float(model.evaluate(((x, y, a),), (pair,)).t[0, 0])
+        if 0.0 <= t <= 1.0:
+            return None
+        d, g = model.segment_gradients((x, y, a), which=[pair])
+        if float(d[0, 0]) <= CLOSING_NEAR:
+            return None
+        gx, gy, ga = float(g[0, 0, 0]), float(g[0, 0, 1]), float(g[0, 0, 2])
+        lever = self.lever
+        if gx * ux + gy * uy + ga * ua / lever < -CLOSING_EPS:
+            return None
+        corners = getattr(field, "corners_at", None)
+        for cx, cy, ca, v in (corners(x, y, a) if corners is not None else ()):
+            if gx * cx + gy * cy + ga * ca / lever < -CLOSING_EPS:
+                self._count("closing_corner")
+                return cx, cy, ca, v
+        return None
