@@ -143,3 +143,17 @@ def test_component_many_is_component_point_by_point():
     a = np.where(rng.random(800) < 0.5, rng.choice(alphas, 800), rng.uniform(alo, ahi, 800))
     Q = np.stack([rng.uniform(xlo, xhi, 800), rng.uniform(ylo, yhi, 800), a], 1)
     assert fs.component_many(Q) == [fs.component(q) for q in Q]
+
+
+def test_neighbour_components_batched_over_markings_are_each_markings():
+    from compiler.model.freespace import neighbour_components
+    from compiler.model.neighbours import neighbour_components_many
+    from compiler.model.states import _free_space, enumerate_states
+    model = ContactModel(load_task(Path(__file__).resolve().parents[1] / "tasks"
+                                   / "single_peg.yaml"))
+    space = enumerate_states(model)
+    alphas = np.unique(np.concatenate([s[:, 2] for s in space.samples.values()]))
+    fs = _free_space(model, model.task.region, alphas)
+    items = [(m, space.samples[m]) for m in space.markings if m]
+    assert neighbour_components_many(model, fs, items) == [
+        neighbour_components(model, fs, m, Q) for m, Q in items]

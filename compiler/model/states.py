@@ -211,15 +211,13 @@ def _free_components(model, fs, samples, initial, stats):
     """Each marking's free-space components (freespace.py): the components next to its
     samples (UNKNOWN where that cannot be told; every component for no contact), and the
     initial pose's."""
-    from compiler.model.freespace import neighbour_component, neighbour_components
+    from compiler.model.freespace import neighbour_component
+    from compiler.model.neighbours import neighbour_components_many
 
     task = model.task
-    comps = {}
-    for m, Q in samples.items():
-        if not m:
-            continue
-        comps[m] = frozenset(UNKNOWN if k is None else k for k in
-                             neighbour_components(model, fs, m, Q))
+    items = [(m, Q) for m, Q in samples.items() if m]
+    comps = {m: frozenset(UNKNOWN if k is None else k for k in ks)
+             for (m, _), ks in zip(items, neighbour_components_many(model, fs, items))}
     every = frozenset(fs.uf.find(i) for i in range(len(fs.uf.parent)))
     comps[frozenset()] = every
     start = neighbour_component(model, fs, initial, task.initial_pose)
