@@ -199,3 +199,25 @@ def test_pair_gradients_are_segment_gradients_to_the_bit(model):
     n = np.repeat(np.arange(len(q)), 3)
     k = rng.integers(0, len(model.labels), len(n))
     assert np.array_equal(model.pair_gradients(q[n], k), full[n, k])
+
+
+def reference_segment_gradients(model, q):
+    """segment_gradients as it was: the ends' distances from PairGeometry.end_distance."""
+    from compiler.model.pairs import PairGeometry
+    h, a, t = model._fields(q, None, ("h", "a", "t"))
+    idx = np.arange(len(model.labels))
+    dist = h.copy()
+    n_i, k_j = np.nonzero((t < 0) | (t > 1))
+    R = geometry.rotation(q[:, 2])[n_i]
+    tc = np.clip(t[n_i, k_j], 0.0, 1.0)
+    for rows, g in PairGeometry.gathered(model, R, q[n_i, :2], idx[k_j]):
+        dist[n_i[rows], k_j[rows]], a[n_i[rows], k_j[rows]] = g.end_distance(tc[rows])
+    return dist, a
+
+
+@pytest.mark.parametrize("model", MODELS, ids=NAMES)
+def test_segment_gradients_are_the_class_form_to_the_bit(model):
+    q = _random_q(model, 600, np.random.default_rng(8))
+    dist, grad = model.segment_gradients(q)
+    want_d, want_g = reference_segment_gradients(model, q)
+    assert np.array_equal(dist, want_d) and np.array_equal(grad, want_g)

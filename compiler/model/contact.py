@@ -135,9 +135,9 @@ class ContactModel:
         dist = h.copy()
         n_i, k_j = np.nonzero(out)
         R = geometry.rotation(q[:, 2])[n_i]
-        tc = np.clip(t[n_i, k_j], 0.0, 1.0)
-        for rows, g in PairGeometry.gathered(self, R, q[n_i, :2], idx[k_j]):
-            dist[n_i[rows], k_j[rows]], a[n_i[rows], k_j[rows]] = g.end_distance(tc[rows])
+        # every such entry is beyond its segment's end (the same t): its end distance
+        dist[n_i, k_j], a[n_i, k_j] = segment_gradient_rows(self, R, q[n_i, :2], idx[k_j],
+                                                            with_dist=True)
         return dist, a
 
     def pair_gradients(self, q, idx, R=None):

@@ -164,14 +164,16 @@ class FixtureVertex(PairGeometry):
         return np.concatenate([-rh, -_dot(rh, JRe)[..., None]], -1)
 
 
-def segment_gradient_rows(model, R, p, idx) -> np.ndarray:
+def segment_gradient_rows(model, R, p, idx, with_dist: bool = False):
     """(N, 3): the segment distance's gradient of pair idx[k] at (R[k], p[k]), one pair per
     row -- the gradient of h (PairGeometry.a) while the vertex projects on the segment,
     of the distance to the nearer end (end_distance) beyond it. The classes' arithmetic
     written out per coordinate on 1-D arrays, operation for operation (to the bit:
     tests/test_compile_speed_equivalence.py), without their (N, 2) stacks: the approach
-    cap's force bound takes millions of these (ContactModel.pair_gradients)."""
+    cap's force bound takes millions of these (ContactModel.pair_gradients). with_dist:
+    (dist (N,), grad), dist the segment distance (h on the segment, beyond it |r|)."""
     out = np.empty((len(idx), 3))
+    dist = np.empty(len(idx)) if with_dist else None
     r00, r01, r10, r11 = R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1]
     w = idx < model.n_w
     for rows, fixed in ((w, False), (~w, True)):
@@ -188,6 +190,7 @@ def segment_gradient_rows(model, R, p, idx) -> np.ndarray:
             n0, n1, U0, U1 = model.w_n[k, 0], model.w_n[k, 1], du[:, 0], du[:, 1]
             t = ((X0 - d[:, 0]) * U0 + (X1 - d[:, 1]) * U1) / L
             g = [n0, n1, (-Rv1) * n0 + Rv0 * n1]
+            h = (X0 - d[:, 0]) * n0 + (X1 - d[:, 1]) * n1 if with_dist else None
         else:                         # FixtureVertex: fixed vertex w on the part's surface
             d, du, L, m = model.f_d[k], model.f_u[k], model.f_len[k], model.f_m[k]
             N0, N1 = a00 * m[:, 0] + a01 * m[:, 1], a10 * m[:, 0] + a11 * m[:, 1]
@@ -196,6 +199,7 @@ def segment_gradient_rows(model, R, p, idx) -> np.ndarray:
             D0, D1 = a00 * d[:, 0] + a01 * d[:, 1], a10 * d[:, 0] + a11 * d[:, 1]
             t = ((X0 - D0) * U0 + (X1 - D1) * U1) / L
             g = [-N0, -N1, X0 * (-N1) + X1 * N0]
+            h = (X0 - D0) * N0 + (X1 - D1) * N1 if with_dist else None
         beyond = (t < 0) | (t > 1)
         if beyond.any():
             tL = np.clip(t, 0.0, 1.0) * L
@@ -203,13 +207,17 @@ def segment_gradient_rows(model, R, p, idx) -> np.ndarray:
             if fixed:
                 e0, e1 = a00 * e0 + a01 * e1, a10 * e0 + a11 * e1
             q0, q1 = X0 - e0, X1 - e1
-            den = np.maximum(np.sqrt(q0 * q0 + q1 * q1), 1e-300)
+            norm = np.sqrt(q0 * q0 + q1 * q1)
+            den = np.maximum(norm, 1e-300)
             h0, h1 = q0 / den, q1 / den
             if fixed:
                 end = [-h0, -h1, -(h0 * (-e1) + h1 * e0)]
             else:
                 end = [h0, h1, h0 * (-Rv1) + h1 * Rv0]
             g = [np.where(beyond, b, a) for a, b in zip(g, end)]
+            h = np.where(beyond, norm, h) if with_dist else None
         for c in range(3):
             out[rows, c] = g[c]
-    return out
+        if with_dist:
+            dist[rows] = h
+    return (dist, out) if with_dist else out
