@@ -107,6 +107,7 @@ class Rule:
     """A built export: its functions with their signatures, and the pair and name tables."""
 
     def __init__(self, library: Path, n_pairs: int, words: int):
+        self.path = Path(library)
         self.lib = lib = ctypes.CDLL(str(library))
         self.Marking, self.Observation, self.Command, self.Config = _structs(words)
         self.words, self.n_pairs = words, n_pairs
@@ -198,6 +199,23 @@ def load_rule(files: dict, sanitize: bool = False) -> Rule:
 _RULES: dict = {}
 
 
+_EXPORTER: list = []
+
+
+def _exporter_digest() -> str:
+    """SHA-256 of the Python that writes an export's numbers (export/, runtime/, compiler/):
+    the exported constants (tolerances, margins, the entry's and the seat's) are read from
+    those modules, so a cached rule is rebuilt when any of them changes."""
+    if not _EXPORTER:
+        root = Path(__file__).resolve().parents[1]
+        h = hashlib.sha256()
+        for pkg in ("export", "runtime", "compiler"):
+            for f in sorted((root / pkg).rglob("*.py")):
+                h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
+        _EXPORTER.append(h.hexdigest())
+    return _EXPORTER[0]
+
+
 def table_rule(tables, setup, precision: str = "float32", storage: str = "dense") -> Rule:
     """The C rule of a loaded table file, built once per (file content, precision, storage,
     rule sources, compiler) into the cache: the export's text is written only to build it."""
@@ -214,9 +232,9 @@ def table_rule(tables, setup, precision: str = "float32", storage: str = "dense"
         raise BuildError("no C compiler found (set CC): --controller table-c builds the "
                          "exported C rule")
     sources = "\0".join(_csrc(n) for n in (*RULE_SOURCES, "deca_api.h", "deca_harness.c"))
-    from compiler import __version__
     key = hashlib.sha256("\0".join([file_sha256(path), precision, storage, sources, cc,
-                                    __version__, *_flags(False)]).encode()).hexdigest()[:24]
+                                    _exporter_digest(), *_flags(False)]).encode())
+    key = key.hexdigest()[:24]
     lib, meta = _library(key), _library(key).with_name("sizes.txt")
     if lib.exists() and meta.exists():
         n_pairs, words = (int(v) for v in meta.read_text().split())

@@ -222,3 +222,21 @@ def test_table_c_in_the_closed_loop_is_the_table_controller(dual):
             r = run_insertion(tables, cfg)
             out[name] = (r.success, r.cause, r.time_s, r.peak_force_n, r.estimate)
         assert out["table"] == out["table-c"], out
+
+
+def test_the_table_c_cache_is_rebuilt_when_the_exporter_changes(dual, tmp_path, monkeypatch):
+    # the exported constants (tolerances, margins) are read from the Python modules, not the
+    # table file: the cached rule is keyed by that Python too (a changed constant there
+    # once kept serving the library built before it)
+    from export import ffi
+    path, tables, _, _, _, _ = dual
+    setup = setup_of(tables)
+    monkeypatch.setenv("DECA_CACHE", str(tmp_path))
+    ffi._RULES.clear()
+    first = ffi.table_rule(tables, setup).path
+    ffi._RULES.clear()
+    assert ffi.table_rule(tables, setup).path == first          # the same sources: cached
+    ffi._RULES.clear()
+    monkeypatch.setattr(ffi, "_EXPORTER", ["another exporter"])
+    assert ffi.table_rule(tables, setup).path != first
+    ffi._RULES.clear()
