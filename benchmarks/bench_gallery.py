@@ -1,31 +1,21 @@
 """The gallery: every task in tasks/, the table controller against its compliance peer.
 
 Each task compiled, then inserted by the table controller and by its compliance peer, on
-the same seeded trials, with both monitors.
-
-    python benchmarks/bench_gallery.py [--trials 30] [--speeds 10cm/s,37cm/s,150cm/s]
-                                       [--monitors contact,wrench] [--tasks a,b]
-                                       [--tables DIR] [--workers 2] [--json] [--quick]
-                                       [--no-readme]
-
+the same seeded trials, with both monitors: `python benchmarks/bench_gallery.py` (--help).
 For each tasks/NAME.yaml: `deca compile` at the task file's own grid in a fresh process
 (its --json report gives the compile seconds and the accuracy p95: the 95th percentile of
 the angle, in degrees, between the interpolated command and the exact one), or the table
-DIR/NAME.h5 when --tables is given (then no compile seconds and no accuracy). Then, for
+DIR/NAME.h5 when --tables is given (then no compile seconds and no accuracy, unless
+--compile-report names a --compile-only report measured apart). Then, for
 every monitor, one sweep (runtime/sweep.py) of the table controller and of the `compliance`
 peer (runtime/compliance.py: accommodation control on the wrist wrench along a
 retreat/align/insert guarded-move sequence, the same goal rule) at every speed with
 --trials seeded trials: trial k uses seed k for both controllers, every speed and every
 monitor, so its initial pose (drawn from the task's initial uncertainty) and its sensor
-noise draw are the same -- the comparison is paired. A fixed decision time of 20 us (one
-simulation step, about a table decision: reproducible on a loaded machine) and the default
-robot (1 kHz servo, 2 ms interface). Monitors, as `deca compare --monitor M [--noise N]`
-and RunConfig.monitor express them:
-  contact  the true contact state (MonitorConfig(kind="contact"), no wrench noise);
-  wrench   the wrench monitor at 300 Hz with 0.5 N of wrist sensor noise (std per axis),
-           MonitorConfig(kind="wrench", noise=0.5), as benchmarks/uncertainty.py and
-           benchmarks/comparison.py run it; the compliance peer's accommodation reads the
-           same noisy wrench.
+noise draw are the same -- the comparison is paired. A fixed decision time of 20 us
+(reproducible on a loaded machine) and the default robot (1 kHz servo, 2 ms interface).
+Monitors: contact (the true contact state) and wrench (300 Hz, 0.5 N of wrist sensor noise
+per axis, as benchmarks/uncertainty.py; the compliance peer reads the same noisy wrench).
 Success is the Judge's (runtime/outcome.py): goal contacts inside the goal tolerance, no
 contact force above the task's damage limit before that.
 
@@ -33,21 +23,12 @@ Per (task, speed, monitor) and controller:
   successes/trials and the Wilson score 95 % interval (runtime.sweep.wilson);
   median insertion time (s) of the successful trials (the Judge's time of success);
   seat share: the share of the insertion time spent in the seat move at the bottom
-    (runtime/stopping.py: with the goal's contacts made but the pose not yet inside the
-    goal tolerance, the rule moves into the tolerance box; every such decision counts one
-    "seat" in the trial's `events`, for both controllers). Decisions are not logged one by
-    one, so the time is derived: the loop decides every max(tick, decision time) s
-    (runtime/run.py; tick = RunConfig.tick = 1 ms, which is also the 1 kHz servo period;
-    with the fixed 20 us decision time every period is exactly 1 ms), and a decision's
-    command is the one in force until the next decision, so
-        seat time  = seat decisions x mean decision period,
-        mean period = mean over the trial's decisions of max(tick_s, latency_s),
-        seat share = seat time / insertion time (time_s),
-    from the trial record of runtime/sweep.py (`events`, `latency_s`, `tick_s`). The
-    median over the successful trials is reported (None without one). With the fixed
-    decision time every seat decision's command is in force for exactly one period
-    (from a loop delay after the decision on), so the derived time is exact; with
-    measured decision times it would be exact on average only;
+    (runtime/stopping.py; every seat decision counts one "seat" in the trial's `events`,
+    for both controllers): seat decisions x mean decision period (max(tick, decision
+    time), runtime/run.py) / insertion time, from the trial record of runtime/sweep.py
+    (`events`, `latency_s`, `tick_s`); with the fixed 20 us decision time every period is
+    exactly the 1 ms tick, so the derived time is exact. Median over the successful trials
+    (None without one);
   median peak contact force (N) over all trials (World.peak_force, the 1 ms mean);
   causes of the failures.
 And `never_below`: True when the table controller's Wilson interval overlaps the compliance
@@ -58,15 +39,12 @@ Outputs: a markdown table (one row per task x speed: compile seconds and accurac
 task's first row, then per monitor the successes "table vs compliance" with a mark for
 never-below, and "table / compliance" cells of median time, seat share and peak force),
 written to docs/results/gallery.md, the JSON report to docs/results/gallery.json, and the
-table between the markers <!-- gallery:begin --> and <!-- gallery:end --> of README.md
-(replaced atomically: a temporary file, then os.replace; --no-readme leaves README.md
-alone). --json prints the JSON report on stdout instead of the markdown. --quick: a
-smoke run -- grid 8^3, 2 trials, into /tmp/deca-gallery-quick, README.md untouched.
+table between the markers <!-- gallery:begin/end --> of README.md (atomically: a temporary
+file, then os.replace). --quick: a smoke run (8^3, 2 trials, /tmp, README.md untouched).
 
-With the pose known (the default here) the compliance peer's peak force reads about 0 N:
-its insert move ends at the goal pose it knows exactly, and the Judge ends the trial as
-the goal's contacts touch (docs/results.md#gallery). Run time on 2 shared cores: the
-default run (11 tasks, 3,960 trials) took 39 min at 5abae0f; --quick on two tasks 2 min.
+With the pose known (the default) the peer's peak force reads about 0 N: its insert ends
+at the goal pose it knows exactly (docs/results.md#gallery). The default run (11 tasks,
+3,960 trials) takes 22-40 min on 2 cores; --quick on two tasks 2 min.
 """
 from __future__ import annotations
 
@@ -229,6 +207,11 @@ def caption(report) -> str:
     grid = ("tables compiled at each task file's grid" if report["grid"] == "task" else
             f"tables loaded from {report.get('tables_dir')}" if report["grid"] == "tables"
             else f"tables compiled at {report['grid']}^3")
+    cr = report.get("compile_report")
+    if cr is not None:
+        grid += (f" (compile seconds and accuracy from {cr['file']}, `--compile-only` at "
+                 f"{cr['commit']}{' with uncommitted changes' if cr['dirty'] else ''}, "
+                 f"measured apart)")
     return (f"Table controller against the compliance peer (runtime/compliance.py), "
             f"{report['trials']} seeded trials per task, speed and monitor (trial k: seed k "
             f"for both controllers, every speed and monitor), monitors {mons}, fixed "
@@ -378,6 +361,10 @@ def main(argv=None):
                     help="comma-separated, from contact, wrench (default %(default)s; wrench "
                     "with 0.5 N of sensor noise)")
     ap.add_argument("--tables", help="a folder of NAME.h5 tables to load instead of compiling")
+    ap.add_argument("--compile-only", action="store_true", help="compile, no trials: "
+                    "docs/results/gallery_compile.json")
+    ap.add_argument("--compile-report", metavar="FILE", help="with --tables: the compile "
+                    "seconds and accuracy of a --compile-only report (measured unloaded)")
     ap.add_argument("--tasks", help="comma-separated task names (default: every tasks/*.yaml)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print the JSON report on stdout")
@@ -414,17 +401,31 @@ def main(argv=None):
               "decision_s": DECISION_S, "tick_s": RunConfig().tick,
               "grid": "tables" if args.tables else (grid or "task"),
               "tables_dir": str(table_dir), "tasks": []}
+    if args.compile_report and not args.tables:
+        raise SystemExit("--compile-report needs --tables (the tables it measured)")
+    given = json.loads(Path(args.compile_report).read_text()) if args.compile_report else None
+    apart = {t["task"]: t["compile"] for t in given["tasks"]} if given else {}
+    if given:
+        report["compile_report"] = {"file": args.compile_report, "commit": given["commit"],
+                                    "dirty": given["dirty"]}
     for name in names:
         table = table_dir / f"{name}.h5"
-        comp = (None if args.tables else
+        comp = (apart.get(name) if args.tables else
                 compile_task(ROOT / "tasks" / f"{name}.yaml", table, args.workers, grid))
         entry = {"task": name, "table": str(table), "compile": comp}
+        if args.compile_only:
+            report["tasks"].append(entry)
+            continue
         if comp is not None and "error" in comp:
             print(f"{name}: compile failed: {comp['error'][0]}", file=sys.stderr, flush=True)
         else:
             entry.update(run_task(name, table, speeds_mm, speed_text, args.trials,
                                   args.workers, monitors))
         report["tasks"].append(entry)
+    if args.compile_only:
+        (out_dir / "gallery_compile.json").write_text(json.dumps(report, indent=1))
+        print(f"wrote {out_dir / 'gallery_compile.json'}", file=sys.stderr, flush=True)
+        return
     report["never_below_all"] = all(p.get("never_below", True) for t in report["tasks"]
                                     for p in t.get("points", []))
     report["seconds"] = round(time.perf_counter() - t_start, 1)

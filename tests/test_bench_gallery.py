@@ -126,6 +126,11 @@ def test_points_pair_the_controllers_and_flag_below():
     assert "0 vs 4 ✗" in rows[1]
     assert "(s)" in md and "(N)" in md and "(%)" in md      # units in the headers
     assert "Below: peg 150cm/s wrench" in md
+    # compile seconds measured apart (--compile-report) are named in the caption
+    apart = dict(report, grid="tables", tables_dir="/tmp/t",
+                 compile_report={"file": "c.json", "commit": "def", "dirty": False})
+    assert "from c.json, `--compile-only` at def, measured apart" in bg.caption(apart)
+    assert "| peg | 37 | 1.5 | 0.25 |" in bg.table_md(apart)
 
 
 def test_readme_block_replacement(tmp_path):
