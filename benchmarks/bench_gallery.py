@@ -354,25 +354,21 @@ def run_task(name, table, speeds_mm, speed_text, trials, workers, monitors) -> d
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=TRIALS,
-                    help="seeded trials per controller, speed and monitor (default %(default)s)")
+    ap.add_argument("--trials", type=int, default=TRIALS, help="per controller, speed, monitor")
     ap.add_argument("--speeds", default=SPEEDS, help="default %(default)s")
-    ap.add_argument("--monitors", default=MONITORS,
-                    help="comma-separated, from contact, wrench (default %(default)s; wrench "
-                    "with 0.5 N of sensor noise)")
+    ap.add_argument("--monitors", default=MONITORS, help="contact, wrench (0.5 N of noise)")
     ap.add_argument("--tables", help="a folder of NAME.h5 tables to load instead of compiling")
-    ap.add_argument("--compile-only", action="store_true", help="compile, no trials: "
-                    "docs/results/gallery_compile.json")
-    ap.add_argument("--compile-report", metavar="FILE", help="with --tables: the compile "
-                    "seconds and accuracy of a --compile-only report (measured unloaded)")
+    ap.add_argument("--compile-only", action="store_true", help="compile into --tables "
+                    "DIR (or /tmp), no trials: docs/results/gallery_compile.json")
+    ap.add_argument("--compile-report", metavar="FILE", help="with --tables or --render: the "
+                    "compile seconds and accuracy of a --compile-only report (measured unloaded)")
+    ap.add_argument("--render", metavar="REPORT", help="no trials: write the outputs of REPORT "
+                    "(a gallery.json) again, with --compile-report's entries")
     ap.add_argument("--tasks", help="comma-separated task names (default: every tasks/*.yaml)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print the JSON report on stdout")
-    ap.add_argument("--no-readme", action="store_true",
-                    help="do not write the table into README.md")
-    ap.add_argument("--quick", action="store_true",
-                    help="a smoke run: grid 8^3, 2 trials, into /tmp/deca-gallery-quick "
-                    "(README.md untouched)")
+    ap.add_argument("--no-readme", action="store_true", help="leave README.md alone")
+    ap.add_argument("--quick", action="store_true", help="smoke run: 8^3, 2 trials, /tmp")
     args = ap.parse_args(argv)
     out_dir, grid = OUT, None
     if args.quick:
@@ -401,24 +397,26 @@ def main(argv=None):
               "decision_s": DECISION_S, "tick_s": RunConfig().tick,
               "grid": "tables" if args.tables else (grid or "task"),
               "tables_dir": str(table_dir), "tasks": []}
-    if args.compile_report and not args.tables:
-        raise SystemExit("--compile-report needs --tables (the tables it measured)")
+    if args.compile_report and not (args.tables or args.render):
+        raise SystemExit("--compile-report needs --tables or --render (the tables it measured)")
     given = json.loads(Path(args.compile_report).read_text()) if args.compile_report else None
     apart = {t["task"]: t["compile"] for t in given["tasks"]} if given else {}
+    if args.render:
+        report = json.loads(Path(args.render).read_text())
+        for t in report["tasks"]:
+            t["compile"] = apart.get(t["task"], t["compile"])
+        names = []
     if given:
         report["compile_report"] = {"file": args.compile_report, "commit": given["commit"],
                                     "dirty": given["dirty"]}
     for name in names:
         table = table_dir / f"{name}.h5"
-        comp = (apart.get(name) if args.tables else
+        comp = (apart.get(name) if args.tables and not args.compile_only else
                 compile_task(ROOT / "tasks" / f"{name}.yaml", table, args.workers, grid))
         entry = {"task": name, "table": str(table), "compile": comp}
-        if args.compile_only:
-            report["tasks"].append(entry)
-            continue
         if comp is not None and "error" in comp:
             print(f"{name}: compile failed: {comp['error'][0]}", file=sys.stderr, flush=True)
-        else:
+        elif not args.compile_only:
             entry.update(run_task(name, table, speeds_mm, speed_text, args.trials,
                                   args.workers, monitors))
         report["tasks"].append(entry)
@@ -428,7 +426,8 @@ def main(argv=None):
         return
     report["never_below_all"] = all(p.get("never_below", True) for t in report["tasks"]
                                     for p in t.get("points", []))
-    report["seconds"] = round(time.perf_counter() - t_start, 1)
+    if not args.render:
+        report["seconds"] = round(time.perf_counter() - t_start, 1)
     md = markdown(report)
     (out_dir / "gallery.json").write_text(json.dumps(report, indent=1))
     (out_dir / "gallery.md").write_text(md)
