@@ -25,6 +25,9 @@ from .stopping import SEAT_FLOOR, SEAT_TIME
 
 FREE_ANGLE = 0.2     # sin of the least angle (~12 deg) between a seat pair's normal and the
 #                      span of the others for it to fix a direction of its own
+CLOSE_ANGLE = 1e-3   # the closing in the box (_seat_close) keeps off the normals of the goal
+#                      pairs still made unless less than this is left of its direction (two
+#                      goal pairs on one flush side are 2-3 deg apart: FREE_ANGLE would refuse)
 
 
 def _off_normals(basis, v) -> list:
@@ -130,7 +133,11 @@ class GuardedSeat:
         contact already (see _seat_guarded): the goal pose is only as good as the
         estimate, so close the lost pairs themselves -- a guarded move along their regain
         direction (at the seat's floor speed; SEAT_TIME x floor mm of error, so the seat
-        keeps that speed), instead of hovering at the estimated goal pose."""
+        keeps that speed), instead of hovering at the estimated goal pose. The direction
+        loses its components along the normals of the goal pairs still made (CLOSE_ANGLE):
+        the single peg, 1-e made and b-6 open by 0.3 deg 2.8 mm below the corner, pressed
+        its side into the corner along b-6's own closing direction, winding the wrist up
+        from 5 to 20 N while it turned at 1-2 deg/s; off 1-e's normal it turns about it."""
         missing = self.goal - marking
         if self.localiser is None or self._model is None or not missing:
             return None
@@ -138,6 +145,12 @@ class GuardedSeat:
         u = regain_direction_one(geom, missing, float(q[0]), float(q[1]), float(q[2]), lever)
         if u is None:
             return None
+        keep = marking & self.goal
+        if keep:
+            v = _off_normals(self._normals(keep, q), u)
+            n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            if n > CLOSE_ANGLE:
+                u = (v[0] / n, v[1] / n, v[2] / n)
         reach = 2.0 * SEAT_TIME * SEAT_FLOOR
         return u[0] * reach, u[1] * reach, u[2] / lever * reach
 

@@ -108,3 +108,23 @@ def test_the_dual_peg_seats_without_a_slow_tail_at_150_cm_s(dual_table_32):
         assert r.success, (seed, r.cause, r.detail)
         assert r.events.get("seat", 0) <= 150, (seed, r.events)
         assert r.time_s < 0.65, (seed, r.time_s)
+
+
+def test_the_close_in_the_box_keeps_off_the_goal_pair_still_made(compiled_table):
+    """The single peg (force bound, so the pose rule's closing), 1-e made and its wall pair
+    b-6 open by 0.016 mm 2.8 mm below the corner (0.36 deg of tilt), seed 3 at 150 cm/s:
+    the closing went along b-6's own direction, pressing the side into the corner (1-e's
+    distance rate -26 mm/s of 20) and winding the wrist up from 5 to 20 N; off 1-e's normal
+    (the two normals 2.7 deg apart) it turns about the corner."""
+    setup = setup_of(TableSet.load(compiled_table("single_peg", 8)))
+    assert setup.task.force_bound and any(setup.task.calibration)    # the pose rule's close
+    ctl = build_controller("table", setup, RunConfig(speed=1500.0), LEAD)
+    q = (10.171, 24.016, math.radians(0.356))
+    assert ctl.decide(Observation(ctl.goal, (q[0] + 0.5, q[1], q[2]), 0.0)).mode == "seat"
+    d = ctl.decide(Observation(frozenset({"1-e"}), q, 0.001))
+    assert d.mode == "seat"
+    speed = math.sqrt(d.qdot[0] ** 2 + d.qdot[1] ** 2 + (ctl.lever * d.qdot[2]) ** 2)
+    assert speed == pytest.approx(2.0 * SEAT_FLOOR, rel=1e-9)         # the close's speed
+    assert 0.0 < _gap(ctl, "b-6", q) < 0.02
+    assert abs(_rate(ctl, "1-e", q, d.qdot)) <= 1e-9 * speed          # kept
+    assert _rate(ctl, "b-6", q, d.qdot) < -0.05 * speed               # closing

@@ -38,18 +38,33 @@ static void off_normals(double basis[3][3], int nb, double v[3])     /* seat._of
     }
 }
 
+/* runtime/seat.py's CLOSE_ANGLE (tests/test_seat_c.py holds the two equal) */
+#define DECA_CLOSE_ANGLE 1e-3
+
+/* the goal's lost pairs closed in the box (seat.py: _seat_close), off the normals of the
+ * goal pairs still made unless less than CLOSE_ANGLE is left of the direction */
 static int seat_close(deca_state *s, const deca_marking *m, const double q[3],
                       double err[3])
 {
-    deca_marking missing;
+    deca_marking missing, keep;
     double u[3], reach;
     int k, any = 0;
     if (!s->localise) return 0;
     for (k = 0; k < DECA_MARKING_WORDS; ++k) {
         missing.bits[k] = DECA_GOAL.bits[k] & ~m->bits[k];
+        keep.bits[k] = DECA_GOAL.bits[k] & m->bits[k];
         any |= missing.bits[k] != 0;
     }
     if (!any || !regain_direction(&missing, q[0], q[1], q[2], u)) return 0;
+    if (!marking_empty(&keep)) {
+        double basis[3][3], v[3], n;
+        int nb = pair_normals(&keep, q, basis);
+        for (k = 0; k < 3; ++k) v[k] = u[k];
+        off_normals(basis, nb, v);
+        n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        if (n > DECA_CLOSE_ANGLE)
+            for (k = 0; k < 3; ++k) u[k] = v[k] / n;
+    }
     reach = 2.0 * DECA_SEAT_TIME * DECA_SEAT_FLOOR;
     err[0] = u[0] * reach;
     err[1] = u[1] * reach;
