@@ -396,12 +396,9 @@ def neighbour_component(model, space: FreeSpace, marking, q):
     return None
 
 
-def neighbour_components(model, space: FreeSpace, marking, Q) -> list:
-    """neighbour_component for every configuration of Q (n, 3), with the gradients and
-    the overlap checks of each push done for all of them at once (the same values)."""
-    Q = np.asarray(Q, float)
-    if not marking:
-        return space.component_many(Q)
+def push_directions(model, marking, Q):
+    """(dirs (n, 2), rows): the unit direction in x, y that opens every pair of `marking`
+    at each configuration of Q (n, 3), for the rows where one does."""
     idx = [model.index[p] for p in sorted(marking)]
     grads = model.gradients(Q, idx)[:, :, :2]
     dirs = np.zeros((len(Q), 2))
@@ -411,6 +408,16 @@ def neighbour_components(model, space: FreeSpace, marking, Q) -> list:
         if np.all(N @ d > 0):
             dirs[r] = d / np.linalg.norm(d)
             todo.append(r)
+    return dirs, todo
+
+
+def neighbour_components(model, space: FreeSpace, marking, Q) -> list:
+    """neighbour_component for every configuration of Q (n, 3), with the gradients and
+    the overlap checks of each push done for all of them at once (the same values)."""
+    Q = np.asarray(Q, float)
+    if not marking:
+        return space.component_many(Q)
+    dirs, todo = push_directions(model, marking, Q)
     out = [None] * len(Q)
     for step in PUSH:
         if not todo:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from compiler.model.freespace import PUSH
+from compiler.model.freespace import PUSH, push_directions
 
 
 def neighbour_components_many(model, space, items) -> list:
@@ -20,15 +20,7 @@ def neighbour_components_many(model, space, items) -> list:
     outs, pending = [], []
     for j, (marking, Q) in enumerate(items):
         Q = np.asarray(Q, float)
-        idx = [model.index[p] for p in sorted(marking)]
-        grads = model.gradients(Q, idx)[:, :, :2]
-        dirs = np.zeros((len(Q), 2))
-        todo = []
-        for r, N in enumerate(grads):
-            d = np.linalg.lstsq(N, np.ones(len(idx)), rcond=None)[0]
-            if np.all(N @ d > 0):
-                dirs[r] = d / np.linalg.norm(d)
-                todo.append(r)
+        dirs, todo = push_directions(model, marking, Q)
         outs.append([None] * len(Q))
         pending.append((j, Q, dirs, todo))
     for step in PUSH:
