@@ -73,7 +73,7 @@ static int back_off(deca_state *s, double t, int why, deca_command *c)
     return DECA_NO_COMMAND;
 }
 
-static int keep_going(deca_state *s, double t, deca_command *c)   /* executor._regain */
+static int keep_going(deca_state *s, double t, deca_command *c)   /* regain.py _regain */
 {
     s->events[DECA_EV_LOST_CONTACT]++;
     if (!s->has_lost_since) {

@@ -102,7 +102,7 @@ static void closing_corner(deca_state *s, const deca_entry *e, const deca_grid *
     s->events[DECA_EV_CLOSING_CORNER]++;
 }
 
-/* a guarded move back onto the lost contacts of entry `lost` (executor._regain_toward) */
+/* a guarded move back onto the lost contacts of entry `lost` (regain.py _regain_toward) */
 static int regain_toward(deca_state *s, int lost, const double q[3], deca_command *c)
 {
     const deca_entry *e = &DECA_ENTRIES[lost];

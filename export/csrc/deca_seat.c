@@ -96,7 +96,7 @@ static double closing_spread(deca_state *s, const deca_marking *pairs, const dou
     return loc_margin(s, q, d);
 }
 
-/* the goal's lost pairs closed, the made ones kept (executor._regain_toward, mode seat) */
+/* the goal's lost pairs closed, the made ones kept (regain.py _regain_toward, mode seat) */
 static void seat_regain(deca_state *s, const deca_marking *missing, const deca_marking *keep,
                         const double q[3], deca_command *c)
 {
