@@ -17,7 +17,7 @@ from compiler.plan.entry import ALIGN_TOL, ENTRY, RETREAT_MARGIN
 from compiler.synthesis.approach import BEHIND
 from compiler.synthesis.impact import IMPACT_WINDOW, impedance
 from compiler.synthesis.scalar_geometry import geometry
-from runtime import corners, executor, localise, loading, stopping
+from runtime import corners, executor, localise, loading, seat, stopping
 
 FEASIBLE, REGAIN, SMOOTH, REGAIN_SMOOTH = 1, 2, 4, 8     # per-node flags (deca_lookup.c)
 
@@ -145,7 +145,7 @@ def gather(tables, setup) -> ExportModel:
         "PRELOAD_N": float(loading.PRELOAD * task.damage_force), "BEHIND": float(BEHIND),
         "SEAT_TIME": stopping.SEAT_TIME, "SEAT_FLOOR": stopping.SEAT_FLOOR,
         "SEAT_LAGS": stopping.SEAT_LAGS, "SEAT_MIN_TIME": stopping.SEAT_MIN_TIME,
-        "FREE_ANGLE": executor.FREE_ANGLE,
+        "FREE_ANGLE": executor.FREE_ANGLE, "CLOSE_ANGLE": seat.CLOSE_ANGLE,
         "REGAIN_AFTER": executor.REGAIN_AFTER, "REGAIN_FLOOR": executor.REGAIN_FLOOR,
         "REGAIN_GAP": executor.REGAIN_GAP,
         "CONTACT_VAR": localise.CONTACT_SIGMA ** 2, "RESAMPLE": localise.RESAMPLE,

@@ -6,17 +6,19 @@ there, compiler/tables/grid.py) may hold commands solved on both sides of a surf
 Where the planned pair's vertex projects past that end, the nearest corner's command is
 kept only if it closes the pair's distance to its segment at q.
 
-numpy (the contact model's evaluation); the exported C does the same (deca_rule.c
-closing_corner).
+In Python floats (the contact model's scalar geometry, compiler/synthesis/scalar_geometry.py,
+which the exported C mirrors: deca_rule.c closing_corner).
 """
 from __future__ import annotations
+
+from math import cos, sin
 
 CLOSING_EPS = 1e-9       # 1 (mm per mm of command): a closing rate below this is none
 CLOSING_NEAR = 0.01      # mm: within this of contact the nearest corner's command stands
 
 
 class CornerChoice:
-    """NetController's corner choice (needs: _model, lever, _count)."""
+    """NetController's corner choice (needs: _geom, _geometry, lever, _count)."""
 
     def _closing_corner(self, field, pair, x, y, a, ux, uy, ua):
         """In a cell of two regimes the stored command of the nearest corner may have been
@@ -28,14 +30,13 @@ class CornerChoice:
         heaviest feasible corner whose command does. None: keep it. Not within the
         segment's span: there the nodes' commands are one regime's (the dual peg's
         sliding toward 2-e opens it at first, and replacing that command damaged it)."""
-        model = self._model
-        t = float(model.evaluate(((x, y, a),), (pair,)).t[0, 0])
-        if 0.0 <= t <= 1.0:
+        geom = self._geom or self._geometry()
+        c, s = cos(a), sin(a)
+        if 0.0 <= geom.evaluate(pair, c, s, x, y)[2] <= 1.0:
             return None
-        d, g = model.segment_gradients((x, y, a), which=[pair])
-        if float(d[0, 0]) <= CLOSING_NEAR:
+        d, (gx, gy, ga) = geom.segment(pair, c, s, x, y)
+        if d <= CLOSING_NEAR:
             return None
-        gx, gy, ga = float(g[0, 0, 0]), float(g[0, 0, 1]), float(g[0, 0, 2])
         lever = self.lever
         if gx * ux + gy * uy + ga * ua / lever < -CLOSING_EPS:
             return None

@@ -23,8 +23,9 @@ def _bits(qdot) -> bytes:
     return struct.pack("<3d", *qdot)
 
 
-def test_the_c_close_angle_is_the_python_one():
-    text = (ROOT / "export" / "csrc" / "deca_seat.c").read_text()
+def test_the_c_close_angle_is_the_python_one(compiled_table):
+    tables = TableSet.load(compiled_table("single_peg", 8))
+    text = build_export(tables, setup_of(tables), "float64", "dense").files["deca_tables.c"]
     (value,) = re.findall(r"#define DECA_CLOSE_ANGLE (\S+)", text)
     assert float(value) == CLOSE_ANGLE
 

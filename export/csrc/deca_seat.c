@@ -38,9 +38,6 @@ static void off_normals(double basis[3][3], int nb, double v[3])     /* seat._of
     }
 }
 
-/* runtime/seat.py's CLOSE_ANGLE (tests/test_seat_c.py holds the two equal) */
-#define DECA_CLOSE_ANGLE 1e-3
-
 /* the goal's lost pairs closed in the box (seat.py: _seat_close), off the normals of the
  * goal pairs still made unless less than CLOSE_ANGLE is left of the direction */
 static int seat_close(deca_state *s, const deca_marking *m, const double q[3],
