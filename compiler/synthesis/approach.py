@@ -30,6 +30,7 @@ from compiler.model import geometry
 from compiler.model.contact import closing_rate
 from compiler.synthesis.impact import (IMPACT_SHARE, IMPACT_WINDOW, force_bound, force_rate,
                                        impedance_of, inverse_mass)
+from compiler.synthesis.wedge import contact_rows, contact_rows_at, two_point_force_rate
 
 BLOCK = 2048             # configurations per block (all pairs at once: (pairs, BLOCK) arrays
 #                          that stay in cache; 4096 was 10% slower)
@@ -73,13 +74,13 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
         closing = (rate > 1e-9) & (dist > -BEHIND) & apart
         allowed = np.where(closing, allowed, NO_CAP)
         if force:
-            _force_cap(model, kept, checked, Q[s:s + BLOCK], qdot[s:s + BLOCK], dist, rate,
-                       closing, allowed, brake_time)
+            _force_cap(model, kept, checked, Q[s:s + BLOCK], qdot[s:s + BLOCK], geom, dist,
+                       rate, closing, allowed, brake_time)
         cap[s:s + BLOCK] = allowed.min(0)
     return cap
 
 
-def _force_cap(model, kept, checked, Q, U, dist, rate, closing, allowed, brake_time):
+def _force_cap(model, kept, checked, Q, U, geom, dist, rate, closing, allowed, brake_time):
     """Lower `allowed` (pairs, N) in place to the force bound (impact.py) where it can
     decide the cap: the bound is at least d / (brake_time rate), so a pair whose distance
     term alone exceeds the closing-speed cap of its configuration is left out (exactly)."""
@@ -103,6 +104,14 @@ def _force_cap(model, kept, checked, Q, U, dist, rate, closing, allowed, brake_t
         rows_kept = np.zeros((len(at), 0, 3))
     land = -model.pair_gradients(Qa[where], np.asarray(checked)[pj], R[where])   # (E, 3)
     A = np.concatenate([rows_kept[where], land[:, None, :]], 1)   # (E, k + 1, 3)
-    kappa = force_rate(imp, A, U[n], inverse_mass(imp, Q[n, 2]))
+    Minv = inverse_mass(imp, Q[n, 2])
+    if len(kept) == 1 and imp.mu > 0.0:
+        # one kept contact: the two-point law with friction (wedge.py)
+        _, T_kept = contact_rows(model.closing_geometry(Qa, which=kept))
+        _, T_land = contact_rows_at(geom, pj, n)
+        T = np.stack([T_kept[0, where], T_land], 1)
+        kappa, _ = two_point_force_rate(imp, A, T, U[n], Minv, imp.mu)
+    else:
+        kappa = force_rate(imp, A, U[n], Minv)
     allowed[pj, n] = np.minimum(allowed[pj, n], force_bound(imp, kappa, dist[pj, n],
                                                             rate[pj, n], brake_time))

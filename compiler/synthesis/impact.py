@@ -56,6 +56,7 @@ class Impedance(NamedTuple):
     cr: float              # kg mm^2/s per rad: angular damping
     reaction: float        # s: the robot keeps its command this long after a contact
     limit: float           # N: IMPACT_SHARE * damage_force, the force a landing may reach
+    mu: float = 0.0        # Coulomb friction: the two-point landings' law (wedge.py)
 
 
 def mass_properties(task):
@@ -90,7 +91,7 @@ def impedance(task) -> Impedance:
     cog, _ = mass_properties(task)
     k, kr, c, cr = wrist_gains(task)
     return Impedance(task.mass, cog, task.inertia, k, kr, c, cr, task.reaction_time,
-                     IMPACT_SHARE * task.damage_force)
+                     IMPACT_SHARE * task.damage_force, float(task.friction))
 
 
 def impedance_of(model) -> Impedance:

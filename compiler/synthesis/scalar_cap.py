@@ -12,6 +12,7 @@ import numpy as np
 from compiler.synthesis.approach import BEHIND, NO_CAP
 from compiler.synthesis.approach import speed_cap as _speed_cap_batch
 from compiler.synthesis.impact import Kept, landing_force_rate
+from compiler.synthesis.wedge import contact_point, tangent_row, two_point_force_rate_one
 
 from compiler.synthesis.scalar_geometry import geometry
 
@@ -99,9 +100,17 @@ def _force_cap_one(geom, marking, q, qd, near, cap):
         if far >= cap:
             break
         if kept is None:
-            kept = Kept.of(imp, [_closing_row(geom, k, c, s, x, y)
-                                 for k in geom.sorted_pairs(marking)], qd, al)
-        kappa = landing_force_rate(kept, _closing_row(geom, i, c, s, x, y))
+            held = geom.sorted_pairs(marking)
+            kept = Kept.of(imp, [_closing_row(geom, k, c, s, x, y) for k in held], qd, al)
+            two_point = len(held) == 1 and imp.mu > 0.0
+        row = _closing_row(geom, i, c, s, x, y)
+        if two_point:         # one kept contact: the law with friction (wedge.py)
+            k0 = held[0]
+            tangents = [tangent_row(kept.rows[0], contact_point(geom, k0, c, s, x, y)),
+                        tangent_row(row, contact_point(geom, i, c, s, x, y))]
+            kappa = two_point_force_rate_one(imp, [kept.rows[0], row], tangents, qd, al, imp.mu)
+        else:
+            kappa = landing_force_rate(kept, row)
         if kappa > 0.0:
             bound = imp.limit / kappa + far
             if bound < cap:
