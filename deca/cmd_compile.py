@@ -5,7 +5,8 @@ import math
 import time
 from pathlib import Path
 
-from compiler.compile import compile_task, write_result
+from compiler.compile import compile_task, table_of, write_result
+from compiler.guarantee import landing_speeds
 from compiler.errors import DecaError
 from compiler.model.analysis import GoalUnreachable
 from compiler.task.records import marking_label, marking_list
@@ -120,6 +121,9 @@ def compile_report(result, out, size, seconds) -> dict:
                        "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n",
                                                             "ill_conditioned", "outside_grid")}})
     acc = result.accuracy["overall"]
+    speeds = landing_speeds(result, table_of)
+    for e in speeds["landings"]:
+        e["from"] = marking_list(frozenset(e["from"]), order)
     return {
         "task": result.task.name, "file": str(out), "task_sha256": result.task.sha256,
         "markings": len(an.space.markings), "reachable": an.graph.number_of_nodes(),
@@ -141,7 +145,8 @@ def compile_report(result, out, size, seconds) -> dict:
         "bytes": int(size),
         "entry": None if plan.entry is None else {
             **plan.entry.to_json(), "to": marking_list(plan.entry_target, order)},
-        "warnings": table_warnings(tables),
+        "landing_speeds": speeds,
+        "warnings": table_warnings(tables) + landing_warnings(speeds, result.task),
     }
 
 
@@ -150,6 +155,49 @@ def table_warnings(tables) -> list:
     return [f"table {_state(t['from'])} -> {_state(t['to'])} ({t['transition']}): no grid "
             f"node is feasible, every command there is relaxed" for t in tables
             if t["feasible_fraction"] == 0.0]
+
+
+def landing_warnings(speeds, task) -> list:
+    """A line for each landing that wedges somewhere, and one if the touch speed is above
+    the speed the plan guarantees at contact while the force bound is off."""
+    out = []
+    for e in speeds["landings"]:
+        if e["wedged"]:
+            out.append(f"landing {_state(e['from'])} + {e['pair']} ({e['transition']}): "
+                       f"{e['wedged']} of {e['configurations']} configurations wedge (two-point "
+                       f"wedging with friction {task.friction:g}): no speed keeps the force "
+                       f"there below the damage force")
+    g, touch = speeds["guaranteed_mm_s"], speeds["touch_speed_mm_s"]
+    if not speeds["force_bound"] and g is not None and touch > g:
+        worst = min((e for e in speeds["landings"] if e["trajectory"]),
+                    key=lambda e: e["speed_p05_mm_s"])
+        out.append(f"the touch speed, {touch:.0f} mm/s, is above the {g:.0f} mm/s the plan "
+                   f"guarantees at contact (landing {_state(worst['from'])} + {worst['pair']}: "
+                   f"about {worst['force_at_touch_p95_n']:.0f} N at the touch speed, where a "
+                   f"landing may reach {speeds['limit_n']:.3g} N, half the "
+                   f"{speeds['damage_force_n']:.3g} N damage force): set contact: force_bound: "
+                   f"true to cap the tables by it")
+    return out
+
+
+def _speed_lines(sp) -> list:
+    """The guaranteed landing speed and the slowest landings, for the text output."""
+    g, p = sp["guaranteed_mm_s"], sp["policy_guaranteed_mm_s"]
+    if p is None:
+        return []
+    traj = "no landing on the trajectory" if g is None else f"{g:.0f} mm/s along the trajectory"
+    capped = ("the tables cap every landing to its own" if sp["force_bound"] else
+              f"the tables land at up to the touch speed, {sp['touch_speed_mm_s']:.0f} mm/s "
+              f"(force bound off)")
+    lines = [f"\nguaranteed speed at contact (each landing's force within {sp['limit_n']:.3g} N, "
+             f"95 % of its configurations): {traj}, {p:.0f} mm/s over the policy; {capped}"]
+    slow = sorted(sp["landings"], key=lambda e: e["speed_p05_mm_s"])[:3]
+    for e in slow:
+        lines.append(f"  {_state(e['from']) + ' + ' + e['pair']:<28} {e['transition']:<6} "
+                     f"{e['speed_p05_mm_s']:>8.0f} mm/s  ({e['configurations']} configurations"
+                     + (f", {e['wedged']} wedged" if e["wedged"] else "")
+                     + (f", {e['stuck']} stuck" if e["stuck"] else "") + ")")
+    return lines
 
 
 def _entry_line(e) -> str:
@@ -191,6 +239,8 @@ def _print_text(r) -> None:
               f"{', '.join(t['dropped']) or '-'}")
     if r["entry"] is not None:
         print(_entry_line(r["entry"]))
+    for line in _speed_lines(r["landing_speeds"]):
+        print(line)
     for w in r["warnings"]:
         print(f"warning: {w}")
     a = r["accuracy_deg"]
