@@ -223,7 +223,8 @@ def caption(report) -> str:
 def table_md(report) -> str:
     mons = report["monitors"]
     n = report["trials"]
-    head = ["task", "speed (cm/s)", "compile (s)", "accuracy p95 (°)"]
+    head = ["task", "speed (cm/s)", "compile (s)", "accuracy p95 (°)",
+            "guaranteed at contact (cm/s)"]
     for m in mons:
         tag = m if not NOISE_N.get(m) else f"{m} {NOISE_N[m]:g} N"
         head += [f"{tag}: successes of {n}, table vs compl.", "median time (s)",
@@ -239,8 +240,8 @@ def table_md(report) -> str:
         sec = c.get("seconds")
         by = {(p["speed_mm_s"], p["monitor"]): p for p in t.get("points", [])}
         for i, v in enumerate(report["speeds_mm_s"]):
-            cells = [t["task"] if i == 0 else "", f"{v / 10:g}",
-                     _f(sec, ".1f") if i == 0 else "", _f(acc, ".2f") if i == 0 else ""]
+            first = [_f(sec, ".1f"), _f(acc, ".2f"), _f(c.get("guaranteed_mm_s"), ".0f", 0.1)]
+            cells = [t["task"] if i == 0 else "", f"{v / 10:g}"] + (first if i == 0 else [""] * 3)
             for m in mons:
                 p = by.get((v, m), {})
                 cells += [_succ(p), _pair(p, "median_time_s", ".2f"),
@@ -260,7 +261,9 @@ def legend(report) -> str:
              if p.get("never_below") is False]
     return ("Cells \"a / b\": table / compliance; time and seat share (the share of the "
             "insertion time in the seat move at the bottom) are medians over successful "
-            "trials, peak force over all trials. ✗: the table's Wilson 95 % interval lies "
+            "trials, peak force over all trials. Guaranteed at contact: the speed `deca "
+            "compile` says every landing of the event trajectory may be made at within half "
+            "the damage force (compiler/guarantee.py). ✗: the table's Wilson 95 % interval lies "
             "below the compliance one's; without a mark they overlap or the table's lies "
             "above (never below). "
             + ("Below: " + "; ".join(below) + "." if below else
@@ -313,7 +316,7 @@ def compile_task(task: Path, out: Path, workers: int, grid=None) -> dict:
             "grid": rep["tables"][0]["grid"] if rep["tables"] else None,
             "tables": len(rep["tables"]), "trajectory": rep["trajectory"],
             "accuracy_deg": rep["accuracy_deg"], "warnings": rep["warnings"],
-            "bytes": rep["bytes"]}
+            "bytes": rep["bytes"], "guaranteed_mm_s": rep["landing_speeds"]["guaranteed_mm_s"]}
 
 
 def run_task(name, table, speeds_mm, speed_text, trials, workers, monitors) -> dict:

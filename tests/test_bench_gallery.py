@@ -116,13 +116,13 @@ def test_points_pair_the_controllers_and_flag_below():
     report = {"commit": "abc", "dirty": False, "trials": 4, "speeds": ["37cm/s", "150cm/s"],
               "speeds_mm_s": [370.0, 1500.0], "monitors": ["wrench"], "decision_s": 2e-5,
               "grid": "task",
-              "tasks": [{"task": "peg", "compile": {"seconds": 1.5,
+              "tasks": [{"task": "peg", "compile": {"seconds": 1.5, "guaranteed_mm_s": 366.0,
                                                     "accuracy_deg": {"p95": 0.25}},
                          "points": pts, "causes": {"table": {"jam": 5}, "compliance": {}}}]}
     md = bg.markdown(report)
     rows = [ln for ln in bg.table_md(report).splitlines()[2:]]
     assert len(rows) == 2                                   # one per task x speed
-    assert "| peg | 37 | 1.5 | 0.25 | 3 vs 4 |" in rows[0]
+    assert "| peg | 37 | 1.5 | 0.25 | 37 | 3 vs 4 |" in rows[0]     # 366 mm/s: 37 cm/s
     assert "0 vs 4 ✗" in rows[1]
     assert "(s)" in md and "(N)" in md and "(%)" in md      # units in the headers
     assert "Below: peg 150cm/s wrench" in md

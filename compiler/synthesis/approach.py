@@ -97,21 +97,23 @@ def _force_cap(model, kept, checked, Q, U, geom, dist, rate, closing, allowed, b
     at = np.flatnonzero(used)                                     # the configurations used
     where = (np.cumsum(used) - 1)[n]                              # n's row among them
     Qa = Q[at]
-    R = geometry.rotation(Qa[:, 2])
-    if kept:
-        rows_kept = -model.segment_gradients(Qa, which=kept)[1]  # (N', k, 3)
-    else:
-        rows_kept = np.zeros((len(at), 0, 3))
-    land = -model.pair_gradients(Qa[where], np.asarray(checked)[pj], R[where])   # (E, 3)
-    A = np.concatenate([rows_kept[where], land[:, None, :]], 1)   # (E, k + 1, 3)
     Minv = inverse_mass(imp, Q[n, 2])
     if len(kept) == 1 and imp.mu > 0.0:
-        # one kept contact: the two-point law with friction (wedge.py)
-        _, T_kept = contact_rows(model.closing_geometry(Qa, which=kept))
-        _, T_land = contact_rows_at(geom, pj, n)
+        # one kept contact: the two-point law with friction (wedge.py), closing and slip
+        # rows from the closing geometry (the closing rows are the segment gradients')
+        A_kept, T_kept = contact_rows(model.closing_geometry(Qa, which=kept))
+        A_land, T_land = contact_rows_at(geom, pj, n)
+        A = np.stack([A_kept[0, where], A_land], 1)
         T = np.stack([T_kept[0, where], T_land], 1)
         kappa, _ = two_point_force_rate(imp, A, T, U[n], Minv, imp.mu)
     else:
+        R = geometry.rotation(Qa[:, 2])
+        if kept:
+            rows_kept = -model.segment_gradients(Qa, which=kept)[1]  # (N', k, 3)
+        else:
+            rows_kept = np.zeros((len(at), 0, 3))
+        land = -model.pair_gradients(Qa[where], np.asarray(checked)[pj], R[where])  # (E, 3)
+        A = np.concatenate([rows_kept[where], land[:, None, :]], 1)  # (E, k + 1, 3)
         kappa = force_rate(imp, A, U[n], Minv)
     allowed[pj, n] = np.minimum(allowed[pj, n], force_bound(imp, kappa, dist[pj, n],
                                                             rate[pj, n], brake_time))

@@ -163,9 +163,10 @@ def _stick_bound(A, T, F, mu):
     F with |f_i| <= mu lam_i, unbounded, empty): inf where the set is unbounded (a wedge)
     or empty (no force in the cones holds the part)."""
     B = np.stack([A[:, 0], A[:, 1], T[:, 0], T[:, 1]], -1)          # (E, 3, 4)
-    null = np.stack([(-1) ** j * np.linalg.det(np.delete(B, j, axis=-1))
-                     for j in range(4)], -1)                         # (E, 4)
-    part = (np.linalg.pinv(B) @ F[..., None])[..., 0]                # (E, 4)
+    null = _null_vector(B)                                           # (E, 4)
+    # a particular solution: the least-norm one, B^T (B B^T)^-1 F (B has rank 3 here)
+    BBt = B @ np.swapaxes(B, -1, -2)
+    part = np.einsum("eji,ej->ei", B, np.linalg.solve(BBt, F[..., None])[..., 0])
     # x(s) = part + s null; constraints c0 + c1 s >= 0: lam_i, mu lam_i - f_i, mu lam_i + f_i
     c0 = np.stack([part[:, 0], part[:, 1], mu * part[:, 0] - part[:, 2],
                    mu * part[:, 1] - part[:, 3], mu * part[:, 0] + part[:, 2],
@@ -196,6 +197,14 @@ def _stick_bound(A, T, F, mu):
     return kappa, unbounded, empty
 
 
+def _null_vector(B):
+    """(E, 4): the generalized cross product of the three rows of B (E, 3, 4), signed
+    minors (-1)^j det(B without column j): B null = 0."""
+    c = np.swapaxes(B, -1, -2)                                       # (E, 4, 3): columns
+    triple = lambda i, j, k: np.einsum("ei,ei->e", c[:, i], np.cross(c[:, j], c[:, k]))
+    return np.stack([triple(1, 2, 3), -triple(0, 2, 3), triple(0, 1, 3), -triple(0, 1, 2)], -1)
+
+
 def _well_posed(S, rcond=PINV_RCOND):
     """(E,) bool: the symmetric 2x2 S has its smaller eigenvalue above rcond of its
     larger (impact._pinv_psd's full-rank test at PINV_RCOND)."""
@@ -221,9 +230,7 @@ def static_wedge(A, T, mu: float):
     """(E,) bool: the two contacts' forces can cancel inside their friction cones (a
     nonzero lam >= 0, |f_i| <= mu lam_i with A^T lam + T^T f = 0): a two-point wedge."""
     A, T = np.asarray(A, float), np.asarray(T, float)
-    B = np.stack([A[:, 0], A[:, 1], T[:, 0], T[:, 1]], -1)
-    null = np.stack([(-1) ** j * np.linalg.det(np.delete(B, j, axis=-1))
-                     for j in range(4)], -1)
+    null = _null_vector(np.stack([A[:, 0], A[:, 1], T[:, 0], T[:, 1]], -1))
     null *= np.where(null[:, :1] < 0, -1.0, 1.0)
     lam0, lam1, f0, f1 = null.T
     return (lam0 > 0) & (lam1 > 0) & (np.abs(f0) <= mu * lam0) & (np.abs(f1) <= mu * lam1)
