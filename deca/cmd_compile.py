@@ -175,8 +175,8 @@ def landing_warnings(speeds, task) -> list:
                    f"guarantees at contact (landing {_state(worst['from'])} + {worst['pair']}: "
                    f"about {worst['force_at_touch_p95_n']:.0f} N at the touch speed, where a "
                    f"landing may reach {speeds['limit_n']:.3g} N, half the "
-                   f"{speeds['damage_force_n']:.3g} N damage force): set contact: force_bound: "
-                   f"true to cap the tables by it")
+                   f"{speeds['damage_force_n']:.3g} N damage force): contact.force_bound: true caps "
+                   f"the tables by it, or lower contact.touch_speed")
     return out
 
 

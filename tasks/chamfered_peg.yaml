@@ -63,6 +63,8 @@ fixture:
 contact:
   friction: 0.2
   damage_force: 50
+  force_bound: true             # cap landings by their predicted force too (impact,
+  #                               wrist squeeze, friction: compiler/synthesis/wedge.py)
 
 initial:
   pose: [3.4020716, 11.17537195, 2.0]   # b on the right chamfer's midpoint, {b-23}

@@ -45,6 +45,8 @@ fixture:
 contact:
   friction: 0.3
   damage_force: 50
+  force_bound: true             # cap landings by their predicted force too (impact,
+  #                               wrist squeeze, friction: compiler/synthesis/wedge.py)
 
 initial:
   pose: [35.0, 16.5, 5.0]        # 5 mm above the floor (lowest corner), 20 mm from the wall

@@ -68,6 +68,9 @@ fixture:
 contact:
   friction: 0.3                 # Coulomb coefficient (assumed)
   damage_force: 100             # N (assumed)
+  # force_bound stays off: with it the wrench-monitored runs at 150 cm/s fell to 28 of 30
+  # and the median rose 0.49 -> 0.57 s; at the touch speed its trajectory's landings
+  # keep within half the damage force (deca compile: 102 mm/s guaranteed, touch 100)
 
 lever: auto                     # l of eq. (21): farthest vertex from frame b's origin
 

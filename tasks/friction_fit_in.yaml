@@ -67,6 +67,8 @@ fixture:
 contact:
   friction: 0.5
   damage_force: 11
+  force_bound: true             # cap landings by their predicted force too (impact,
+  #                               wrist squeeze, friction: compiler/synthesis/wedge.py)
 
 initial:
   pose: [0.524270328247, 0.479376326065, 10.0]   # tilted 10 deg, b on surface 5, {b-5}

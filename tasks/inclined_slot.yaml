@@ -68,6 +68,9 @@ fixture:
 contact:
   friction: 0.2
   damage_force: 50
+  # force_bound stays off although deca compile warns (touch 250 mm/s, 137 guaranteed):
+  # with it, 17 of 30 at 37 cm/s with the wrench monitor -- slower in {2-f}, the block
+  # took the slot's wrong side, {2-h}, and jammed there up to 56 N (docs/results.md)
 
 initial:
   pose: [21.206970079661, 4.521505901127, 25.0]   # on the axis, b 5 mm above the top

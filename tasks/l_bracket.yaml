@@ -75,6 +75,8 @@ fixture:
 contact:
   friction: 0.3
   damage_force: 50
+  force_bound: true             # cap landings by their predicted force too (impact,
+  #                               wrist squeeze, friction: compiler/synthesis/wedge.py)
 
 initial:
   pose: [0.0, 7.0, 0.0]          # leg's tip 5 mm above the floor, over the slot

@@ -70,6 +70,8 @@ fixture:
 contact:
   friction: 0.3
   damage_force: 50
+  force_bound: true             # cap landings by their predicted force too (impact,
+  #                               wrist squeeze, friction: compiler/synthesis/wedge.py)
 
 initial:
   pose: [0.0, 10.0, 0.0]         # legs' ends 5 mm above the post's top, over the post

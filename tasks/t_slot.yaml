@@ -73,6 +73,8 @@ fixture:
 contact:
   friction: 0.3
   damage_force: 50
+  force_bound: true             # cap landings by their predicted force too (impact,
+  #                               wrist squeeze, friction: compiler/synthesis/wedge.py)
 
 initial:
   pose: [0.0, 7.0, 0.0]          # stem's tip 5 mm above the top surface, over the slot

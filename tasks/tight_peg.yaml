@@ -47,6 +47,8 @@ fixture:
 contact:
   friction: 0.2
   damage_force: 50
+  force_bound: true             # cap landings by their predicted force too (impact,
+  #                               wrist squeeze, friction: compiler/synthesis/wedge.py)
 
 initial:
   pose: [20.0, 20.0, 10.0]       # Table 1's configuration in mm: b on surface 5

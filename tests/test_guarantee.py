@@ -64,14 +64,15 @@ def test_every_landing_is_a_plan_step_that_gains_its_pair(fit):
 
 
 def test_the_touch_speed_above_the_guarantee_is_a_warning_the_force_bound_answers(fit):
-    """Force bound off: the friction fit's touch speed (490 mm/s) is above what its entry
-    landing allows (about 370 mm/s), and deca compile says so, naming the landing and the
-    force bound. With the bound on the same numbers give no warning."""
+    """The friction fit's touch speed (490 mm/s) is above what its entry landing allows
+    (about 370 mm/s): with the force bound off deca compile says so, naming the landing and
+    the force bound; with it on (the task file's choice) the same numbers give no warning."""
     task, result = fit
     speeds = landing_speeds(result, table_of)
     assert speeds["touch_speed_mm_s"] > speeds["guaranteed_mm_s"]
-    warn = landing_warnings(speeds, task)
-    assert len(warn) == 1 and "force_bound: true" in warn[0] and "null + b-9" in warn[0]
+    assert speeds["force_bound"] and landing_warnings(speeds, task) == []
+    warn = landing_warnings({**speeds, "force_bound": False}, task)
+    assert len(warn) == 1 and "force_bound: true caps" in warn[0] and "null + b-9" in warn[0]
     assert landing_warnings({**speeds, "force_bound": True}, task) == []
 
 
@@ -103,15 +104,18 @@ def test_landing_rates_call_the_friction_fits_two_point_wedge(fit):
 
 
 def test_compile_json_reports_the_landing_speeds(tmp_path, capsys):
+    """The inclined slot keeps its force bound off (its header says why), and its compile
+    report warns that its touch speed is above the speed its plan guarantees."""
     out = tmp_path / "t.h5"
-    assert main(["compile", str(FIT), "--grid", "6", "-o", str(out), "--json"]) == 0
+    assert main(["compile", str(ROOT / "tasks" / "inclined_slot.yaml"), "--grid", "6", "-o",
+                 str(out), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     sp = r["landing_speeds"]
     for key in ("landings", "guaranteed_mm_s", "policy_guaranteed_mm_s", "limit_n",
                 "damage_force_n", "touch_speed_mm_s", "force_bound"):
         assert key in sp
     assert sp["limit_n"] == pytest.approx(0.5 * sp["damage_force_n"])
-    assert any("force_bound: true" in w for w in r["warnings"])
+    assert any("force_bound: true caps" in w for w in r["warnings"])
     for e in sp["landings"]:
         for key in ("from", "transition", "pair", "trajectory", "configurations", "wedged",
                     "stuck", "speed_p05_mm_s", "speed_median_mm_s", "force_at_touch_p95_n"):
