@@ -20,12 +20,13 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from compiler.model.contact import ContactModel
-from compiler.synthesis import approach, impact, wedge
+from compiler.synthesis import approach, impact, wedge, wedge_scalar
 from compiler.task.load import load_task
 from runtime.world import World
 
+from _two_point import HOLE, KEPT, LANDING, LENGTH, PIN, TOP, rows, two_point
+
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
-KEPT, LANDING = "1-e", "c-7"      # corner 1 on the pin's right side, then c on the left wall
 
 
 @pytest.fixture(scope="module")
@@ -34,33 +35,6 @@ def fit():
     task = load_task(TASKS / "friction_fit_in.yaml")
     model = ContactModel(task)
     return task, model
-
-
-PIN, HOLE = 0.5 * 25.4, 0.52 * 25.4       # mm: widths
-LENGTH, TOP = 1.5 * 25.4, 2.0 * 25.4      # mm: pin length, the hole's top (y down)
-
-
-def two_point(model, depth):
-    """(q, tilt): the pin in {1-e, c-7} with corner c `depth` mm below the hole's top."""
-    f = lambda th: PIN * math.cos(th) + depth * math.sin(th) - HOLE
-    lo, hi = 1e-6, 1.0
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
-    th = 0.5 * (lo + hi)
-    c, s = math.cos(th), math.sin(th)
-    cx, cy = c * (-PIN / 2) - s * LENGTH, s * (-PIN / 2) + c * LENGTH
-    guess = np.array([[-HOLE / 2 - cx, TOP + depth * math.cos(th) - cy, th]])
-    q = model.project(frozenset({KEPT, LANDING}), guess)[0]
-    assert model.marking_at(q) == {KEPT, LANDING}
-    return q, th
-
-
-def rows(model, q, pairs=(KEPT, LANDING)):
-    geom = model.closing_geometry(np.asarray(q, float)[None],
-                                  which=[model.index[p] for p in pairs])
-    A, T = wedge.contact_rows(geom)
-    return A[:, 0], T[:, 0]
 
 
 def test_contact_rows_are_the_segment_gradients(fit):
@@ -72,24 +46,29 @@ def test_contact_rows_are_the_segment_gradients(fit):
     assert np.array_equal(A, -g[0])
 
 
+def _random_instances(name, seed, n):
+    """(imp, Q, A, T, U): one random pair of the task's contact pairs, its closing and slip
+    rows at n random configurations of the region, and n random commands."""
+    task = load_task(TASKS / f"{name}.yaml")
+    model = ContactModel(task)
+    rng = np.random.default_rng(seed)
+    lo = np.array([r[0] for r in task.region])
+    hi = np.array([r[1] for r in task.region])
+    Q = rng.uniform(lo, hi, (n, 3))
+    pairs = rng.choice(len(model.labels), 2, replace=False)
+    A, T = (np.swapaxes(r, 0, 1) for r in
+            wedge.contact_rows(model.closing_geometry(Q, which=list(pairs))))
+    U = rng.normal(size=(n, 3)) * [1.0, 1.0, 0.03]
+    return impact.impedance(task), Q, A, T, U
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 10_000))
 def test_frictionless_limit_is_impact_force_rate(seed):
     """mu -> 0: the two-point law is impact.force_rate's split, to 1e-9 relative, on the
     single peg's real contact rows at random configurations and commands, wherever that
     split is well posed."""
-    task = load_task(TASKS / "single_peg.yaml")
-    model = ContactModel(task)
-    imp = impact.impedance(task)
-    rng = np.random.default_rng(seed)
-    lo = np.array([r[0] for r in task.region])
-    hi = np.array([r[1] for r in task.region])
-    Q = rng.uniform(lo, hi, (200, 3))
-    pairs = rng.choice(len(model.labels), 2, replace=False)
-    geom = model.closing_geometry(Q, which=list(pairs))
-    A, T = wedge.contact_rows(geom)
-    A, T = np.swapaxes(A, 0, 1), np.swapaxes(T, 0, 1)
-    U = rng.normal(size=(200, 3)) * [1.0, 1.0, 0.03]
+    imp, Q, A, T, U = _random_instances("single_peg", seed, 200)
     Minv = impact.inverse_mass(imp, Q[:, 2])
     got, _ = wedge.two_point_force_rate(imp, A, T, U, Minv, 1e-13)
     want = impact.force_rate(imp, A, U, Minv)
@@ -98,6 +77,23 @@ def test_frictionless_limit_is_impact_force_rate(seed):
     posed = wedge._well_posed(A @ Minv @ np.swapaxes(A, -1, -2))
     assume(posed.sum() > 20)
     assert np.allclose(got[posed], want[posed], rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from(["friction_fit_in", "single_peg"]),
+       st.floats(0.05, 0.8))
+def test_the_scalar_law_is_the_batch_law(seed, name, mu):
+    """two_point_force_rate_one (plain floats, the online cap) against two_point_force_rate
+    (numpy, the tables) on real contact rows at random configurations and commands, every
+    regime: 1e-9 relative, and inf exactly where the batch says wedge."""
+    imp, Q, A, T, U = _random_instances(name, seed, 100)
+    batch, regime = wedge.two_point_force_rate(imp, A, T, U, impact.inverse_mass(imp, Q[:, 2]), mu)
+    for e in range(100):
+        one = wedge_scalar.two_point_force_rate_one(
+            imp, [tuple(a) for a in A[e]], [tuple(t) for t in T[e]], tuple(U[e]), Q[e, 2], mu)
+        assert math.isinf(one) == (regime[e] == wedge.WEDGE)
+        if not math.isinf(one):
+            assert one == pytest.approx(batch[e], rel=1e-9, abs=1e-12)
 
 
 def _lp_wedge(A, T, mu):

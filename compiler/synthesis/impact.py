@@ -147,12 +147,17 @@ def force_rate(imp: Impedance, A, u, Minv):
     closing = np.einsum("ei,ei->e", A[:, k], qb)           # the landing pair's closing rate
     AM = A @ Minv                                          # (E, P, 3)
     S = AM @ np.swapaxes(A, -1, -2)                        # (E, P, P), 1/kg
-    push = qb * np.array([imp.c + imp.k * imp.reaction] * 2
-                         + [imp.cr + imp.kr * imp.reaction])  # (C + K T) q-dot: kg mm/s^2
+    push = qb * push_gains(imp)                            # (C + K T) q-dot: kg mm/s^2
     rhs = AM @ push[..., None]                             # (E, P, 1)
     rhs[:, k, 0] += closing / IMPACT_WINDOW
     lam = (_pinv_psd(S) @ rhs)[..., 0] * 1e-3   # kg mm/s^2 -> N
     return np.where(closing > 1e-9, np.maximum(lam.max(-1), 0.0), 0.0)
+
+
+def push_gains(imp: Impedance) -> np.ndarray:
+    """(3,) kg/s, kg/s, kg mm^2/s: C + K T, the wrist's push per unit q-dot kept over the
+    reaction time T."""
+    return np.array([imp.c + imp.k * imp.reaction] * 2 + [imp.cr + imp.kr * imp.reaction])
 
 
 def _pinv_psd(S):

@@ -12,7 +12,7 @@ import numpy as np
 from compiler.synthesis.approach import BEHIND, NO_CAP
 from compiler.synthesis.approach import speed_cap as _speed_cap_batch
 from compiler.synthesis.impact import Kept, landing_force_rate
-from compiler.synthesis.wedge import contact_point, tangent_row, two_point_force_rate_one
+from compiler.synthesis.wedge_scalar import KeptSide, contact_point, landing_two_point, tangent_row
 
 from compiler.synthesis.scalar_geometry import geometry
 
@@ -95,7 +95,7 @@ def _force_cap_one(geom, marking, q, qd, near, cap):
     imp = geom.impedance
     x, y, al = q
     c, s = math.cos(al), math.sin(al)
-    kept = None
+    kept = side = None
     for far, i in sorted(near):
         if far >= cap:
             break
@@ -105,10 +105,11 @@ def _force_cap_one(geom, marking, q, qd, near, cap):
             two_point = len(held) == 1 and imp.mu > 0.0
         row = _closing_row(geom, i, c, s, x, y)
         if two_point:         # one kept contact: the law with friction (wedge.py)
-            k0 = held[0]
-            tangents = [tangent_row(kept.rows[0], contact_point(geom, k0, c, s, x, y)),
-                        tangent_row(row, contact_point(geom, i, c, s, x, y))]
-            kappa = two_point_force_rate_one(imp, [kept.rows[0], row], tangents, qd, al, imp.mu)
+            if side is None:
+                side = KeptSide.of(imp, kept.rows[0], tangent_row(
+                    kept.rows[0], contact_point(geom, held[0], c, s, x, y)), qd, al, imp.mu)
+            kappa = landing_two_point(side, row, tangent_row(
+                row, contact_point(geom, i, c, s, x, y)), kept)
         else:
             kappa = landing_force_rate(kept, row)
         if kappa > 0.0:

@@ -14,14 +14,15 @@ it. Three regimes follow, decided per instance:
   rhs as impact.force_rate's (the wrist's push over the reaction time, and the landing's
   impulse over the damage window). The solution counts if lambda >= 0 and the slip after
   the impulse keeps the sign assumed. Against pymunk (the friction fit, mu = 0.5, pushed
-  down in two-point contact at depths 5.5-16 mm): within 2 % of the simulated normal
-  forces, where the frictionless split was 7-60 % above them.
+  down in two-point contact at depths 5.5-16 mm): within 1.7 % of the simulated normal
+  forces, where the frictionless split was 8-84 % above them (6.5-16 mm; 130-150 % at
+  5.5 mm).
 - **stick**: the sliding solution is inconsistent, so friction holds the part and the
   contacts absorb the whole push (and the momentum, if the impulse cannot slide either):
   A^T lambda + T^T f = F with |f_i| <= mu lambda_i. Three equations and four unknowns: a
   segment of solutions. Which one the contacts take is set by the history, not by F; the
   law takes the one whose largest normal force is smallest, the least the contacts must
-  carry (the segment's other end was 30-70x pymunk's force at 6.5 mm depth).
+  carry (the segment's other end was 11-44x pymunk's force at 6.5-7 mm, 100 mm/s).
 - **wedge**: that set is unbounded, because the two contact forces can cancel each other
   inside their friction cones (the line between the contact points lies in both cones:
   Whitney's two-point wedging, insertion depth below mu times the peg's width). The force
@@ -34,14 +35,15 @@ it. Three regimes follow, decided per instance:
   two rows are dependent to rounding.
 
 Only landings onto one kept contact (two rows) take this law; with no kept contact or two
-the frictionless split stands (docs/synthesis.md). numpy only.
+the frictionless split stands (docs/synthesis.md). numpy (the tables); wedge_scalar.py
+has the same steps in plain floats for one instance (the online controllers' cap).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from compiler.synthesis.impact import (IMPACT_WINDOW, PINV_RCOND, Impedance, force_rate,
-                                       inverse_mass)
+                                       push_gains)
 
 SLIDE, STICK, WEDGE, SEPARATE = 1, 2, 3, 4
 NONE = 0                  # the landing does not close under the command: no force
@@ -54,17 +56,17 @@ def contact_rows(geom):
     """(A, T), each (P, N, 3): closing and tangent rows from ContactModel.closing_geometry.
     A = sign (r_hat, l . r_hat) (the closing speed per q-dot); with m = A's direction and
     r = the contact point less frame b's origin (l = J r), T = (-m_y, m_x, r . m)."""
-    m0, m1 = geom.sign * geom.h0, geom.sign * geom.h1
-    A = np.stack([m0, m1, geom.l0 * m0 + geom.l1 * m1], -1)
-    T = np.stack([-m1, m0, geom.l1 * m0 - geom.l0 * m1], -1)
-    return A, T
+    return _rows(geom.sign, geom.h0, geom.h1, geom.l0, geom.l1)
 
 
 def contact_rows_at(geom, pj, n):
     """(A, T), each (E, 3): contact_rows of pair row pj[e] at configuration column n[e]."""
-    sg = geom.sign[pj, 0]
-    m0, m1 = sg * geom.h0[pj, n], sg * geom.h1[pj, n]
-    l0, l1 = geom.l0[pj, n], geom.l1[pj, n]
+    return _rows(geom.sign[pj, 0], geom.h0[pj, n], geom.h1[pj, n], geom.l0[pj, n],
+                 geom.l1[pj, n])
+
+
+def _rows(sign, h0, h1, l0, l1):
+    m0, m1 = sign * h0, sign * h1
     return (np.stack([m0, m1, l0 * m0 + l1 * m1], -1),
             np.stack([-m1, m0, l1 * m0 - l0 * m1], -1))
 
@@ -82,7 +84,7 @@ def two_point_force_rate(imp: Impedance, A, T, u, Minv, mu: float):
     au = np.einsum("ei,ei->e", a0, u)
     qb = u - Ma0 * (au / np.where(s00 > 0.0, s00, 1.0))[:, None]    # what the kept one allows
     closing = np.einsum("ei,ei->e", a1, qb)
-    gains = np.array([imp.c + imp.k * imp.reaction] * 2 + [imp.cr + imp.kr * imp.reaction])
+    gains = push_gains(imp)
     push = qb * gains                                              # kg mm/s^2 per mm/s
     AM = A @ Minv                                                  # (E, 2, 3)
     S = AM @ np.swapaxes(A, -1, -2)
@@ -94,7 +96,7 @@ def two_point_force_rate(imp: Impedance, A, T, u, Minv, mu: float):
     # rows near dependence have no well-posed frictionless split (impact.PINV_RCOND), but
     # friction makes it one: the peg's two-point contact, both normals across the hole,
     # is such a pair. Only rows dependent to rounding fall back to the pseudo-inverse.
-    posed = _well_posed(S, DEPENDENT if mu > 0.0 else PINV_RCOND)
+    posed = _well_posed(S, _rcond(mu))
     slips = slips_hit & slips_sq
     slide = posed & slips & held_hit & held_sq
     kappa = np.where(slide, (lam_hit + lam_sq).max(-1), np.nan)
@@ -132,7 +134,7 @@ def hold_forces(A, T, Minv, F, mu: float):
     AM = A @ Minv
     S = AM @ np.swapaxes(A, -1, -2)
     lam, slips, held = _sliding(A, T, AM, S, Minv, np.einsum("eij,ej->ei", Minv, F), mu)
-    return lam, slips & held & _well_posed(S, DEPENDENT if mu > 0.0 else PINV_RCOND)
+    return lam, slips & held & _well_posed(S, _rcond(mu))
 
 
 def _sliding(A, T, AM, S, Minv, source, mu):
@@ -205,6 +207,12 @@ def _null_vector(B):
     return np.stack([triple(1, 2, 3), -triple(0, 2, 3), triple(0, 1, 3), -triple(0, 1, 2)], -1)
 
 
+def _rcond(mu):
+    """The eigenvalue ratio below which two rows have no split: the frictionless split's
+    PINV_RCOND, or with friction (which makes near-dependent rows well posed) rounding's."""
+    return DEPENDENT if mu > 0.0 else PINV_RCOND
+
+
 def _well_posed(S, rcond=PINV_RCOND):
     """(E,) bool: the symmetric 2x2 S has its smaller eigenvalue above rcond of its
     larger (impact._pinv_psd's full-rank test at PINV_RCOND)."""
@@ -234,31 +242,3 @@ def static_wedge(A, T, mu: float):
     null *= np.where(null[:, :1] < 0, -1.0, 1.0)
     lam0, lam1, f0, f1 = null.T
     return (lam0 > 0) & (lam1 > 0) & (np.abs(f0) <= mu * lam0) & (np.abs(f1) <= mu * lam1)
-
-
-def contact_point(geom, i, c, s, x, y):
-    """(r0, r1) mm: pair i's contact point less frame b's origin (world axes), for the
-    scalar geometry (scalar_geometry.Geometry): the workpiece vertex, or the workpiece
-    segment's point nearest the fixture vertex (its foot, or the segment's end)."""
-    w, v0, v1, d0, d1, u0, u1, n0, n1, L = geom.pairs[i]
-    if w:
-        return c * v0 - s * v1, s * v0 + c * v1
-    U0, U1 = c * u0 - s * u1, s * u0 + c * u1
-    D0, D1 = c * d0 - s * d1, s * d0 + c * d1                    # the start, from p
-    t = ((v0 - x - D0) * U0 + (v1 - y - D1) * U1) / L
-    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-    return D0 + t * L * U0, D1 + t * L * U1
-
-
-def tangent_row(row, r):
-    """T from the closing row (m0, m1, r x m) and the contact point r: (-m1, m0, r . m)."""
-    return (-row[1], row[0], r[0] * row[0] + r[1] * row[1])
-
-
-def two_point_force_rate_one(imp: Impedance, rows, tangents, u, alpha, mu: float) -> float:
-    """two_point_force_rate for one instance (the online controllers' cap): rows and
-    tangents 2 x 3-tuples (the kept pair's first), u a 3-tuple. Returns kappa (N per mm/s;
-    inf for a wedge)."""
-    k, _ = two_point_force_rate(imp, np.array([rows], float), np.array([tangents], float),
-                                np.array([u], float), inverse_mass(imp, np.array([alpha])), mu)
-    return float(k[0])
