@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from compiler.compile import table_of
 from compiler.model.contact import closing_rate
 from compiler.synthesis.controls import w_inverse
 from compiler.synthesis.impact import force_rate, impedance_of, inverse_mass
@@ -59,18 +60,18 @@ def landing_rates(model, marking, pair, Q, U):
 
 
 def plan_steps(an, plan):
-    """[(marking, transition, gained pair)]: the trajectory's steps, then the policy's
-    others, each once, that gain exactly one pair."""
+    """[(marking, transition, gained pair, on the trajectory)]: the trajectory's steps, then
+    the policy's others, each once, that gain exactly one pair."""
+    along = list(zip(plan.trajectory[:-1], plan.transitions))
     steps, seen = [], set()
-    pairs = list(zip(plan.trajectory[:-1], plan.transitions)) + sorted(
-        plan.policy.items(), key=lambda kv: (len(kv[0]), sorted(kv[0])))
-    for m, t in pairs:
+    for k, (m, t) in enumerate(along + sorted(plan.policy.items(),
+                                              key=lambda kv: (len(kv[0]), sorted(kv[0])))):
         if (m, t) in seen:
             continue
         seen.add((m, t))
         gained = plan.target(an.net, t) - m
         if len(gained) == 1:
-            steps.append((m, t, next(iter(gained))))
+            steps.append((m, t, next(iter(gained)), k < len(along)))
     return steps
 
 
@@ -97,17 +98,16 @@ def _entry_landing(model, plan, task, imp):
             "force_at_touch_p95_n": float(k * task.touch_speed)}
 
 
-def landing_speeds(result, table_of) -> dict:
-    """{"landings": [...], "guaranteed_mm_s": float | None, "limit_n": float}: for each
-    plan step with a table, the speed at contact (mm/s) its landings allow. table_of(rec)
-    gives the runtime's interpolating table of a record."""
+def landing_speeds(result) -> dict:
+    """{"landings": [...], "guaranteed_mm_s": float | None, "limit_n": float, ...}: for
+    each plan step with a table, the speed at contact (mm/s) its landings allow."""
     an, plan, task = result.analysis, result.plan, result.task
     model = an.model
     imp = impedance_of(model)
     by_key = {(rec.marking, rec.transition): rec for rec in result.tables}
     unit = w_inverse(task.lever)
     out = []
-    for m, t, pair in plan_steps(an, plan):
+    for m, t, pair, on_trajectory in plan_steps(an, plan):
         rec = by_key.get((m, t))
         Q = plan.support.get(m)
         if rec is None or Q is None or not len(Q):
@@ -126,7 +126,7 @@ def landing_speeds(result, table_of) -> dict:
         finite = np.isfinite(k)
         out.append({
             "from": sorted(m), "transition": t, "pair": pair,
-            "trajectory": t in plan.transitions and m in plan.trajectory,
+            "trajectory": on_trajectory,
             "configurations": int(near.sum()),
             "wedged": int((regime[near] == WEDGE).sum()),
             "stuck": int((regime[near] == STICK).sum()),

@@ -5,7 +5,7 @@ import math
 import time
 from pathlib import Path
 
-from compiler.compile import compile_task, table_of, write_result
+from compiler.compile import compile_task, write_result
 from compiler.guarantee import landing_speeds
 from compiler.errors import DecaError
 from compiler.model.analysis import GoalUnreachable
@@ -121,7 +121,7 @@ def compile_report(result, out, size, seconds) -> dict:
                        "accuracy_deg": {k: acc[k] for k in ("median", "p95", "max", "n",
                                                             "ill_conditioned", "outside_grid")}})
     acc = result.accuracy["overall"]
-    speeds = landing_speeds(result, table_of)
+    speeds = landing_speeds(result)
     for e in speeds["landings"]:
         e["from"] = marking_list(frozenset(e["from"]), order)
     return {

@@ -11,13 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from compiler.compile import compile_task, table_of
+from compiler.compile import compile_task
 from compiler.guarantee import landing_rates, landing_speeds, plan_steps
 from compiler.synthesis import impact
 from compiler.synthesis.wedge import WEDGE
 from compiler.task.load import load_task
 from deca.cli import main
 from deca.cmd_compile import landing_warnings
+
+from _two_point import two_point
 
 ROOT = Path(__file__).resolve().parents[1]
 FIT = ROOT / "tasks" / "friction_fit_in.yaml"
@@ -34,7 +36,7 @@ def test_the_entry_landing_speed_is_the_scalar_force_rates(fit):
     guaranteed speed is limit / kappa with kappa from the online path's plain-float force
     rate (impact.force_rate_one) for the pin upright moving down, to 1e-9."""
     task, result = fit
-    speeds = landing_speeds(result, table_of)
+    speeds = landing_speeds(result)
     entry = [e for e in speeds["landings"] if e["transition"] == "entry"]
     assert len(entry) == 1 and entry[0]["trajectory"]
     model = result.analysis.model
@@ -53,8 +55,8 @@ def test_the_entry_landing_speed_is_the_scalar_force_rates(fit):
 def test_every_landing_is_a_plan_step_that_gains_its_pair(fit):
     task, result = fit
     an, plan = result.analysis, result.plan
-    steps = {(tuple(sorted(m)), t): p for m, t, p in plan_steps(an, plan)}
-    for e in landing_speeds(result, table_of)["landings"]:
+    steps = {(tuple(sorted(m)), t): p for m, t, p, _ in plan_steps(an, plan)}
+    for e in landing_speeds(result)["landings"]:
         if e["transition"] == "entry":
             continue
         key = (tuple(sorted(e["from"])), e["transition"])
@@ -68,7 +70,7 @@ def test_the_touch_speed_above_the_guarantee_is_a_warning_the_force_bound_answer
     (about 370 mm/s): with the force bound off deca compile says so, naming the landing and
     the force bound; with it on (the task file's choice) the same numbers give no warning."""
     task, result = fit
-    speeds = landing_speeds(result, table_of)
+    speeds = landing_speeds(result)
     assert speeds["touch_speed_mm_s"] > speeds["guaranteed_mm_s"]
     assert speeds["force_bound"] and landing_warnings(speeds, task) == []
     warn = landing_warnings({**speeds, "force_bound": False}, task)
@@ -79,7 +81,7 @@ def test_the_touch_speed_above_the_guarantee_is_a_warning_the_force_bound_answer
 def test_a_wedged_landing_is_named_with_no_speed(fit):
     """A landing with wedged configurations: a warning that no speed keeps them safe."""
     task, result = fit
-    speeds = landing_speeds(result, table_of)
+    speeds = landing_speeds(result)
     e = dict(speeds["landings"][-1], wedged=3, configurations=40)
     warn = landing_warnings({**speeds, "landings": [e], "force_bound": True}, task)
     assert len(warn) == 1 and "3 of 40 configurations wedge" in warn[0]
@@ -91,7 +93,6 @@ def test_landing_rates_call_the_friction_fits_two_point_wedge(fit):
     the left wall 4.5 mm deep (wedged: Whitney's mu D is 6.35 mm): regime wedge, kappa inf."""
     task, result = fit
     model = result.analysis.model
-    from tests.test_wedge import two_point          # the same construction
     q, _ = two_point(model, 4.5)
     imp = impact.impedance(task)
     a = -model.segment_gradients(q[None], which=[model.index["1-e"]])[1][0, 0]
