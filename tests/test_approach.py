@@ -50,7 +50,9 @@ def test_closing_rate_matches_a_finite_difference_of_the_distance(dual):
 
 
 def test_speed_cap_is_the_barrier_bound_of_the_closest_pair(dual):
-    """V r <= touch + d / brake for every closing pair, with equality for the binding one."""
+    """V r <= touch + d / brake for every closing pair in front of its surface's line
+    (the contact model's h of eq. (10), computed apart from the closing geometry), with
+    equality for the binding one."""
     task, model = dual
     rng = np.random.default_rng(5)
     Q = rng.uniform([-80, -75, 0.0], [5, -40, 0.8], (200, 3))
@@ -58,9 +60,46 @@ def test_speed_cap_is_the_barrier_bound_of_the_closest_pair(dual):
     touch, brake = 100.0, 0.02
     cap = speed_cap(model, frozenset(), Q, V, touch, brake)
     d, r = model.closing(Q, V)
-    bound = np.where((r > 1e-9) & (d > -0.05), (touch + np.maximum(d, 0) / brake) / r, np.inf)
+    front = model.h(Q) > -0.05
+    bound = np.where((r > 1e-9) & front, (touch + np.maximum(d, 0) / brake) / r, np.inf)
     np.testing.assert_allclose(cap, bound.min(1), rtol=1e-12)
     assert np.all(cap > 0)
+
+
+def _corner_a_at(point, alpha):
+    """q putting the dual peg's corner a (60, 39) mm in the part's frame at `point` (mm,
+    fixture frame) with the part at `alpha` (rad)."""
+    c, s = np.cos(alpha), np.sin(alpha)
+    ax, ay = 60.0, 39.0
+    return np.array([point[0] - (c * ax - s * ay), point[1] - (s * ax + c * ay), alpha])
+
+
+def test_a_vertex_behind_a_surfaces_line_is_not_approaching_it_beyond_its_end(dual):
+    """Corner a sliding along surface 10 toward corner 2 is behind wall 13's line, and
+    corner 2 behind a's side e: neither pair caps the slide (each could meet the other
+    only at the corner, in front of its other surface). Corner 2 on the tip n, in front
+    of n's line, still does, by the barrier bound; and a vertex in front of a line beyond
+    its end (a above the hole, closing on corner 2) is capped as before."""
+    task, model = dual
+    touch, brake = task.touch_speed, task.brake_time
+    slide = np.array([[-1.0, 0.0, 0.0]])
+    for gap in (0.2, 1.0, 3.0, 8.0):               # mm from corner 2, a on surface 10
+        q = _corner_a_at((gap, 0.0), np.radians(20.0))[None]
+        for pair in ("a-13", "2-e"):
+            assert speed_cap(model, frozenset({"a-10"}), q, slide, touch, brake,
+                             pairs=[pair], force=False)[0] == np.inf
+        d, r = model.closing(q, slide, which=[model.index["2-n"]])
+        assert r[0, 0] > 0.3                       # 2 closes on the tip at ~sin 20 deg
+        cap = speed_cap(model, frozenset({"a-10"}), q, slide, touch, brake,
+                        pairs=["2-n"], force=False)[0]
+        assert cap == pytest.approx((touch + d[0, 0] / brake) / r[0, 0], rel=1e-12)
+    # in front of 13's line, above its top end, moving toward corner 2 (right and down)
+    q = _corner_a_at((-1.0, -1.0), np.radians(20.0))[None]
+    toward = np.array([[1.0, 1.0, 0.0]]) / np.sqrt(2.0)
+    d, r = model.closing(q, toward, which=[model.index["a-13"]])
+    assert d[0, 0] == pytest.approx(np.sqrt(2.0), rel=1e-9) and r[0, 0] == pytest.approx(1.0)
+    cap = speed_cap(model, frozenset(), q, toward, touch, brake, pairs=["a-13"], force=False)
+    assert cap[0] == pytest.approx(touch + np.sqrt(2.0) / brake, rel=1e-9)
 
 
 def test_default_touch_speed_keeps_an_impact_at_half_the_damage_force():

@@ -173,7 +173,7 @@ def test_no_overlap_is_the_separation_test(model):
 def test_speed_cap_is_the_closing_formula(model):
     """speed_cap's closing-speed bound (closing_geometry, closing_rate, the marking masked;
     the force bound off) against the cap formula on the einsum form of
-    ContactModel.closing."""
+    ContactModel.closing, for the pairs in front of their surface's line (h of eq. (10))."""
     from compiler.synthesis import approach
     rng = np.random.default_rng(10)
     q = _random_q(model, 5000, rng)
@@ -184,7 +184,8 @@ def test_speed_cap_is_the_closing_formula(model):
     d, r = _einsum_closing(model, q, qd)
     cols = [model.index[p] for p in pairs if p not in marking]
     d, r = d[:, cols], r[:, cols]
-    want = np.where((r > 1e-9) & (d > -approach.BEHIND),
+    front = model.h(q)[:, cols] > -approach.BEHIND       # in front of the surface's line
+    want = np.where((r > 1e-9) & front,
                     (50.0 + np.maximum(d, 0.0) / 0.04) / np.maximum(r, 1e-300), np.inf).min(1)
     assert np.array_equal(got, want)
 

@@ -213,7 +213,7 @@ class ContactModel:
         v0, v1 = col(self.w_v[iw, 0]), col(self.w_v[iw, 1])
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         d, u, n = self.w_d[iw], self.w_u[iw], self.w_n[iw]
-        dist_w, h0_w, h1_w = _segment_closing(
+        dist_w, h0_w, h1_w, line_w = _segment_closing(
             (x + Rv0) - col(d[:, 0]), (y + Rv1) - col(d[:, 1]), col(u[:, 0]), col(u[:, 1]),
             col(n[:, 0]), col(n[:, 1]), col(self.w_len[iw]))
         # fixed fixture vertex W on a workpiece segment: closing = r_hat . C', C the body
@@ -228,10 +228,11 @@ class ContactModel:
         e0, e1 = col(self.f_w[jf, 0]) - D0, col(self.f_w[jf, 1]) - D1
         f = np.clip((e0 * U0 + e1 * U1) / L, 0.0, 1.0)
         C0, C1 = D0 + f * L * U0, D1 + f * L * U1
-        dist_f, h0_f, h1_f = _segment_closing(e0, e1, U0, U1, N0, N1, L)
+        dist_f, h0_f, h1_f, line_f = _segment_closing(e0, e1, U0, U1, N0, N1, L)
         sign = np.concatenate([np.full((len(dist_w), 1), -1.0), np.ones((len(dist_f), 1))])
         geom = ClosingGeometry(sign, *(np.concatenate(pair, 0) for pair in (
-            (dist_w, dist_f), (h0_w, h0_f), (h1_w, h1_f), (-Rv1, -(C1 - y)), (Rv0, C0 - x))))
+            (dist_w, dist_f), (h0_w, h0_f), (h1_w, h1_f), (-Rv1, -(C1 - y)), (Rv0, C0 - x),
+            (line_w, line_f))))
         if which is not None:
             inv = self._caller_order(which)
             if (inv != np.arange(len(inv))).any():    # sorted pairs are in order: no copy
@@ -312,6 +313,8 @@ class ClosingGeometry(NamedTuple):
     h1: np.ndarray
     l0: np.ndarray        # (P, N) mm/rad: J (vertex - p) or J (C - p), the moving point's
     l1: np.ndarray        #   velocity per unit alpha-dot
+    line: np.ndarray      # (P, N) mm: the signed distance to the segment's line (= dist
+                          #   where the point projects inside the segment)
 
     def rows(self, idx) -> "ClosingGeometry":
         """These pairs (rows idx, in that order)."""
@@ -335,9 +338,9 @@ def closing_rate(geom: ClosingGeometry, qdot) -> np.ndarray:
 
 def _segment_closing(e0, e1, u0, u1, n0, n1, L):
     """Distance of points e (relative to segment starts; coordinate arrays) to segments
-    along u with normal n and length L, and the unit vector r_hat along which it grows: n
-    while the point projects inside the segment (the distance is then the signed h), from
-    the nearest end beyond it. Overwrites e0 and e1 (the caller's temporaries): the
+    along u with normal n and length L, the unit vector r_hat along which it grows (n
+    while the point projects inside the segment, the distance then the signed h; from the
+    nearest end beyond it), and h, the signed distance to the segment's line. Overwrites e0 and e1 (the caller's temporaries): the
     operations of the plain expressions, in place, with fewer arrays to allocate."""
     t = e0 * u0
     tmp = e1 * u1
@@ -356,7 +359,7 @@ def _segment_closing(e0, e1, u0, u1, n0, n1, L):
     den = np.maximum(norm, 1e-300, out=tmp)
     e0 /= den
     e1 /= den
-    return np.where(inside, h, norm), np.where(inside, n0, e0), np.where(inside, n1, e1)
+    return np.where(inside, h, norm), np.where(inside, n0, e0), np.where(inside, n1, e1), h
 
 
 def _vertices(body):

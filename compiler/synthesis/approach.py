@@ -69,9 +69,13 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
         geom = model.closing_geometry(Q[s:s + BLOCK], which=checked)
         dist, rate = geom.dist, closing_rate(geom, qdot[s:s + BLOCK])
         allowed = (touch_speed + np.maximum(dist, 0.0) / brake_time) / np.maximum(rate, 1e-300)
-        # a vertex behind the surface's line (projecting inside the segment) is not closing
-        # on it: it is on the far side of the body, or the pair is one the cone rule rules out
-        closing = (rate > 1e-9) & (dist > -BEHIND) & apart
+        # a vertex behind the surface's line is not closing on it. Projecting inside the
+        # segment, it is on the far side of the body (or the cone rule rules the pair out);
+        # beyond an end, it can meet that end only at a convex corner, from in front of the
+        # corner's other surface, whose pair bounds the landing (the dual peg's corner a
+        # sliding along 10 toward corner 2 is behind 13 and 2 behind e: they had capped
+        # the slide at 136-260 mm/s, where corner 2 on the tip n allows 280-330)
+        closing = (rate > 1e-9) & (geom.line > -BEHIND) & apart
         allowed = np.where(closing, allowed, NO_CAP)
         if force:
             _force_cap(model, kept, checked, Q[s:s + BLOCK], qdot[s:s + BLOCK], geom, dist,

@@ -40,6 +40,8 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                     continue
                 dist = e0 * n0 + e1 * n1
             else:
+                if e0 * n0 + e1 * n1 <= behind:     # behind the line: never closing
+                    continue
                 tc = L if t > 1.0 else 0.0
                 r0, r1 = e0 - tc * u0, e1 - tc * u1
                 dist = math.sqrt(r0 * r0 + r1 * r1)
@@ -64,6 +66,8 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                     continue
                 dist = e0 * N0 + e1 * N1
             else:
+                if e0 * N0 + e1 * N1 <= behind:     # behind the line: never closing
+                    continue
                 tc = L if t > 1.0 else 0.0
                 C0, C1 = D0 + tc * U0, D1 + tc * U1
                 w0, w1 = px + ad * -(C1 - y), py + ad * (C0 - x)

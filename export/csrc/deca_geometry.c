@@ -223,6 +223,7 @@ static double cap_free(const double q[3], const double qd[3], double ceiling)
             } else {
                 double tc = t > 1.0 ? p->L : 0.0, r0 = e0 - tc * p->u0, r1 = e1 - tc * p->u1;
                 double den;
+                if (e0 * p->n0 + e1 * p->n1 <= -DECA_BEHIND) continue;  /* behind the line */
                 dist = sqrt(r0 * r0 + r1 * r1);
                 den = dist > 1e-300 ? dist : 1e-300;
                 rate = w0 * (r0 / den) + w1 * (r1 / den);
@@ -246,6 +247,7 @@ static double cap_free(const double q[3], const double qd[3], double ceiling)
                 dist = e0 * N0 + e1 * N1;
             } else {
                 double tc = t > 1.0 ? p->L : 0.0, r0, r1, den;
+                if (e0 * N0 + e1 * N1 <= -DECA_BEHIND) continue;        /* behind the line */
                 C0 = D0 + tc * U0;
                 C1 = D1 + tc * U1;
                 w0 = px + ad * -(C1 - y);

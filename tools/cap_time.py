@@ -1,0 +1,91 @@
+"""Where an insertion's time goes: per recognised contact state, the time the run took and
+the time the same path would take at the approach-speed cap itself.
+
+    python tools/cap_time.py TABLE --speed 150cm/s [--seed K] [--monitor wrench] [--json]
+
+The run is `deca run`'s (the table controller, the default robot). At every tick the cap is
+evaluated exactly (compiler/synthesis/approach.py speed_cap, the task's force bound as
+compiled) at the sampled configuration, along the direction the robot was moving, for the
+recognised state; the path's length over that cap, summed, is the time a controller that
+always ran at the cap (no table cells, no pose-estimate margin, no regain delays) would need
+on this path. The gap between the two columns is what the executor loses; the second column
+is what the safety model itself costs. Each state's at-cap time is split by the pair that
+sets the cap there. The path is the run's: a faster controller would take another one.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+
+import numpy as np
+
+from compiler.synthesis.approach import speed_cap
+from compiler.task.units import parse_speed
+from runtime.run import MonitorConfig, RunConfig, run_insertion, setup_of
+from runtime.tableset import TableSet
+
+
+def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "contact") -> dict:
+    """speed in mm/s. Returns the run's outcome and, per recognised state in order of first
+    appearance: ms taken, ms at the cap, and the at-cap ms per limiting pair."""
+    tables = TableSet.load(table_path)
+    res = run_insertion(tables, RunConfig(speed=speed, seed=seed,
+                                          monitor=MonitorConfig(kind=monitor)))
+    setup = setup_of(tables)
+    model, task = setup.analysis.model, setup.task
+    pairs = sorted(set().union(*setup.analysis.space.markings))
+    lever = task.lever
+    s = res.samples
+    t = np.asarray(s["t"])
+    q = np.asarray(s["q"], float)
+    qd = np.asarray(s["robot_qdot"], float)
+    states: dict = {}
+    for k in range(len(t) - 1):
+        m = frozenset(s["marking"][k])
+        rec = states.setdefault(m, {"taken_ms": 0.0, "at_cap_ms": 0.0, "by_pair": Counter()})
+        rec["taken_ms"] += (t[k + 1] - t[k]) * 1e3
+        dq = q[k + 1] - q[k]
+        ds = float(np.sqrt(dq[0] ** 2 + dq[1] ** 2 + (dq[2] * lever) ** 2))
+        v = float(np.sqrt(qd[k, 0] ** 2 + qd[k, 1] ** 2 + (qd[k, 2] * lever) ** 2))
+        if ds == 0.0 or v == 0.0:
+            continue
+        u = (qd[k] / v)[None]
+        caps = [speed_cap(model, m, q[k][None], u, task.touch_speed, task.brake_time,
+                          pairs=[p])[0] for p in pairs]
+        j = int(np.argmin(caps))
+        cap = min(speed, caps[j])
+        rec["at_cap_ms"] += ds / cap * 1e3
+        rec["by_pair"][pairs[j] if caps[j] < speed else "speed"] += ds / cap * 1e3
+    rows = [{"marking": sorted(m), "taken_ms": r["taken_ms"], "at_cap_ms": r["at_cap_ms"],
+             "limiting_pairs_ms": dict(r["by_pair"].most_common(4))}
+            for m, r in states.items()]
+    return {"table": table_path, "speed_mm_s": speed, "seed": seed, "monitor": monitor,
+            "success": res.success, "cause": res.cause, "time_s": res.time_s,
+            "at_cap_s": sum(r["at_cap_ms"] for r in rows) / 1e3, "states": rows}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("table")
+    ap.add_argument("--speed", required=True, help="with a unit, e.g. 150cm/s")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--monitor", choices=("contact", "wrench"), default="contact")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    out = cap_time(a.table, parse_speed(a.speed), a.seed, a.monitor)
+    if a.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{out['cause']} in {out['time_s'] * 1e3:.0f} ms; at the cap along the same path "
+          f"{out['at_cap_s'] * 1e3:.0f} ms")
+    print(f"  {'recognised state':34s} {'taken ms':>9s} {'at cap ms':>9s}  limiting pairs (ms)")
+    for r in out["states"]:
+        lim = ", ".join(f"{p} {v:.0f}" for p, v in r["limiting_pairs_ms"].items())
+        print(f"  {'{' + ', '.join(r['marking']) + '}':34s} {r['taken_ms']:9.0f} "
+              f"{r['at_cap_ms']:9.0f}  {lim}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
