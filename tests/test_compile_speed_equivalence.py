@@ -179,7 +179,9 @@ def test_speed_cap_is_the_closing_formula(model):
     q = _random_q(model, 5000, rng)
     qd = rng.normal(size=(5000, 3)) * [1.0, 1.0, 0.02]
     pairs = model.labels[::3]
-    marking = frozenset(pairs[:2])
+    # one kept pair: with PINNED (two) the pairs beyond a segment's end are judged by where
+    # they cross its line (approach.beside_the_end, tests/test_beside_the_end.py)
+    marking = frozenset(pairs[:approach.PINNED - 1])
     got = approach.speed_cap(model, marking, q, qd, 50.0, 0.04, pairs, force=False)
     d, r = _einsum_closing(model, q, qd)
     cols = [model.index[p] for p in pairs if p not in marking]

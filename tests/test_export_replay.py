@@ -115,8 +115,11 @@ def test_every_task_replays_bit_for_bit(recorded, precision):
             modes |= {d.mode for d in expect}
             closing += py.events.get("closing_corner", 0)
     # the replays meet the executor's rules, not only the table lookup: a nearest corner
-    # replaced by one whose command closes the planned pair among them
-    assert {"interp", "nearest", "seat", "goal", "regain", "regain_move"} <= modes, modes
+    # replaced by one whose command closes the planned pair among them (all six tasks in
+    # float64; float32's three reach the goal without a `goal` decision since the cap's
+    # behind and beside-the-end rules)
+    rules = {"interp", "nearest", "seat", "regain", "regain_move"}
+    assert rules | ({"goal"} if precision == "float64" else set()) <= modes, modes
     assert closing > 0
 
 

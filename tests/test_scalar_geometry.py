@@ -4,7 +4,8 @@ path it replaces for N = 1, on both tasks' nets and regions.
 Tolerances (stated here, used below):
   geometry (rows A and G, segment distances and gradients, the tangent projector and press
   direction, the posture target, the projection onto a state's manifold): within
-  GEOM = 1e-12 relative to the quantity's scale (max(1, its largest magnitude));
+  GEOM = 1e-12 relative to the quantity's scale (max(1, its largest magnitude)); keep_rows'
+  projected, renormalised rows within KEPT = 1e-11 (near-parallel rows lose digits);
   guard decisions: the same rows set aside (equal booleans);
   approach-speed cap: within CAP = 1e-9 relative (both infinite, or both finite);
   synthesize(solver="exact") through the scalar path against synthesize_batch: the same
@@ -28,6 +29,7 @@ from compiler.synthesis.keep import keep_rows, keeping_contacts, tangent
 from compiler.synthesis.posture import posture_target
 
 GEOM = 1e-12
+KEPT = 1e-11
 CAP = 1e-9
 TASKS = ("dual_peg", "single_peg")
 
@@ -83,7 +85,9 @@ def _check_geometry(task, an, control, q, u, qd, pairs):
     # keep_rows: the projected, renormalised rows
     _, _, Gk, _, _, _ = keep_rows(model, control, Q, lever, "segment")
     _, Gk1, _, _, _ = scalar.keep_rows_one(geom, plan, qt, lever)
-    _close(Gk1, Gk[0])
+    # renormalised after projection: near-parallel rows lose digits (1.2e-12 measured at
+    # single_peg job 178, whose sample differs in the last bits with the test order)
+    _close(Gk1, Gk[0], tol=KEPT)
     # the guard on a command u
     late = not_first(model, kc, Q, lever, u[None], seg)
     assert scalar.not_first_one(geom, plan, qt, lever, tuple(u.tolist()), seg1) == \

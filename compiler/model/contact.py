@@ -232,7 +232,8 @@ class ContactModel:
         sign = np.concatenate([np.full((len(dist_w), 1), -1.0), np.ones((len(dist_f), 1))])
         geom = ClosingGeometry(sign, *(np.concatenate(pair, 0) for pair in (
             (dist_w, dist_f), (h0_w, h0_f), (h1_w, h1_f), (-Rv1, -(C1 - y)), (Rv0, C0 - x),
-            (line_w, line_f))))
+            (line_w, line_f), (np.broadcast_to(col(n[:, 0]), dist_w.shape), N0),
+            (np.broadcast_to(col(n[:, 1]), dist_w.shape), N1))))
         if which is not None:
             inv = self._caller_order(which)
             if (inv != np.arange(len(inv))).any():    # sorted pairs are in order: no copy
@@ -253,6 +254,11 @@ class ContactModel:
             return slice(None), slice(None)
         which = np.asarray(which, int)
         return which[which < self.n_w], which[which >= self.n_w] - self.n_w
+
+    def segment_lengths(self, which=None) -> np.ndarray:
+        """(P,) mm: the surface segment's length of each pair (in the order of `which`)."""
+        lengths = np.concatenate([self.w_len, self.f_len])
+        return lengths if which is None else lengths[np.asarray(which, int)]
 
     def h(self, q, which=None):
         return self._fields(q, which, ("h",))[0]
@@ -315,6 +321,8 @@ class ClosingGeometry(NamedTuple):
     l1: np.ndarray        #   velocity per unit alpha-dot
     line: np.ndarray      # (P, N) mm: the signed distance to the segment's line (= dist
                           #   where the point projects inside the segment)
+    n0: np.ndarray        # (P, N): the segment's outward normal
+    n1: np.ndarray
 
     def rows(self, idx) -> "ClosingGeometry":
         """These pairs (rows idx, in that order)."""

@@ -20,6 +20,19 @@ precomputed into the tables with the command, like the command itself. The defau
 touch_speed keeps the impact force at half the damage limit:
     touch_speed = 0.5 * damage_force * 1 ms / mass.
 
+Which pairs can land at all: a vertex behind its surface's line (more than BEHIND) is not
+closing on it, inside the segment's span or beyond its ends (there it could meet the end
+only at a convex corner, in front of the corner's other surface, whose own pair bounds
+it). With the part pinned to the fixture by two kept contacts (one degree of freedom
+left, so where a vertex passes a segment's end is geometry, not belief), a vertex beyond
+an end and in front of the line is judged by where its path crosses the line
+(beside_the_end): beside the segment it is not landing, on the face it lands at the
+rate it nears the line, within MISS of the end it may strike the end and keeps the end's
+distance and rate. On the dual peg's descent (leg 1 pinned in hole 1) leg 2's corners
+pass hole 2's at 0.1-0.4 mm, closing on hole 2's corner at 1.06 of the speed by the end
+rule and reaching leg 2's side at 0.06 of it. At 150 cm/s (30 seeds, contact monitor)
+the dual peg's median went 0.493 -> 0.470 s with the behind rule and -> 0.436 s with both.
+
 numpy only (the online controller evaluates it at every decision).
 """
 from __future__ import annotations
@@ -37,6 +50,10 @@ BLOCK = 2048             # configurations per block (all pairs at once: (pairs, 
 NO_CAP = np.inf
 STORED_CAP = 1.0e5       # mm/s: "no cap" as stored in a table (finite, so it interpolates)
 BEHIND = 0.05            # mm: a pair this far behind its surface's line is not approaching
+PINNED = 2               # kept contacts that pin the part's pose to the fixture up to one
+#                          degree of freedom: then where a vertex passes a segment's end is
+#                          geometry, not belief (beside_the_end)
+MISS = 0.1               # mm: a vertex passing this close to a segment's end may strike it
 
 
 def default_touch_speed(damage_force: float, mass: float) -> float:
@@ -64,9 +81,13 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
         return cap
     kept = sorted(model.index[p] for p in marking if p in model.index)
     force = force and model.task.force_bound
+    length = model.segment_lengths(checked)[:, None] if len(kept) >= PINNED else None
     for s in range(0, len(Q), BLOCK):
         # (pairs, configurations); the marking's pairs are left out by the mask
         geom = model.closing_geometry(Q[s:s + BLOCK], which=checked)
+        miss = False
+        if len(kept) >= PINNED:
+            geom, miss = beside_the_end(geom, qdot[s:s + BLOCK], length, MISS)
         dist, rate = geom.dist, closing_rate(geom, qdot[s:s + BLOCK])
         allowed = (touch_speed + np.maximum(dist, 0.0) / brake_time) / np.maximum(rate, 1e-300)
         # a vertex behind the surface's line is not closing on it. Projecting inside the
@@ -75,13 +96,51 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
         # corner's other surface, whose pair bounds the landing (the dual peg's corner a
         # sliding along 10 toward corner 2 is behind 13 and 2 behind e: they had capped
         # the slide at 136-260 mm/s, where corner 2 on the tip n allows 280-330)
-        closing = (rate > 1e-9) & (geom.line > -BEHIND) & apart
+        closing = (rate > 1e-9) & (geom.line > -BEHIND) & apart & ~miss
         allowed = np.where(closing, allowed, NO_CAP)
         if force:
             _force_cap(model, kept, checked, Q[s:s + BLOCK], qdot[s:s + BLOCK], geom, dist,
                        rate, closing, allowed, brake_time)
         cap[s:s + BLOCK] = allowed.min(0)
     return cap
+
+
+def beside_the_end(geom, qdot, length, margin):
+    """(geometry, miss): the pairs whose vertex projects beyond an end of the segment, in
+    front of its line, classified by where its path along the unit command qdot (N, 3)
+    crosses that line (to first order: the command's velocity at q held).
+
+    - more than `margin` beyond the end (or beyond the other end: a path nearly along
+      the line that passes over the whole segment), or never within `margin` of the
+      line: it passes beside the segment (True in miss, (P, N));
+    - more than `margin` inside the segment (length (P, 1) mm): it lands on its face, so its
+      distance and direction become the line's (h, n) -- the landing's closing rate is
+      the rate at which it nears the line, not the end (the dual peg's corner 7 reaching
+      leg 2's side h at a few degrees: 0.05-0.1 of the speed, where the end's was 1.1);
+    - within `margin` of the end either way: unchanged (it may strike the end itself).
+    """
+    qd = np.atleast_2d(qdot)
+    # V: the velocity along which the distance shrinks (closing_rate is V . r_hat)
+    V0 = geom.sign * (qd[:, 0] + qd[:, 2] * geom.l0)
+    V1 = geom.sign * (qd[:, 1] + qd[:, 2] * geom.l1)
+    n0, n1 = geom.n0, geom.n1
+    outside = (geom.dist - geom.line > 1e-9) & (geom.line > 0.0)
+    cos = geom.h0 * n0 + geom.h1 * n1                  # r_hat . n = line / dist
+    t0, t1 = geom.h0 - cos * n0, geom.h1 - cos * n1    # r_hat's part along the segment,
+    norm = np.maximum(np.sqrt(t0 * t0 + t1 * t1), 1e-300)   # pointing out past the end
+    t0, t1 = t0 / norm, t1 / norm
+    past = geom.dist * norm                            # mm beyond the end
+    toward = V0 * n0 + V1 * n1                         # the rate it nears the line
+    along = V0 * t0 + V1 * t1                          # the rate it nears the end's normal
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = past - along * geom.line / np.where(toward > 1e-9, toward, 1.0)  # mm past
+    over = at < -length - margin                       # past the other end too
+    miss = outside & np.where(toward > 1e-9, (at > margin) | over, geom.line > margin)
+    face = outside & (toward > 1e-9) & (at < -margin) & (at > margin - length)
+    if face.any():
+        geom = geom._replace(dist=np.where(face, geom.line, geom.dist),
+                             h0=np.where(face, n0, geom.h0), h1=np.where(face, n1, geom.h1))
+    return geom, miss
 
 
 def _force_cap(model, kept, checked, Q, U, geom, dist, rate, closing, allowed, brake_time):

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from compiler.synthesis.approach import BEHIND, NO_CAP
+from compiler.synthesis.approach import BEHIND, MISS, NO_CAP, PINNED
 from compiler.synthesis.approach import speed_cap as _speed_cap_batch
 from compiler.synthesis.impact import Kept, landing_force_rate
 from compiler.synthesis.wedge_scalar import KeptSide, contact_point, landing_two_point, tangent_row
@@ -26,6 +26,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
     c, s = math.cos(al), math.sin(al)
     px, py, ad = qd
     behind = -BEHIND
+    pinned = sum(1 for p in marking if p in geom.index) >= PINNED
     hits = []                      # (distance mm, closing rate, pair) of every pair ahead
     for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
@@ -40,13 +41,17 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                     continue
                 dist = e0 * n0 + e1 * n1
             else:
-                if e0 * n0 + e1 * n1 <= behind:     # behind the line: never closing
+                line = e0 * n0 + e1 * n1
+                if line <= behind:                  # behind the line: never closing
                     continue
                 tc = L if t > 1.0 else 0.0
                 r0, r1 = e0 - tc * u0, e1 - tc * u1
                 dist = math.sqrt(r0 * r0 + r1 * r1)
                 den = dist if dist > 1e-300 else 1e-300
-                rate = w0 * (r0 / den) + w1 * (r1 / den)
+                h0, h1 = r0 / den, r1 / den
+                rate = w0 * h0 + w1 * h1
+                if pinned and line > 0.0 and dist - line > 1e-9:
+                    dist, rate = _beside_the_end(dist, line, h0, h1, n0, n1, w0, w1, rate, L)
                 if rate <= 1e-9:
                     continue
             if dist > behind:
@@ -66,7 +71,8 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                     continue
                 dist = e0 * N0 + e1 * N1
             else:
-                if e0 * N0 + e1 * N1 <= behind:     # behind the line: never closing
+                line = e0 * N0 + e1 * N1
+                if line <= behind:                  # behind the line: never closing
                     continue
                 tc = L if t > 1.0 else 0.0
                 C0, C1 = D0 + tc * U0, D1 + tc * U1
@@ -74,7 +80,10 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                 r0, r1 = e0 - tc * U0, e1 - tc * U1
                 dist = math.sqrt(r0 * r0 + r1 * r1)
                 den = dist if dist > 1e-300 else 1e-300
-                rate = w0 * (r0 / den) + w1 * (r1 / den)
+                h0, h1 = r0 / den, r1 / den
+                rate = w0 * h0 + w1 * h1
+                if pinned and line > 0.0 and dist - line > 1e-9:
+                    dist, rate = _beside_the_end(dist, line, h0, h1, N0, N1, w0, w1, rate, L)
                 if rate <= 1e-9:
                     continue
             if dist > behind:
@@ -91,6 +100,27 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
     if near:
         cap = _force_cap_one(geom, marking, q, qd, near, cap)
     return cap
+
+
+def _beside_the_end(dist, line, h0, h1, n0, n1, w0, w1, rate, L):
+    """approach.beside_the_end for one pair beyond its segment's end (length L), in front
+    of its line (r_hat (h0, h1), normal n, V (w0, w1)): (dist, rate), the rate 0.0 where it
+    passes beside the segment, the line's distance and rate where it lands on the face."""
+    cos = h0 * n0 + h1 * n1
+    t0, t1 = h0 - cos * n0, h1 - cos * n1
+    norm = math.sqrt(t0 * t0 + t1 * t1)
+    norm = norm if norm > 1e-300 else 1e-300
+    t0, t1 = t0 / norm, t1 / norm
+    past = dist * norm
+    toward = w0 * n0 + w1 * n1
+    if toward > 1e-9:
+        at = past - (w0 * t0 + w1 * t1) * line / toward
+        if at > MISS or at < -L - MISS:
+            return dist, 0.0
+        if -MISS > at > MISS - L:
+            return line, toward
+        return dist, rate
+    return (dist, 0.0) if line > MISS else (dist, rate)
 
 
 def _force_cap_one(geom, marking, q, qd, near, cap):
