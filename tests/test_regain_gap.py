@@ -36,17 +36,16 @@ def test_a_corner_bounce_at_150_cm_s_is_regained_before_the_peg_wedges(single_ta
     assert r.peak_force_n < single_table.task.damage_force
 
 
-def test_waiting_the_20_ms_floor_alone_wedges_it(single_table, monkeypatch):
-    """Without the gap rule, the preload rule (runtime/loading.py) alone keeps this seed from
-    wedging: a wedge is the wrist wound up into two walls, and the rule stops pressing into a
-    loaded contact. Since the executor's corner choice (runtime/corners.py) the seed leaves
-    the region instead, at 39 N, its bottom turned past the grid's last angle: over seeds
-    230-289 with the gap rule off 55 of 60 insert with the corner choice and 58 without it
-    (with the gap rule on, 60 of 60 both), so the gap rule matters more now, not less."""
+def test_waiting_the_20_ms_floor_alone_damages_it(single_table, monkeypatch):
+    """Without the gap rule this seed is damaged: 148 N against the 50 N limit, at the hole's
+    corner after the bounce (since the approach cap's behind and beside-the-end rules,
+    b844120 and 7e5f8eb; before them the preload rule alone kept it from wedging and it left
+    the region at 39 N). Over seeds 230-289 with the gap rule off 3 of 60 are damaged (241
+    at 148 N, 245 at 53 N, 276 at 54 N); with it on, none fails."""
     monkeypatch.setattr(executor, "REGAIN_GAP", float("inf"))
     r = _run(single_table)
-    assert r.cause not in ("damage", "jam"), r.cause
-    assert r.peak_force_n < single_table.task.damage_force
-    # Without the preload rule too it wedged at 180 N; since the guarded seat (issue 23,
-    # runtime/seat.py) this seed inserts with both off (28.8 N), and none of seeds 230-289
-    # fails with both off that inserts with them: the counterfactual no longer shows here.
+    assert r.cause == "damage", r.cause
+    assert r.peak_force_n > single_table.task.damage_force
+    # With the preload rule off too it wedged at 180 N before the guarded seat (issue 23,
+    # runtime/seat.py); since then this seed inserts with both off (28.8 N then, 29.8 N at
+    # 7e5f8eb): the two rules are not independent here, and the gap rule is the one kept on.

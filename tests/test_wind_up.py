@@ -87,11 +87,16 @@ def _trial(dual, preload: bool):
 
 
 def test_the_dual_peg_slides_onto_its_hole_without_winding_up(dual):
-    """With the rule: inserted below the 100 N damage limit (measured 62.8 N, 766 ms).
-    Without it: 125.8 N after leg a drops off surface 10 into its hole."""
+    """With the rule: inserted below the 100 N damage limit (measured 46.4 N, 646 ms).
+    Without it the slide winds the wrist up further (29.9 against 23.1 N in {a-10}) and the
+    landings after it are harder: 62.2 N. (Until the approach cap's behind rule, b844120,
+    the slide was slower and longer, and without the rule this trial ended at 125.8 N after
+    leg a dropped off surface 10 into its hole; now it inserts without the rule too, and
+    none of 30 trials of the +-5 mm grid at 150 cm/s differs in outcome with it off.)"""
     with_rule = _trial(dual, preload=True)
     assert with_rule.success, (with_rule.cause, with_rule.detail)
     assert with_rule.peak_force_n < dual[0].task.damage_force
     without = _trial(dual, preload=False)
-    assert not without.success and without.cause == "damage", without.cause
+    assert with_rule.peak_force_n < without.peak_force_n, (with_rule.peak_force_n,
+                                                           without.peak_force_n)
     assert PRELOAD * dual[0].task.damage_force == pytest.approx(15.0)
