@@ -92,7 +92,8 @@ def test_the_dual_peg_slides_onto_its_hole_without_winding_up(dual):
     landings after it are harder: 62.2 N. (Until the approach cap's behind rule, b844120,
     the slide was slower and longer, and without the rule this trial ended at 125.8 N after
     leg a dropped off surface 10 into its hole; now it inserts without the rule too, and
-    none of 30 trials of the +-5 mm grid at 150 cm/s differs in outcome with it off.)"""
+    none of 30 trials at 150 cm/s with errors drawn in the +-5 mm, +-1 deg box (seeds
+    0-29) differs in outcome with it off.)"""
     with_rule = _trial(dual, preload=True)
     assert with_rule.success, (with_rule.cause, with_rule.detail)
     assert with_rule.peak_force_n < dual[0].task.damage_force
