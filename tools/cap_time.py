@@ -1,7 +1,10 @@
 """Where an insertion's time goes: per recognised contact state, the time the run took and
 the time the same path would take at the approach-speed cap itself.
 
-    python tools/cap_time.py TABLE --speed 150cm/s [--seed K] [--monitor wrench] [--json]
+    python tools/cap_time.py TABLE --speed 150cm/s [--seed K] [--seeds N] [--monitor wrench]
+                             [--json]
+
+With --seeds N, seeds K .. K + N - 1: the median of both totals and each state's mean ms.
 
 The run is `deca run`'s (the table controller, the default robot). At every tick the cap is
 evaluated exactly (compiler/synthesis/approach.py speed_cap, the task's force bound as
@@ -65,14 +68,48 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
             "at_cap_s": sum(r["at_cap_ms"] for r in rows) / 1e3, "states": rows}
 
 
+def over_seeds(table_path: str, speed: float, seed: int, n: int,
+               monitor: str = "contact") -> dict:
+    """cap_time for seeds seed .. seed + n - 1: the medians of the run's time and of its
+    time at the cap, and per recognised state the mean ms taken and at the cap (a state a
+    run never enters counts 0 in it)."""
+    runs = [cap_time(table_path, speed, k, monitor) for k in range(seed, seed + n)]
+    states: dict = {}
+    for run in runs:
+        for r in run["states"]:
+            rec = states.setdefault(tuple(r["marking"]), [0.0, 0.0])
+            rec[0] += r["taken_ms"] / n
+            rec[1] += r["at_cap_ms"] / n
+    rows = [{"marking": list(m), "taken_ms": v[0], "at_cap_ms": v[1]}
+            for m, v in sorted(states.items(), key=lambda kv: -kv[1][0])]
+    return {"table": table_path, "speed_mm_s": speed, "seeds": [seed, seed + n - 1],
+            "monitor": monitor, "successes": sum(r["success"] for r in runs),
+            "median_time_s": float(np.median([r["time_s"] for r in runs])),
+            "median_at_cap_s": float(np.median([r["at_cap_s"] for r in runs])),
+            "states": rows}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("table")
     ap.add_argument("--speed", required=True, help="with a unit, e.g. 150cm/s")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, default=None, help="runs from --seed on: medians")
     ap.add_argument("--monitor", choices=("contact", "wrench"), default="contact")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    if a.seeds is not None:
+        out = over_seeds(a.table, parse_speed(a.speed), a.seed, a.seeds, a.monitor)
+        if a.json:
+            print(json.dumps(out, indent=2))
+            return 0
+        print(f"seeds {out['seeds'][0]}-{out['seeds'][1]}: {out['successes']} inserted, median "
+              f"{out['median_time_s'] * 1e3:.0f} ms; at the cap {out['median_at_cap_s'] * 1e3:.0f} ms")
+        print(f"  {'recognised state (mean over the seeds)':40s} {'taken ms':>9s} {'at cap ms':>9s}")
+        for r in out["states"]:
+            print(f"  {'{' + ', '.join(r['marking']) + '}':40s} {r['taken_ms']:9.1f} "
+                  f"{r['at_cap_ms']:9.1f}")
+        return 0
     out = cap_time(a.table, parse_speed(a.speed), a.seed, a.monitor)
     if a.json:
         print(json.dumps(out, indent=2))

@@ -348,8 +348,9 @@ def _segment_closing(e0, e1, u0, u1, n0, n1, L):
     """Distance of points e (relative to segment starts; coordinate arrays) to segments
     along u with normal n and length L, the unit vector r_hat along which it grows (n
     while the point projects inside the segment, the distance then the signed h; from the
-    nearest end beyond it), and h, the signed distance to the segment's line. Overwrites e0 and e1 (the caller's temporaries): the
-    operations of the plain expressions, in place, with fewer arrays to allocate."""
+    nearest end beyond it), and h, the signed distance to the segment's line. Overwrites
+    e0 and e1 (the caller's temporaries): the operations of the plain expressions, in
+    place, with fewer arrays to allocate."""
     t = e0 * u0
     tmp = e1 * u1
     t += tmp
