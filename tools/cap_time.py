@@ -98,31 +98,26 @@ def main(argv=None) -> int:
     ap.add_argument("--monitor", choices=("contact", "wrench"), default="contact")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    if a.seeds is not None:
-        out = over_seeds(a.table, parse_speed(a.speed), a.seed, a.seeds, a.monitor)
-        if a.json:
-            print(json.dumps(out, indent=2))
-            return 0
-        print(f"seeds {out['seeds'][0]}-{out['seeds'][1]}: {out['successes']} inserted, median "
-              f"{out['median_time_s'] * 1e3:.0f} ms; at the cap {out['median_at_cap_s'] * 1e3:.0f} ms")
-        print(f"  {'recognised state (mean over the seeds)':40s} {'taken ms':>9s} {'at cap ms':>9s}")
-        for r in out["states"]:
-            print(f"  {'{' + ', '.join(r['marking']) + '}':40s} {r['taken_ms']:9.1f} "
-                  f"{r['at_cap_ms']:9.1f}")
-        return 0
-    out = cap_time(a.table, parse_speed(a.speed), a.seed, a.monitor)
+    speed = parse_speed(a.speed)
+    many = a.seeds is not None
+    out = (over_seeds(a.table, speed, a.seed, a.seeds, a.monitor) if many
+           else cap_time(a.table, speed, a.seed, a.monitor))
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"{out['cause']} in {out['time_s'] * 1e3:.0f} ms; at the cap along the same path "
-          f"{out['at_cap_s'] * 1e3:.0f} ms")
+    if many:
+        print(f"seeds {out['seeds'][0]}-{out['seeds'][1]}: {out['successes']} inserted, "
+              f"median {out['median_time_s'] * 1e3:.0f} ms; at the cap "
+              f"{out['median_at_cap_s'] * 1e3:.0f} ms (states: mean ms over the seeds)")
+    else:
+        print(f"{out['cause']} in {out['time_s'] * 1e3:.0f} ms; at the cap along the same "
+              f"path {out['at_cap_s'] * 1e3:.0f} ms")
     print(f"  {'recognised state':34s} {'taken ms':>9s} {'at cap ms':>9s}  limiting pairs (ms)")
     for r in out["states"]:
-        lim = ", ".join(f"{p} {v:.0f}" for p, v in r["limiting_pairs_ms"].items())
-        print(f"  {'{' + ', '.join(r['marking']) + '}':34s} {r['taken_ms']:9.0f} "
-              f"{r['at_cap_ms']:9.0f}  {lim}")
+        lim = ", ".join(f"{p} {v:.0f}" for p, v in r.get("limiting_pairs_ms", {}).items())
+        print(f"  {'{' + ', '.join(r['marking']) + '}':34s} {r['taken_ms']:9.1f} "
+              f"{r['at_cap_ms']:9.1f}  {lim}")
     return 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())
