@@ -88,10 +88,9 @@ def test_the_scalar_law_is_the_batch_law(seed, name, mu):
     regime: 1e-7 relative, and inf exactly where the batch says wedge.
 
     1e-7, not 1e-9: an ill-conditioned instance lost digits (single_peg, seed 444, mu 0.5:
-    2.9e-9 in a random CI run). Derandomized: over 316,849 instances (seeds 0-399, mu 0.05,
-    0.3, 0.5, 0.8) all agree within 1e-9 but one configuration, friction_fit_in seed 141
-    instance 99, the same at every mu, slide regime: 0.0025 (scalar) against 170 N per mm/s
-    (batch), an open mismatch (a degenerate branch) this test does not draw."""
+    2.9e-9 in a random CI run). Derandomized. Over 320,000 instances (both tasks, seeds
+    0-399, mu 0.05, 0.3, 0.5, 0.8) all agree within 1e-9 but friction_fit_in seed 141
+    instance 99, at 1.4e-8 (test_nearly_opposite_walls)."""
     imp, Q, A, T, U = _random_instances(name, seed, 100)
     batch, regime = wedge.two_point_force_rate(imp, A, T, U, impact.inverse_mass(imp, Q[:, 2]), mu)
     for e in range(100):
@@ -100,6 +99,24 @@ def test_the_scalar_law_is_the_batch_law(seed, name, mu):
         assert math.isinf(one) == (regime[e] == wedge.WEDGE)
         if not math.isinf(one):
             assert one == pytest.approx(batch[e], rel=1e-7, abs=1e-12)
+
+
+@pytest.mark.parametrize("mu", [0.05, 0.3, 0.5, 0.8])
+def test_nearly_opposite_walls(mu):
+    """The friction fit's two side walls, kept and landing (normals antiparallel to 4e-4,
+    S = A M^-1 A^T near singular): the squeeze between them is the slide law's, about 170
+    N per mm/s, online as in the tables. Before the slip's threshold was taken relative to
+    the terms that cancel in it, rounding put the scalar's slip (1e-5) above it and the
+    batch's (1e-6) below, and the online cap read a frictionless 0.0025 N per mm/s."""
+    imp, Q, A, T, U = _random_instances("friction_fit_in", 141, 100)
+    e = 99
+    assert abs(A[e, 0] @ A[e, 1]) / np.linalg.norm(A[e, 0]) / np.linalg.norm(A[e, 1]) > 0.9999
+    batch, regime = wedge.two_point_force_rate(imp, A, T, U, impact.inverse_mass(imp, Q[:, 2]), mu)
+    one = wedge_scalar.two_point_force_rate_one(
+        imp, [tuple(a) for a in A[e]], [tuple(t) for t in T[e]], tuple(U[e]), Q[e, 2], mu)
+    assert regime[e] == wedge.SLIDE
+    assert batch[e] > 100.0
+    assert one == pytest.approx(batch[e], rel=1e-7)
 
 
 def _lp_wedge(A, T, mu):

@@ -91,7 +91,8 @@ def two_point_force_rate(imp: Impedance, A, T, u, Minv, mu: float):
     # the impulse (stopping qb along the landing row within the window), then the squeeze
     # (the push once the impulse is over), each as a q-acceleration source: friction
     # opposes the slip each drives
-    lam_hit, slips_hit, held_hit = _sliding(A, T, AM, S, Minv, qb / IMPACT_WINDOW, mu)
+    lam_hit, slips_hit, held_hit = _sliding(A, T, AM, S, Minv, qb / IMPACT_WINDOW, mu,
+                                            kept_still=True)
     lam_sq, slips_sq, held_sq = _sliding(A, T, AM, S, Minv, np.einsum("eij,ej->ei", Minv, push), mu)
     # rows near dependence have no well-posed frictionless split (impact.PINV_RCOND), but
     # friction makes it one: the peg's two-point contact, both normals across the hole,
@@ -137,16 +138,28 @@ def hold_forces(A, T, Minv, F, mu: float):
     return lam, slips & held & _well_posed(S, _rcond(mu))
 
 
-def _sliding(A, T, AM, S, Minv, source, mu):
+def _sliding(A, T, AM, S, Minv, source, mu, kept_still=False):
     """(lam (E, 2), slips (E,), held (E,)): the contact forces that keep both rows'
     accelerations zero against the q-acceleration `source` (E, 3), friction opposing the
     slip the frictionless answer leaves; whether the answer keeps that slip's sign (else
-    friction holds the part: stick) and is compressive (else a contact lets go)."""
+    friction holds the part: stick) and is compressive (else a contact lets go).
+    kept_still: the source does not move the kept row (the impulse's qb, made orthogonal
+    to it): its rhs is 0 exactly, not the rounding of a0 . qb, which two nearly opposite
+    walls (S near singular) amplified into forces of either sign."""
     rhs = np.einsum("epi,ei->ep", A, source)
+    if kept_still:
+        rhs[:, 0] = 0.0
     AT = np.swapaxes(A, -1, -2)
-    free = source - np.einsum("eij,ej->ei", Minv, np.einsum("eij,ej->ei", AT, _solve2(S, rhs)))
+    x = _solve2(S, rhs)
+    free = source - np.einsum("eij,ej->ei", Minv, np.einsum("eij,ej->ei", AT, x))
     slip = np.einsum("epi,ei->ep", T, free)
-    scale = np.abs(source).max(-1, keepdims=True) * (1.0 + np.abs(T).max(-1)) + 1e-300
+    # "no slip" is relative to the terms that make the slip up, the source and the
+    # reaction M^-1 A^T x before they cancel: with nearly opposite walls x is 1e5 times
+    # the source and the slip's rounding 1e-5 (the friction fit, seed 141: the online and
+    # the batch answers fell on either side of a source-relative threshold)
+    reaction = (np.abs(Minv).max((-2, -1)) * np.abs(A).max((-2, -1)) * np.abs(x).max(-1))
+    scale = ((np.abs(source).max(-1) + reaction)[:, None] * (1.0 + np.abs(T).max(-1))
+             + 1e-300)
     sigma = np.where(np.abs(slip) > SLIP_EPS * scale, np.sign(slip), 0.0)
     W = A + mu * sigma[..., None] * T
     G = AM @ np.swapaxes(W, -1, -2)

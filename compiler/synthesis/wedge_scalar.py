@@ -83,9 +83,12 @@ def landing_two_point(side: KeptSide, a1, t1, kept=None) -> float:
     mi, a0, Ma0, mu = side.mi, side.a0, side.Ma0, side.mu
     Ma1 = _mv(mi, a1)
     S = ((_dot(a0, Ma0), _dot(a0, Ma1)), (_dot(a1, Ma0), _dot(a1, Ma1)))
+    # M^-1's and the rows' largest entries: the scale of the reaction (_sliding_one)
+    reach = (max(max(abs(v) for v in row) for row in mi)
+             * max(abs(a0[0]), abs(a0[1]), abs(a0[2]), abs(a1[0]), abs(a1[1]), abs(a1[2])))
     one = ((a0, a1), (side.t0, t1), (Ma0, Ma1), S, mi, mu)
-    lam_h, slips_h, held_h = _sliding_one(*one, side.hit)
-    lam_s, slips_s, held_s = _sliding_one(*one, side.squeeze)
+    lam_h, slips_h, held_h = _sliding_one(*one, side.hit, reach, kept_still=True)
+    lam_s, slips_s, held_s = _sliding_one(*one, side.squeeze, reach)
     posed = _well_posed_one(S, _rcond(mu))
     if posed and slips_h and slips_s and held_h and held_s:
         kappa = max(lam_h[0] + lam_s[0], lam_h[1] + lam_s[1]) * 1e-3
@@ -106,18 +109,19 @@ def landing_two_point(side: KeptSide, a1, t1, kept=None) -> float:
     return force_rate_one(side.imp, [a0, a1], side.u, side.alpha)
 
 
-def _sliding_one(rows, tangents, MA, S, mi, mu, source):
+def _sliding_one(rows, tangents, MA, S, mi, mu, source, reach, kept_still=False):
     """_sliding for one instance, written out (it runs twice per landing at every online
-    decision): (lam, slips, held)."""
+    decision): (lam, slips, held). reach: max |M^-1| x max |A| (the reaction's scale)."""
     (a00, a01, a02), (a10, a11, a12) = rows
     (t00, t01, t02), (t10, t11, t12) = tangents
     s0, s1, s2 = source
-    rhs0 = a00 * s0 + a01 * s1 + a02 * s2
+    rhs0 = 0.0 if kept_still else a00 * s0 + a01 * s1 + a02 * s2
     rhs1 = a10 * s0 + a11 * s1 + a12 * s2
     x0, x1 = _solve2_one(S, (rhs0, rhs1))
     f0, f1, f2 = _mv(mi, (a00 * x0 + a10 * x1, a01 * x0 + a11 * x1, a02 * x0 + a12 * x1))
     f0, f1, f2 = s0 - f0, s1 - f1, s2 - f2
-    top = max(abs(s0), abs(s1), abs(s2))
+    # the batch's scale: the source and the reaction before they cancel
+    top = max(abs(s0), abs(s1), abs(s2)) + reach * max(abs(x0), abs(x1))
     sc0 = top * (1.0 + max(abs(t00), abs(t01), abs(t02))) + 1e-300
     sc1 = top * (1.0 + max(abs(t10), abs(t11), abs(t12))) + 1e-300
     slip0 = t00 * f0 + t01 * f1 + t02 * f2
