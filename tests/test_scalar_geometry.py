@@ -5,7 +5,9 @@ Tolerances (stated here, used below):
   geometry (rows A and G, segment distances and gradients, the tangent projector and press
   direction, the posture target, the projection onto a state's manifold): within
   GEOM = 1e-12 relative to the quantity's scale (max(1, its largest magnitude)); keep_rows'
-  projected, renormalised rows within KEPT = 1e-11 (near-parallel rows lose digits);
+  projected, renormalised rows within KEPT = 1e-11, or ROUND = 1e-14 (some 50 ulps of a
+  unit row) over the projected row's length where that is larger (the renormalisation
+  divides its rounding by it);
   guard decisions: the same rows set aside (equal booleans);
   approach-speed cap: within CAP = 1e-9 relative (both infinite, or both finite);
   synthesize(solver="exact") through the scalar path against synthesize_batch: the same
@@ -30,6 +32,7 @@ from compiler.synthesis.posture import posture_target
 
 GEOM = 1e-12
 KEPT = 1e-11
+ROUND = 1e-14
 CAP = 1e-9
 TASKS = ("dual_peg", "single_peg")
 
@@ -85,9 +88,17 @@ def _check_geometry(task, an, control, q, u, qd, pairs):
     # keep_rows: the projected, renormalised rows
     _, _, Gk, _, _, _ = keep_rows(model, control, Q, lever, "segment")
     _, Gk1, _, _, _ = scalar.keep_rows_one(geom, plan, qt, lever)
-    # renormalised after projection: near-parallel rows lose digits (1.2e-12 measured at
-    # single_peg job 178, whose sample differs in the last bits with the test order)
-    _close(Gk1, Gk[0], tol=KEPT)
+    # renormalised after projection: a row nearly along the kept normals keeps a short
+    # tangent part, whose rounding the renormalisation divides by its length (1.0e-10
+    # measured at single_peg job 178 after tests/test_cap_time.py, a row 2.1e-6 long; the
+    # sample differs in the last bits with the test order, ContactModel.project's batch):
+    # KEPT, or ROUND over the projected row's length where that is larger
+    if P is not None and len(Gk1):
+        length = np.linalg.norm(np.einsum("ij,mj->mi", P[0], G[0]), axis=-1)
+        for row, (got, want) in enumerate(zip(np.atleast_2d(Gk1), Gk[0])):
+            _close(got, want, tol=max(KEPT, ROUND / max(float(length[row]), 1e-300)))
+    else:
+        _close(Gk1, Gk[0], tol=KEPT)
     # the guard on a command u
     late = not_first(model, kc, Q, lever, u[None], seg)
     assert scalar.not_first_one(geom, plan, qt, lever, tuple(u.tolist()), seg1) == \
