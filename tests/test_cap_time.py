@@ -31,3 +31,7 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     slide = states[("a-10",)]["limiting_pairs_ms"]
     assert max(slide, key=slide.get) == "2-n"
     assert "a-13" not in slide and "2-e" not in slide
+    # the time near contact (the limiting pair within touch_speed x brake_time = 4 mm) is
+    # part of the time at the cap, state by state, and most of it on this task
+    assert all(0.0 <= r["near_ms"] <= r["at_cap_ms"] + 1e-9 for r in out["states"])
+    assert 0.4 * out["at_cap_s"] < out["near_s"] <= out["at_cap_s"]

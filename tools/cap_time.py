@@ -13,7 +13,10 @@ recognised state; the path's length over that cap, summed, is the time a control
 always ran at the cap (no table cells, no pose-estimate margin, no regain delays) would need
 on this path. The gap between the two columns is what the executor loses; the second column
 is what the safety model itself costs. Each state's at-cap time is split by the pair that
-sets the cap there. The path is the run's: a faster controller would take another one.
+sets the cap there, and the third column is the part of it where that pair is within
+touch_speed x brake_time of contact: there the cap's touch term (the impact limit) is at
+least its distance term (the braking), so a shorter brake time could not double the speed
+(the dual peg: most of it). The path is the run's: a faster controller would take another.
 """
 from __future__ import annotations
 
@@ -46,7 +49,8 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
     states: dict = {}
     for k in range(len(t) - 1):
         m = frozenset(s["marking"][k])
-        rec = states.setdefault(m, {"taken_ms": 0.0, "at_cap_ms": 0.0, "by_pair": Counter()})
+        rec = states.setdefault(m, {"taken_ms": 0.0, "at_cap_ms": 0.0, "near_ms": 0.0,
+                                    "by_pair": Counter()})
         rec["taken_ms"] += (t[k + 1] - t[k]) * 1e3
         dq = q[k + 1] - q[k]
         ds = float(np.sqrt(dq[0] ** 2 + dq[1] ** 2 + (dq[2] * lever) ** 2))
@@ -60,12 +64,23 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
         cap = min(speed, caps[j])
         rec["at_cap_ms"] += ds / cap * 1e3
         rec["by_pair"][pairs[j] if caps[j] < speed else "speed"] += ds / cap * 1e3
+        if caps[j] < speed and _near(model, m, q[k], pairs[j], task):
+            rec["near_ms"] += ds / cap * 1e3
     rows = [{"marking": sorted(m), "taken_ms": r["taken_ms"], "at_cap_ms": r["at_cap_ms"],
-             "limiting_pairs_ms": dict(r["by_pair"].most_common(4))}
+             "near_ms": r["near_ms"], "limiting_pairs_ms": dict(r["by_pair"].most_common(4))}
             for m, r in states.items()]
     return {"table": table_path, "speed_mm_s": speed, "seed": seed, "monitor": monitor,
             "success": res.success, "cause": res.cause, "time_s": res.time_s,
-            "at_cap_s": sum(r["at_cap_ms"] for r in rows) / 1e3, "states": rows}
+            "at_cap_s": sum(r["at_cap_ms"] for r in rows) / 1e3,
+            "near_s": sum(r["near_ms"] for r in rows) / 1e3, "states": rows}
+
+
+def _near(model, marking, q, pair, task) -> bool:
+    """Whether `pair`, the one that sets the cap at q, is within touch_speed x brake_time
+    of contact: there the cap's touch term is at least its distance term, so no shorter
+    brake time could even double the speed."""
+    dist = model.closing_geometry(np.asarray(q, float)[None], which=[model.index[pair]]).dist
+    return float(dist[0, 0]) <= task.touch_speed * task.brake_time
 
 
 def over_seeds(table_path: str, speed: float, seed: int, n: int,
@@ -77,15 +92,17 @@ def over_seeds(table_path: str, speed: float, seed: int, n: int,
     states: dict = {}
     for run in runs:
         for r in run["states"]:
-            rec = states.setdefault(tuple(r["marking"]), [0.0, 0.0])
+            rec = states.setdefault(tuple(r["marking"]), [0.0, 0.0, 0.0])
             rec[0] += r["taken_ms"] / n
             rec[1] += r["at_cap_ms"] / n
-    rows = [{"marking": list(m), "taken_ms": v[0], "at_cap_ms": v[1]}
+            rec[2] += r["near_ms"] / n
+    rows = [{"marking": list(m), "taken_ms": v[0], "at_cap_ms": v[1], "near_ms": v[2]}
             for m, v in sorted(states.items(), key=lambda kv: -kv[1][0])]
     return {"table": table_path, "speed_mm_s": speed, "seeds": [seed, seed + n - 1],
             "monitor": monitor, "successes": sum(r["success"] for r in runs),
             "median_time_s": float(np.median([r["time_s"] for r in runs])),
             "median_at_cap_s": float(np.median([r["at_cap_s"] for r in runs])),
+            "median_near_s": float(np.median([r["near_s"] for r in runs])),
             "states": rows}
 
 
@@ -108,15 +125,18 @@ def main(argv=None) -> int:
     if many:
         print(f"seeds {out['seeds'][0]}-{out['seeds'][1]}: {out['successes']} inserted, "
               f"median {out['median_time_s'] * 1e3:.0f} ms; at the cap "
-              f"{out['median_at_cap_s'] * 1e3:.0f} ms (states: mean ms over the seeds)")
+              f"{out['median_at_cap_s'] * 1e3:.0f} ms, {out['median_near_s'] * 1e3:.0f} of them "
+              f"near contact (states: mean ms over the seeds)")
     else:
         print(f"{out['cause']} in {out['time_s'] * 1e3:.0f} ms; at the cap along the same "
-              f"path {out['at_cap_s'] * 1e3:.0f} ms")
-    print(f"  {'recognised state':34s} {'taken ms':>9s} {'at cap ms':>9s}  limiting pairs (ms)")
+              f"path {out['at_cap_s'] * 1e3:.0f} ms, {out['near_s'] * 1e3:.0f} of them near "
+              f"contact")
+    print(f"  {'recognised state':34s} {'taken ms':>9s} {'at cap ms':>9s} {'near ms':>8s}"
+          f"  limiting pairs (ms)")
     for r in out["states"]:
         lim = ", ".join(f"{p} {v:.0f}" for p, v in r.get("limiting_pairs_ms", {}).items())
         print(f"  {'{' + ', '.join(r['marking']) + '}':34s} {r['taken_ms']:9.1f} "
-              f"{r['at_cap_ms']:9.1f}  {lim}")
+              f"{r['at_cap_ms']:9.1f} {r['near_ms']:8.1f}  {lim}")
     return 0
 
 if __name__ == "__main__":
