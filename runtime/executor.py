@@ -159,6 +159,9 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
                          else None)       # N: the wrist force the commands stop winding up
         self.localiser = localiser        # runtime/localise.py: the calibration estimate
         #                                   (None: the believed frame is taken as true)
+        self.speed_log = None             # a list: each decision appends (t, the table cell's
+        #                                   cap, with the delay's, with the estimate's spread;
+        #                                   mm/s, None off the table path): tools/cap_time.py
         self.reset()
 
     def reset(self):
@@ -191,6 +194,8 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         """The decision for an observation in the robot's (believed) frame. With a
         localiser: its estimate updated from the observation's contact state, the rule
         applied in the fixture's frame as estimated, the command turned back."""
+        if self.speed_log is not None:
+            self.speed_log.append((obs.t, None, None, None))   # not a table-path decision
         loc = self.localiser
         if loc is None:
             return self._decide(obs)
@@ -272,10 +277,14 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
             alt = self._closing_corner(field, pair, x, y, a, ux, uy, ua)
             if alt is not None:
                 ux, uy, ua, vmax = alt
+        cell = vmax
         if vpred < vmax:
             vmax = vpred
+        lagged = vmax
         if self.localiser is not None:
             vmax = self._spread_cap(vmax, (x, y, a), (ux, uy, ua / self.lever))
+        if self.speed_log is not None:
+            self.speed_log[-1] = (obs.t, cell, lagged, vmax)
         if clamped:
             if not marking and self._touched:
                 return self._regain(obs.t)

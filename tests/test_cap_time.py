@@ -35,3 +35,13 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     # part of the time at the cap, state by state, and most of it on this task
     assert all(0.0 <= r["near_ms"] <= r["at_cap_ms"] + 1e-9 for r in out["states"])
     assert 0.4 * out["at_cap_s"] < out["near_s"] <= out["at_cap_s"]
+    # the executor's caps, stage by stage, only ever lower the speed: the path takes at
+    # least as long at the cell's cap with the delay's as at the cell's alone, and with the
+    # spread's as with both (ms summed in the same ticks; 1e-6 ms of rounding)
+    for r in out["states"]:
+        assert r["cell_ms"] <= r["delay_ms"] + 1e-6 <= r["spread_ms"] + 2e-6
+        assert 0.0 <= r["table_ms"] <= r["taken_ms"] + 1e-9
+    # most of the run is on the table path, and the executor's last cap is within 25 % of
+    # the time it takes there (the wrist and the servo's share; 380 vs 373 ms measured)
+    assert out["table_s"] > 0.8 * out["time_s"]
+    assert out["spread_s"] == pytest.approx(out["table_s"], rel=0.25)

@@ -4,7 +4,7 @@ the time the same path would take at the approach-speed cap itself.
     python tools/cap_time.py TABLE --speed 150cm/s [--seed K] [--seeds N] [--monitor wrench]
                              [--json]
 
-With --seeds N, seeds K .. K + N - 1: the median of both totals and each state's mean ms.
+With --seeds N, seeds K .. K + N - 1: the median of every total and each state's mean ms.
 
 The run is `deca run`'s (the table controller, the default robot). At every tick the cap is
 evaluated exactly (compiler/synthesis/approach.py speed_cap, the task's force bound as
@@ -17,28 +17,49 @@ sets the cap there, and the third column is the part of it where that pair is wi
 touch_speed x brake_time of contact: there the cap's touch term (the impact limit) is at
 least its distance term (the braking), so a shorter brake time could not double the speed
 (the dual peg: most of it). The path is the run's: a faster controller would take another.
+
+Then the executor's own caps, over the ticks its table path commanded (NetController's
+speed_log): the same path's ms at the table cell's cap (the smallest of the cell's
+corners), then also at the delay's (the cap where the command in force leaves the part),
+then also at the estimate's spread (runtime/loading.py spread_cap): each stage's ms minus
+the one before is what that margin costs, and the last against the ms taken is what the
+wrist and the servo add.
 """
 from __future__ import annotations
 
 import argparse
 import json
+from bisect import bisect_right
 from collections import Counter
 
 import numpy as np
 
 from compiler.synthesis.approach import speed_cap
 from compiler.task.units import parse_speed
-from runtime.run import MonitorConfig, RunConfig, run_insertion, setup_of
+from runtime.latency import DecisionClock
+from runtime.run import (MonitorConfig, RunConfig, build_controller, loop_delay, run_insertion,
+                         setup_of)
 from runtime.tableset import TableSet
+
+
+STAGES = ("cell_ms", "delay_ms", "spread_ms")   # the executor's caps, in the order applied
 
 
 def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "contact") -> dict:
     """speed in mm/s. Returns the run's outcome and, per recognised state in order of first
-    appearance: ms taken, ms at the cap, and the at-cap ms per limiting pair."""
+    appearance: ms taken, ms at the cap, ms near contact, the at-cap ms per limiting pair,
+    and the ms at the executor's own caps (STAGES: the table cell's, then with the delay's,
+    then with the estimate's spread) over the ticks its table path commanded (table_ms
+    taken there)."""
     tables = TableSet.load(table_path)
-    res = run_insertion(tables, RunConfig(speed=speed, seed=seed,
-                                          monitor=MonitorConfig(kind=monitor)))
+    cfg = RunConfig(speed=speed, seed=seed, monitor=MonitorConfig(kind=monitor))
     setup = setup_of(tables)
+    lat = cfg.latency
+    clock = DecisionClock(lat.fixed, None, lat.cpu_scale, cfg.seed, cfg.controller)
+    ctl = build_controller(cfg.controller, setup, cfg, loop_delay(cfg, clock))
+    ctl.speed_log = log = []
+    res = run_insertion(tables, cfg, controller=ctl)
+    logged = [e[0] for e in log]
     model, task = setup.analysis.model, setup.task
     pairs = sorted(set().union(*setup.analysis.space.markings))
     lever = task.lever
@@ -50,6 +71,7 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
     for k in range(len(t) - 1):
         m = frozenset(s["marking"][k])
         rec = states.setdefault(m, {"taken_ms": 0.0, "at_cap_ms": 0.0, "near_ms": 0.0,
+                                    "table_ms": 0.0, **{st: 0.0 for st in STAGES},
                                     "by_pair": Counter()})
         rec["taken_ms"] += (t[k + 1] - t[k]) * 1e3
         dq = q[k + 1] - q[k]
@@ -66,13 +88,21 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
         rec["by_pair"][pairs[j] if caps[j] < speed else "speed"] += ds / cap * 1e3
         if caps[j] < speed and _near(model, m, q[k], pairs[j], task):
             rec["near_ms"] += ds / cap * 1e3
-    rows = [{"marking": sorted(m), "taken_ms": r["taken_ms"], "at_cap_ms": r["at_cap_ms"],
-             "near_ms": r["near_ms"], "limiting_pairs_ms": dict(r["by_pair"].most_common(4))}
+        # the decision in force at this tick: the last one sampled at or before it
+        d = bisect_right(logged, t[k] + 1e-12) - 1
+        if d >= 0 and log[d][1] is not None:
+            rec["table_ms"] += (t[k + 1] - t[k]) * 1e3
+            for st, c in zip(STAGES, log[d][1:]):
+                rec[st] += ds / min(speed, max(c, 1e-9)) * 1e3
+    rows = [{"marking": sorted(m), **{k: v for k, v in r.items() if k != "by_pair"},
+             "limiting_pairs_ms": dict(r["by_pair"].most_common(4))}
             for m, r in states.items()]
+    total = lambda key: sum(r[key] for r in rows) / 1e3
     return {"table": table_path, "speed_mm_s": speed, "seed": seed, "monitor": monitor,
             "success": res.success, "cause": res.cause, "time_s": res.time_s,
-            "at_cap_s": sum(r["at_cap_ms"] for r in rows) / 1e3,
-            "near_s": sum(r["near_ms"] for r in rows) / 1e3, "states": rows}
+            "at_cap_s": total("at_cap_ms"), "near_s": total("near_ms"),
+            "table_s": total("table_ms"), **{st[:-3] + "_s": total(st) for st in STAGES},
+            "states": rows}
 
 
 def _near(model, marking, q, pair, task) -> bool:
@@ -83,26 +113,26 @@ def _near(model, marking, q, pair, task) -> bool:
     return float(dist[0, 0]) <= task.touch_speed * task.brake_time
 
 
+COLUMNS = ("taken_ms", "at_cap_ms", "near_ms", "table_ms") + STAGES
+TOTALS = ("time_s", "at_cap_s", "near_s", "table_s", "cell_s", "delay_s", "spread_s")
+
+
 def over_seeds(table_path: str, speed: float, seed: int, n: int,
                monitor: str = "contact") -> dict:
-    """cap_time for seeds seed .. seed + n - 1: the medians of the run's time and of its
-    time at the cap, and per recognised state the mean ms taken and at the cap (a state a
-    run never enters counts 0 in it)."""
+    """cap_time for seeds seed .. seed + n - 1: the median of each total, and per
+    recognised state each column's mean ms (a state a run never enters counts 0 in it)."""
     runs = [cap_time(table_path, speed, k, monitor) for k in range(seed, seed + n)]
     states: dict = {}
     for run in runs:
         for r in run["states"]:
-            rec = states.setdefault(tuple(r["marking"]), [0.0, 0.0, 0.0])
-            rec[0] += r["taken_ms"] / n
-            rec[1] += r["at_cap_ms"] / n
-            rec[2] += r["near_ms"] / n
-    rows = [{"marking": list(m), "taken_ms": v[0], "at_cap_ms": v[1], "near_ms": v[2]}
-            for m, v in sorted(states.items(), key=lambda kv: -kv[1][0])]
+            rec = states.setdefault(tuple(r["marking"]), dict.fromkeys(COLUMNS, 0.0))
+            for col in COLUMNS:
+                rec[col] += r[col] / n
+    rows = [{"marking": list(m), **v}
+            for m, v in sorted(states.items(), key=lambda kv: -kv[1]["taken_ms"])]
     return {"table": table_path, "speed_mm_s": speed, "seeds": [seed, seed + n - 1],
             "monitor": monitor, "successes": sum(r["success"] for r in runs),
-            "median_time_s": float(np.median([r["time_s"] for r in runs])),
-            "median_at_cap_s": float(np.median([r["at_cap_s"] for r in runs])),
-            "median_near_s": float(np.median([r["near_s"] for r in runs])),
+            **{"median_" + k: float(np.median([r[k] for r in runs])) for k in TOTALS},
             "states": rows}
 
 
@@ -122,22 +152,22 @@ def main(argv=None) -> int:
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
-    if many:
-        print(f"seeds {out['seeds'][0]}-{out['seeds'][1]}: {out['successes']} inserted, "
-              f"median {out['median_time_s'] * 1e3:.0f} ms; at the cap "
-              f"{out['median_at_cap_s'] * 1e3:.0f} ms, {out['median_near_s'] * 1e3:.0f} of them "
-              f"near contact (states: mean ms over the seeds)")
-    else:
-        print(f"{out['cause']} in {out['time_s'] * 1e3:.0f} ms; at the cap along the same "
-              f"path {out['at_cap_s'] * 1e3:.0f} ms, {out['near_s'] * 1e3:.0f} of them near "
-              f"contact")
-    print(f"  {'recognised state':34s} {'taken ms':>9s} {'at cap ms':>9s} {'near ms':>8s}"
-          f"  limiting pairs (ms)")
+    tot = {k: out[("median_" if many else "") + k] * 1e3 for k in TOTALS}
+    head = (f"seeds {out['seeds'][0]}-{out['seeds'][1]}: {out['successes']} inserted, median"
+            if many else f"{out['cause']} in")
+    print(f"{head} {tot['time_s']:.0f} ms; at the cap along the same path "
+          f"{tot['at_cap_s']:.0f} ms, {tot['near_s']:.0f} of them near contact. On the table "
+          f"path {tot['table_s']:.0f} ms taken: at its cells' caps {tot['cell_s']:.0f}, with "
+          f"the delay's {tot['delay_s']:.0f}, with the estimate's spread {tot['spread_s']:.0f}"
+          + (" (medians; states: mean ms over the seeds)" if many else ""))
+    print(f"  {'recognised state':30s} {'taken':>6s} {'at cap':>6s} {'near':>6s} "
+          f"{'table':>6s} {'cell':>6s} {'+delay':>6s} {'+spread':>7s}  limiting pairs (ms)")
     for r in out["states"]:
         lim = ", ".join(f"{p} {v:.0f}" for p, v in r.get("limiting_pairs_ms", {}).items())
-        print(f"  {'{' + ', '.join(r['marking']) + '}':34s} {r['taken_ms']:9.1f} "
-              f"{r['at_cap_ms']:9.1f} {r['near_ms']:8.1f}  {lim}")
+        cols = " ".join(f"{r[c]:6.1f}" for c in COLUMNS[:-1])
+        print(f"  {'{' + ', '.join(r['marking']) + '}':30s} {cols} {r[COLUMNS[-1]]:7.1f}  {lim}")
     return 0
+
 
 if __name__ == "__main__":
     raise SystemExit(main())
