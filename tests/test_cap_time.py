@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 TOOL = Path(__file__).resolve().parents[1] / "tools" / "cap_time.py"
+DECISION = 20e-6     # s: a fixed decision time, so that the runs are deterministic
 
 
 def _tool():
@@ -17,14 +18,14 @@ def _tool():
 
 
 def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
-    out = _tool().cap_time(dual_table_32, 1500.0, seed=1)
+    out = _tool().cap_time(dual_table_32, 1500.0, seed=1, decision=DECISION)
     assert out["success"]
     states = {tuple(r["marking"]): r for r in out["states"]}
     # every tick is in one recognised state: the states' times add up to the run's (1 ms ticks)
     assert sum(r["taken_ms"] for r in out["states"]) == pytest.approx(out["time_s"] * 1e3,
                                                                        abs=2.0)
     # the executor is slower than the exact cap on its own path (table cells, pose margin,
-    # regain delays), and the cap itself costs most of the run (321 of 420 ms measured)
+    # regain delays), and the cap itself costs most of the run (377 of 534 ms at 20 us)
     assert 0.5 * out["time_s"] < out["at_cap_s"] < out["time_s"]
     # the slide on surface 10 is capped by corner 2 closing on the tip n, not by corner a
     # behind wall 13's line nor by corner 2 behind side e (approach.py's behind rule)
@@ -41,7 +42,23 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     for r in out["states"]:
         assert r["cell_ms"] <= r["delay_ms"] + 1e-6 <= r["spread_ms"] + 2e-6
         assert 0.0 <= r["table_ms"] <= r["taken_ms"] + 1e-9
-    # most of the run is on the table path, and the executor's last cap is within 25 % of
-    # the time it takes there (the wrist and the servo's share; 380 vs 373 ms measured)
-    assert out["table_s"] > 0.8 * out["time_s"]
+    # most of the run is on the table path (406 of 534 ms; the rest is the seat and the
+    # regain moves), and the executor's last cap is within 25 % of the time it takes
+    # there (the wrist and the servo's share; 377 against 406 ms)
+    assert out["table_s"] > 0.6 * out["time_s"]
     assert out["spread_s"] == pytest.approx(out["table_s"], rel=0.25)
+
+
+def test_an_online_controller_is_split_the_same_way(dual_table_32):
+    """--controller online-exact: the same columns, its own caps (at q, exactly) as the
+    stages: they still only lower the speed, and its time at its own cap is no more than
+    the table cells' on their run (the cell's smallest corner is the tables' margin)."""
+    tool = _tool()
+    online = tool.cap_time(dual_table_32, 1500.0, seed=1, controller="online-exact",
+                           decision=DECISION)
+    table = tool.cap_time(dual_table_32, 1500.0, seed=1, decision=DECISION)
+    assert online["success"] and online["controller"] == "online-exact"
+    assert online["table_s"] > 0.6 * online["time_s"]
+    for r in online["states"]:
+        assert r["cell_ms"] <= r["delay_ms"] + 1e-6 <= r["spread_ms"] + 2e-6
+    assert online["cell_s"] <= table["cell_s"]

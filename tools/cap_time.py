@@ -2,12 +2,12 @@
 the time the same path would take at the approach-speed cap itself.
 
     python tools/cap_time.py TABLE --speed 150cm/s [--seed K] [--seeds N] [--monitor wrench]
-                             [--json]
+                             [--controller online-exact] [--latency S] [--json]
 
 With --seeds N, seeds K .. K + N - 1: the median of every total and each state's mean ms.
 
-The run is `deca run`'s (the table controller, the default robot). At every tick the cap is
-evaluated exactly (compiler/synthesis/approach.py speed_cap, the task's force bound as
+The run is `deca run`'s (the table controller unless --controller; the default robot). At
+every tick the cap is evaluated exactly (compiler/synthesis/approach.py speed_cap, the task's force bound as
 compiled) at the sampled configuration, along the direction the robot was moving, for the
 recognised state; the path's length over that cap, summed, is the time a controller that
 always ran at the cap (no table cells, no pose-estimate margin, no regain delays) would need
@@ -37,22 +37,26 @@ import numpy as np
 from compiler.synthesis.approach import speed_cap
 from compiler.task.units import parse_speed
 from runtime.latency import DecisionClock
-from runtime.run import (MonitorConfig, RunConfig, build_controller, loop_delay, run_insertion,
-                         setup_of)
+from runtime.run import (LatencyConfig, MonitorConfig, RunConfig, build_controller, loop_delay,
+                         run_insertion, setup_of)
 from runtime.tableset import TableSet
 
 
 STAGES = ("cell_ms", "delay_ms", "spread_ms")   # the executor's caps, in the order applied
 
 
-def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "contact") -> dict:
+def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "contact",
+             controller: str = "table", decision: float | None = None) -> dict:
     """speed in mm/s. Returns the run's outcome and, per recognised state in order of first
     appearance: ms taken, ms at the cap, ms near contact, the at-cap ms per limiting pair,
     and the ms at the executor's own caps (STAGES: the table cell's, then with the delay's,
     then with the estimate's spread) over the ticks its table path commanded (table_ms
-    taken there)."""
+    taken there). controller: a net controller of `deca run` (table, online-exact, ...):
+    for an online one the stages are its own cap at q, the delay's and the spread's.
+    decision: a fixed decision time (s) instead of the measured one (deterministic runs)."""
     tables = TableSet.load(table_path)
-    cfg = RunConfig(speed=speed, seed=seed, monitor=MonitorConfig(kind=monitor))
+    cfg = RunConfig(speed=speed, seed=seed, monitor=MonitorConfig(kind=monitor),
+                    controller=controller, latency=LatencyConfig(fixed=decision))
     setup = setup_of(tables)
     lat = cfg.latency
     clock = DecisionClock(lat.fixed, None, lat.cpu_scale, cfg.seed, cfg.controller)
@@ -99,7 +103,7 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
             for m, r in states.items()]
     total = lambda key: sum(r[key] for r in rows) / 1e3
     return {"table": table_path, "speed_mm_s": speed, "seed": seed, "monitor": monitor,
-            "success": res.success, "cause": res.cause, "time_s": res.time_s,
+            "controller": controller, "success": res.success, "cause": res.cause, "time_s": res.time_s,
             "at_cap_s": total("at_cap_ms"), "near_s": total("near_ms"),
             "table_s": total("table_ms"), **{st[:-3] + "_s": total(st) for st in STAGES},
             "states": rows}
@@ -117,11 +121,12 @@ COLUMNS = ("taken_ms", "at_cap_ms", "near_ms", "table_ms") + STAGES
 TOTALS = ("time_s", "at_cap_s", "near_s", "table_s", "cell_s", "delay_s", "spread_s")
 
 
-def over_seeds(table_path: str, speed: float, seed: int, n: int,
-               monitor: str = "contact") -> dict:
+def over_seeds(table_path: str, speed: float, seed: int, n: int, monitor: str = "contact",
+               controller: str = "table", decision: float | None = None) -> dict:
     """cap_time for seeds seed .. seed + n - 1: the median of each total, and per
     recognised state each column's mean ms (a state a run never enters counts 0 in it)."""
-    runs = [cap_time(table_path, speed, k, monitor) for k in range(seed, seed + n)]
+    runs = [cap_time(table_path, speed, k, monitor, controller, decision)
+            for k in range(seed, seed + n)]
     states: dict = {}
     for run in runs:
         for r in run["states"]:
@@ -131,7 +136,8 @@ def over_seeds(table_path: str, speed: float, seed: int, n: int,
     rows = [{"marking": list(m), **v}
             for m, v in sorted(states.items(), key=lambda kv: -kv[1]["taken_ms"])]
     return {"table": table_path, "speed_mm_s": speed, "seeds": [seed, seed + n - 1],
-            "monitor": monitor, "successes": sum(r["success"] for r in runs),
+            "monitor": monitor, "controller": controller,
+            "successes": sum(r["success"] for r in runs),
             **{"median_" + k: float(np.median([r[k] for r in runs])) for k in TOTALS},
             "states": rows}
 
@@ -143,12 +149,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--seeds", type=int, default=None, help="runs from --seed on: medians")
     ap.add_argument("--monitor", choices=("contact", "wrench"), default="contact")
+    ap.add_argument("--controller", default="table",
+                    help="a net controller of deca run: table (default), online-exact, ...")
+    ap.add_argument("--latency", type=float, default=None,
+                    help="a fixed decision time in s (default: measured, as deca run)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     speed = parse_speed(a.speed)
     many = a.seeds is not None
-    out = (over_seeds(a.table, speed, a.seed, a.seeds, a.monitor) if many
-           else cap_time(a.table, speed, a.seed, a.monitor))
+    out = (over_seeds(a.table, speed, a.seed, a.seeds, a.monitor, a.controller, a.latency)
+           if many else cap_time(a.table, speed, a.seed, a.monitor, a.controller, a.latency))
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
