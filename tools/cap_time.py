@@ -7,16 +7,17 @@ the time the same path would take at the approach-speed cap itself.
 With --seeds N, seeds K .. K + N - 1: the median of every total and each state's mean ms.
 
 The run is `deca run`'s (the table controller unless --controller; the default robot). At
-every tick the cap is evaluated exactly (compiler/synthesis/approach.py speed_cap, the task's force bound as
-compiled) at the sampled configuration, along the direction the robot was moving, for the
-recognised state; the path's length over that cap, summed, is the time a controller that
-always ran at the cap (no table cells, no pose-estimate margin, no regain delays) would need
-on this path. The gap between the two columns is what the executor loses; the second column
-is what the safety model itself costs. Each state's at-cap time is split by the pair that
-sets the cap there, and the third column is the part of it where that pair is within
-touch_speed x brake_time of contact: there the cap's touch term (the impact limit) is at
-least its distance term (the braking), so a shorter brake time could not double the speed
-(the dual peg: most of it). The path is the run's: a faster controller would take another.
+every tick the cap is evaluated exactly (compiler/synthesis/approach.py speed_cap, the
+task's force bound as compiled) at the sampled configuration, along the direction the robot
+was moving, for the recognised state; the path's length over that cap, summed, is the time
+a controller that always ran at the cap (no table cells, no pose-estimate margin, no regain
+delays) would need on this path. The gap between the two columns is what the executor
+loses; the second column is what the safety model itself costs. Each state's at-cap time is
+split by the pair that sets the cap there, and the third column is the part of it where
+that pair is within touch_speed x brake_time of contact: there the cap's touch term (the
+impact limit) is at least its distance term (the braking), so a shorter brake time could
+not double the speed (the dual peg: most of it). The path is the run's: a faster controller
+would take another.
 
 Then the executor's own caps, over the ticks its table path commanded (NetController's
 speed_log): the same path's ms at the table cell's cap (the smallest of the cell's
@@ -61,6 +62,9 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
     lat = cfg.latency
     clock = DecisionClock(lat.fixed, None, lat.cpu_scale, cfg.seed, cfg.controller)
     ctl = build_controller(cfg.controller, setup, cfg, loop_delay(cfg, clock))
+    if not hasattr(ctl, "speed_log"):
+        raise ValueError(f"--controller {controller}: its caps are not recorded (give a net "
+                         f"controller run in Python: table, online-exact, online-daqp, online)")
     ctl.speed_log = log = []
     res = run_insertion(tables, cfg, controller=ctl)
     logged = [e[0] for e in log]
@@ -103,7 +107,8 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
             for m, r in states.items()]
     total = lambda key: sum(r[key] for r in rows) / 1e3
     return {"table": table_path, "speed_mm_s": speed, "seed": seed, "monitor": monitor,
-            "controller": controller, "success": res.success, "cause": res.cause, "time_s": res.time_s,
+            "controller": controller, "success": res.success, "cause": res.cause,
+            "time_s": res.time_s,
             "at_cap_s": total("at_cap_ms"), "near_s": total("near_ms"),
             "table_s": total("table_ms"), **{st[:-3] + "_s": total(st) for st in STAGES},
             "states": rows}
@@ -118,7 +123,7 @@ def _near(model, marking, q, pair, task) -> bool:
 
 
 COLUMNS = ("taken_ms", "at_cap_ms", "near_ms", "table_ms") + STAGES
-TOTALS = ("time_s", "at_cap_s", "near_s", "table_s", "cell_s", "delay_s", "spread_s")
+TOTALS = ("time_s",) + tuple(c[:-3] + "_s" for c in COLUMNS[1:])   # cap_time's totals
 
 
 def over_seeds(table_path: str, speed: float, seed: int, n: int, monitor: str = "contact",
@@ -157,8 +162,11 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     speed = parse_speed(a.speed)
     many = a.seeds is not None
-    out = (over_seeds(a.table, speed, a.seed, a.seeds, a.monitor, a.controller, a.latency)
-           if many else cap_time(a.table, speed, a.seed, a.monitor, a.controller, a.latency))
+    try:
+        out = (over_seeds(a.table, speed, a.seed, a.seeds, a.monitor, a.controller, a.latency)
+               if many else cap_time(a.table, speed, a.seed, a.monitor, a.controller, a.latency))
+    except ValueError as exc:
+        ap.error(str(exc))
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
