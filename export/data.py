@@ -145,6 +145,7 @@ def gather(tables, setup) -> ExportModel:
         "PRELOAD_N": float(loading.PRELOAD * task.damage_force), "BEHIND": float(BEHIND),
         "SEAT_TIME": stopping.SEAT_TIME, "SEAT_FLOOR": stopping.SEAT_FLOOR,
         "SEAT_LAGS": stopping.SEAT_LAGS, "SEAT_MIN_TIME": stopping.SEAT_MIN_TIME,
+        "GOAL_TURN": stopping.GOAL_TURN,
         "FREE_ANGLE": executor.FREE_ANGLE, "CLOSE_ANGLE": seat.CLOSE_ANGLE,
         "REGAIN_AFTER": executor.REGAIN_AFTER, "REGAIN_FLOOR": executor.REGAIN_FLOOR,
         "REGAIN_GAP": executor.REGAIN_GAP,

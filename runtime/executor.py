@@ -34,6 +34,11 @@ above the damage limit. In contact, a command loses its component into each cont
 normal carries more than PRELOAD x the damage force of the wrist wrench
 (runtime/loading.py).
 
+Goal turn. A command bound for the goal marking turns the part at most GOAL_TURN of the
+goal's angular tolerance per loop delay (runtime/stopping.py goal_turn_cap): the turn that
+lands the last goal pair carries on for one delay after it is made, pivots the part about it
+and lifts the kept one (counted as `goal_turn`).
+
 Defined behaviour off the map, each counted in `events`:
   seat            the goal's contacts are made (extra wall contacts allowed) but the part is
                   not yet at the goal pose (the single peg goes flush against the wall
@@ -104,7 +109,7 @@ from .corners import CornerChoice
 from .entry import AlignedEntry
 from .regain import RegainMoves
 from .seat import FREE_ANGLE, GuardedSeat
-from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping, seat_time
+from .stopping import SEAT_FLOOR, SEAT_TIME, _Stopping, goal_turn_cap, seat_time
 from .tableset import stand_in
 
 __all__ = ["Command", "Decision", "FREE_ANGLE", "Observation", "Plan", "SEAT_FLOOR",
@@ -147,6 +152,7 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         self._regain_gap = (REGAIN_GAP if REGAIN_AFTER / max(self.speed, 1e-9) < REGAIN_FLOOR
                             else inf)
         self._policy, self._targets = plan.policy, plan.targets
+        self._to_goal = {t: m == self.goal for t, m in plan.targets.items()}
         self._subs: dict = {}             # stand_in() per marking seen (a pure function)
         self._covers = source.covers
         self._field_of = getattr(source, "field", None) or (
@@ -302,6 +308,11 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         mode = mode or cmode                     # subset | regain | the source's
         if marking and self._preload is not None:
             ux, uy, ua = self._wind_up(marking, q, ux, uy, ua, obs.wrench)
+        if self._to_goal.get(tname) and self._tol is not None:
+            turned = goal_turn_cap(speed, ua, self.lever, self._tol[2], lead)
+            if turned < speed:
+                speed = turned
+                self._count("goal_turn")
         return self._put((ux * speed, uy * speed, ua / self.lever * speed), tname, mode)
 
     def _route(self, marking, tname) -> tuple:

@@ -13,12 +13,31 @@ SEAT_LAGS = 3.0      # with a contact model, the seat slows down over its last S
 #                      delays of travel (a first-order approach with a delay stays
 #                      overshoot-free for gain x delay <= 1/e: 3 delays is inside that)
 SEAT_MIN_TIME = 0.005  # s: but over no less than this (a loop modelled without delay)
+GOAL_TURN = 0.5      # x the goal's angular tolerance: the most a command bound for the goal
+#                      marking may turn the part during one loop delay (goal_turn_cap)
 
 
 def seat_time(lead: float) -> float:
     """s: the time constant of the guarded seat move of a controller whose loop delay is
     `lead` s (SEAT_LAGS of it, SEAT_MIN_TIME at least)."""
     return max(SEAT_LAGS * lead, SEAT_MIN_TIME)
+
+
+def goal_turn_cap(speed: float, ua: float, lever: float, tol_angle: float,
+                  lead: float) -> float:
+    """mm/s: `speed` lowered so that the unit command's turn (ua, u-space: lever x rad per
+    mm of travel) carries the part at most GOAL_TURN x tol_angle (rad) during `lead` s.
+
+    Why: a landing that completes the goal by a turn about a kept contact (the dual peg's b
+    onto the bottom, turning about a) is followed, after the new contact is made, by the
+    command in force for one loop delay; that turn then pivots the part about the new
+    contact and lifts the kept one. With 8 ms of interface delay the dual peg turned 1 deg
+    past flush, against a tolerance of 0.5, rocked between a-11 and b-11 and wedged on
+    c-17 and 6-g at 923 N. Bounding the turn per delay makes the last landing a seat."""
+    if lead <= 0.0 or ua == 0.0:
+        return speed
+    turn = GOAL_TURN * tol_angle / lead * lever / abs(ua)
+    return turn if turn < speed else speed
 
 
 class _Stopping:

@@ -57,7 +57,8 @@ enum {  /* counted in deca_state.events, as the Python executor counts its event
     DECA_EV_SLOWED, DECA_EV_SEAT, DECA_EV_GOAL, DECA_EV_LOCALISE_UPDATE,
     DECA_EV_LOCALISE_REJECT, DECA_EV_LOCALISE_SEARCH, DECA_EV_LOCALISE_INFLATE,
     DECA_EV_LOCALISE_SLID_OFF, DECA_EV_NOT_STORED, DECA_EV_OUTSIDE_BAND, DECA_EV_BAD_INPUT,
-    DECA_EV_IN_REGION, DECA_EV_ENTRY, DECA_EV_CLOSING_CORNER, DECA_N_EVENTS
+    DECA_EV_IN_REGION, DECA_EV_ENTRY, DECA_EV_CLOSING_CORNER, DECA_EV_GOAL_TURN,
+    DECA_N_EVENTS
 };
 
 typedef struct {            /* the calibration estimate's memory of one contact pair      */

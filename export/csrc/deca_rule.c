@@ -247,6 +247,13 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     }
     if (mode < 0) mode = interpolated ? DECA_MODE_INTERP : DECA_MODE_NEAREST;
     if (!empty) wind_up(&e->marking, q, u, wrench);
+    if (DECA_HAS_TOLERANCE && marking_equal(&e->target, &DECA_GOAL)) {
+        double turned = goal_turn_cap(speed, u[2], s->lead);
+        if (turned < speed) {
+            speed = turned;
+            s->events[DECA_EV_GOAL_TURN]++;
+        }
+    }
     put(s, c, u[0] * speed, u[1] * speed, u[2] / DECA_LEVER * speed, mode);
     c->transition = e->transition;
     return status;
@@ -415,7 +422,7 @@ const char *deca_event_name(int event)
         "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
         "localise_update", "localise_reject", "localise_search", "localise_inflate",
         "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region", "entry",
-        "closing_corner"};
+        "closing_corner", "goal_turn"};
     return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
 }
 

@@ -3,6 +3,16 @@
  */
 
 
+/* the speed at which a command bound for the goal turns the part at most GOAL_TURN of the
+ * goal's angular tolerance during one loop delay (stopping.py: goal_turn_cap) */
+static double goal_turn_cap(double speed, double ua, double lead)
+{
+    double turn;
+    if (lead <= 0.0 || ua == 0.0) return speed;
+    turn = DECA_GOAL_TURN * DECA_GOAL_TOL[2] / lead * DECA_LEVER / fabs(ua);
+    return turn < speed ? turn : speed;
+}
+
 /* an orthonormal basis (u-space) of the normals of `pairs` at q; a normal within
  * FREE_ANGLE of the span of those before it adds nothing (runtime/seat.py: _normals) */
 static int pair_normals(const deca_marking *pairs, const double q[3], double basis[3][3])
