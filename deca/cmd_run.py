@@ -123,7 +123,7 @@ def add_loop_arguments(p):
                    help="multiply every decision time by X (slower controller hardware; "
                    "default 1)")
     p.add_argument("--latency", metavar="S",
-                   help="fixed compute time per decision, in s or with a unit (3.3ms), "
+                   help="fixed compute time per decision, in s or with a unit (3.3ms, 20us), "
                    "instead of the controller's measured profile")
     p.add_argument("--latency-profile", metavar="REPORT",
                    help="replay the decision-time profile of an earlier `deca run` or "

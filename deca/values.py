@@ -92,11 +92,11 @@ def probability_arg(text, option) -> float:
 
 
 def time_arg(text, option) -> float:
-    """'0.005', '0.005s', '5ms' -> s (a bare number is in s, as for --latency); >= 0."""
+    """'0.005', '0.005s', '5ms', '20us' -> s (a bare number is in s, as for --latency); >= 0."""
     try:
         v = parse_time(text)
     except ValueError:
-        raise DecaError(f"{option} {text}: give a time in s, or with a unit (s, ms)") from None
+        raise DecaError(f"{option} {text}: give a time in s, or with a unit (s, ms, us)") from None
     if not math.isfinite(v) or v < 0:
         raise DecaError(f"{option} {text}: must be >= 0")
     return v

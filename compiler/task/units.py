@@ -14,6 +14,8 @@ ANGLE_RAD = {"rad": 1.0, "deg": math.pi / 180.0}
 FORCE_N = {"N": 1.0, "kN": 1000.0, "lbf": 4.4482216152605}
 MASS_KG = {"kg": 1.0, "g": 1e-3, "lb": 0.45359237}
 TIME_S = {"s": 1.0, "ms": 1e-3}
+# a duration may also be in microseconds (decision times are reported in us)
+MICRO = ("us", "\u00b5s")
 
 
 @dataclass(frozen=True)
@@ -79,14 +81,17 @@ def parse_length(text: str) -> float:
 
 
 _NUMBER_OR_QUANTITY = re.compile(
-    r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*$")
+    r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z\u00b5]*)\s*$")
 
 
 def parse_time(text: str) -> float:
-    """'0.004', '0.004s', '4ms' -> s. A bare number is in seconds (the command line's
-    latencies have always been given so)."""
+    """'0.004', '0.004s', '4ms', '20us' -> s. A bare number is in seconds (the command
+    line's latencies have always been given so)."""
     m = _NUMBER_OR_QUANTITY.match(text)
-    if not m or (m.group(2) and m.group(2) not in TIME_S):
+    unit = m.group(2) if m else ""
+    if not m or (unit and unit not in TIME_S and unit not in MICRO):
         raise ValueError(f"time '{text}' is not a number of seconds nor a time with a unit "
-                         f"(s, ms)")
-    return float(m.group(1)) * TIME_S.get(m.group(2) or "s")
+                         f"(s, ms, us)")
+    if unit in MICRO:
+        return float(m.group(1)) / 1e6              # 20us is 2e-05 exactly as written
+    return float(m.group(1)) * TIME_S.get(unit or "s")
