@@ -6,7 +6,8 @@ query). That formulation is kept below, verbatim but for names, as the reference
 observations of recorded insertions (runtime.run.reference_observations) and of the
 off-the-map cases are replayed through both, and every Decision must match -- the same
 mode and transition, qdot within 1e-12 (the interpolation sums the same weighted corners
-in another order), the same events.
+in another order), the same events. The rules added since that the controller applies
+without a contact model (the goal turn) are in the reference too, written anew.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from compiler.tables.interp import INTERP, NEAREST, NONE, Table
 from runtime.executor import (Decision, NetController, Observation, Plan, TableSource,
                               _decision, table_controller)
 from runtime.run import RunConfig, reference_observations
+from runtime.stopping import GOAL_TURN
 from runtime.tableset import TableSet, stand_in
 
 TOL = 1e-12          # mm/s, rad/s: qdot of the two formulations
@@ -148,7 +150,7 @@ class _RefController:
             return self._back_off(obs.t, "no_command")
         if cmd.mode == "nearest":
             self._count("nearest_node")
-        return self._send(self._scale(cmd.u, cmd.vmax), tname, mode or cmd.mode)
+        return self._send(self._scale(cmd.u, cmd.vmax, tname), tname, mode or cmd.mode)
 
     def _span(self, marking):
         # a multi-pair event S -> T under way: the markings between S & T and S | T
@@ -159,11 +161,20 @@ class _RefController:
             return None
         return marking & target, marking | target
 
-    def _scale(self, u, vmax=np.inf):
+    def _scale(self, u, vmax=np.inf, tname=None):
         speed = self.speed
         if vmax < speed:
             speed = vmax
             self._count("slowed")
+        # the goal turn (issue 23, after the numpy rule): bound for the goal, the part turns
+        # at most GOAL_TURN of the goal's angular tolerance during one loop delay
+        if (tname is not None and self.plan.targets.get(tname) == self.goal
+                and self.goal_tolerance is not None and self.lead > 0.0 and u[2] != 0.0):
+            turn_rate = abs(u[2]) / self.lever * speed               # rad/s
+            allowed = GOAL_TURN * self.goal_tolerance[2] / self.lead  # rad/s
+            if turn_rate > allowed:
+                speed *= allowed / turn_rate
+                self._count("goal_turn")
         return np.array([u[0], u[1], u[2] / self.lever]) * speed
 
     def _regain(self, t):

@@ -248,7 +248,7 @@ def test_cli_fault_units(dual_table_8, capsys):
     (("--dropout", "1.5"), r"--dropout 1\.5: must be between 0 and 1"),
     (("--dropout", "often"), "--dropout often: give a probability"),
     (("--misread=-0.1",), "--misread -0.1: must be between 0 and 1"),
-    (("--sensor-delay", "5us"), "--sensor-delay 5us: give a time in s"),
+    (("--sensor-delay", "5min"), "--sensor-delay 5min: give a time in s"),
     (("--sensor-delay=-1ms",), "--sensor-delay -1ms: must be >= 0"),
     (("--q-noise=-1",), "--q-noise -1: must be >= 0"),
     (("--q-noise", "1kg"), r"--q-noise 1kg: neither a number \(in cm\)"),

@@ -61,18 +61,20 @@ def test_the_cap_is_the_minimum_over_the_commands_in_flight(single):
 
 
 def test_bounding_the_in_flight_commands_saves_a_landing(single, monkeypatch):
-    """The same seed inserts with the commands in flight bounded and, the preload rule
-    (runtime/loading.py) on, with only the current command bounded."""
+    """The same seed inserts with the commands in flight bounded, and is damaged with only
+    the current command bounded."""
     import runtime.run as run
     r = run_insertion(single, _cfg())
     assert r.success, (r.cause, r.detail)
     assert r.peak_force_n < single.task.damage_force
     monkeypatch.setattr(run, "in_flight_commands", lambda cfg: 0)
     r = run_insertion(single, _cfg())
-    assert r.success and r.peak_force_n < single.task.damage_force, r.cause
-    # with the preload rule off too it landed at 76 N; since the guarded seat (issue 23,
-    # runtime/seat.py) this seed inserts that way as well (35.4 N): the counterfactual no
-    # longer shows on it
+    assert not r.success and r.cause == "damage", r.cause
+    assert r.peak_force_n > single.task.damage_force
+    # bounding only the current command: b-6 landed at 114 N (128 N peak) after a turn from
+    # {2-h} at up to 1800 deg/s. From the guarded seat (issue 23, runtime/seat.py) until the
+    # goal turn (runtime/stopping.py) this seed inserted that way too (35.4 N); the goal
+    # turn's slower goal-bound commands put it back on the path the module docstring tells
 
 
 def test_without_the_force_bound_nothing_is_kept(dual_table_8):

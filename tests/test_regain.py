@@ -42,7 +42,9 @@ def test_the_regain_brings_the_peg_back_onto_its_contacts(single, seed):
 
 
 def test_without_it_the_peg_leaves_the_region(single):
-    r, ctl = _run(single, 1, regain=False)
+    # seed 0 (seed 1 until the goal turn, which changed its path): over seeds 0-39 all 40
+    # insert with the regain and 16 leave the region without it (0, 5, 10, 11, 14, 16, ...)
+    r, ctl = _run(single, 0, regain=False)
     assert not r.success and r.cause == "left_workspace"
     assert "regain_move" not in ctl.events
 

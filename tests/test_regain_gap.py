@@ -1,12 +1,13 @@
 """Above 100 mm/s the regain starts once a lost pair is 1 mm apart (runtime/executor.py
 REGAIN_GAP), not only after the 20 ms floor, which at 150 cm/s is 30 mm of travel.
 
-The single peg at 150 cm/s, seed 241: after a bounce at the hole's corner the executor
-follows the last contact state's table off its manifold for the whole floor and the peg
-wedges in the hole at 180 N; with the gap rule it is brought back onto its contacts and
-inserts. (Seed 71 showed it before the single peg's force bound; with the bound its bounce
-no longer wedges. Without the gap rule 16 of seeds 0-299 fail, 7 of them over the damage
-limit; with it, 1.)"""
+The single peg at 150 cm/s, seed 241, its fixture 1 mm, 0.5 mm and 0.29 deg from where the
+robot believes it (the task's calibration box, so the localiser runs): after a bounce at the
+hole's corner the executor follows the last contact state's table off its manifold for the
+whole floor and lands above the damage limit; with the gap rule it is brought back onto its
+contacts and inserts. With the pose known, seed 241 showed it until the goal turn
+(runtime/stopping.py: 148 N); since then none of seeds 0-114 and 230-399 fails with the
+rule off. (Seed 71 showed it before the single peg's force bound.)"""
 from __future__ import annotations
 
 import pytest
@@ -24,9 +25,8 @@ def single_table(compiled_table):
 
 
 def _run(tables):
-    # the pose known (no localiser): the regain rule alone
     cfg = RunConfig(speed=1500.0, seed=SEED, record=False, latency=LatencyConfig(fixed=3e-6),
-                    calibration_box=(0.0, 0.0, 0.0))
+                    calibration_error=(1.0, 0.5, 0.005))
     return run_insertion(tables, cfg)
 
 
@@ -37,15 +37,10 @@ def test_a_corner_bounce_at_150_cm_s_is_regained_before_the_peg_wedges(single_ta
 
 
 def test_waiting_the_20_ms_floor_alone_damages_it(single_table, monkeypatch):
-    """Without the gap rule this seed is damaged: 148 N against the 50 N limit, at the hole's
-    corner after the bounce (since the approach cap's behind and beside-the-end rules,
-    b844120 and 7e5f8eb; before them the preload rule alone kept it from wedging and it left
-    the region at 39 N). Over seeds 230-289 with the gap rule off 3 of 60 are damaged (241
-    at 148 N, 245 at 53 N, 276 at 54 N); with it on, none fails."""
+    """Without the gap rule this seed is damaged: 59.7 N against the 50 N limit. Over seeds
+    230-289 with this calibration error and the gap rule off, 2 of 60 are damaged (241 at
+    59.7 N, 275 at 57.6 N); with it on, none fails."""
     monkeypatch.setattr(executor, "REGAIN_GAP", float("inf"))
     r = _run(single_table)
     assert r.cause == "damage", r.cause
     assert r.peak_force_n > single_table.task.damage_force
-    # With the preload rule off too it wedged at 180 N before the guarded seat (issue 23,
-    # runtime/seat.py); since then this seed inserts with both off (28.8 N then, 29.8 N at
-    # 7e5f8eb): the two rules are not independent here, and the gap rule is the one kept on.
