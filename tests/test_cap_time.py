@@ -25,7 +25,7 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     assert sum(r["taken_ms"] for r in out["states"]) == pytest.approx(out["time_s"] * 1e3,
                                                                        abs=2.0)
     # the executor is slower than the exact cap on its own path (table cells, pose margin,
-    # regain delays), and the cap itself costs most of the run (377 of 534 ms at 20 us)
+    # regain delays), and the cap itself costs most of the run (293 of 393 ms at 20 us)
     assert 0.5 * out["time_s"] < out["at_cap_s"] < out["time_s"]
     # the slide on surface 10 is capped by corner 2 closing on the tip n, not by corner a
     # behind wall 13's line nor by corner 2 behind side e (approach.py's behind rule)
@@ -42,9 +42,9 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     for r in out["states"]:
         assert r["cell_ms"] <= r["delay_ms"] + 1e-6 <= r["spread_ms"] + 2e-6
         assert 0.0 <= r["table_ms"] <= r["taken_ms"] + 1e-9
-    # most of the run is on the table path (406 of 534 ms; the rest is the seat and the
+    # most of the run is on the table path (365 of 393 ms; the rest is the seat and the
     # regain moves), and the executor's last cap is within 25 % of the time it takes
-    # there (the wrist and the servo's share; 377 against 406 ms)
+    # there (the wrist and the servo's share; 356 against 365 ms)
     assert out["table_s"] > 0.6 * out["time_s"]
     assert out["spread_s"] == pytest.approx(out["table_s"], rel=0.25)
 

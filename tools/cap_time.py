@@ -36,7 +36,7 @@ from collections import Counter
 import numpy as np
 
 from compiler.synthesis.approach import speed_cap
-from compiler.task.units import parse_speed
+from compiler.task.units import parse_speed, parse_time
 from runtime.latency import DecisionClock
 from runtime.run import (LatencyConfig, MonitorConfig, RunConfig, build_controller, loop_delay,
                          run_insertion, setup_of)
@@ -156,8 +156,9 @@ def main(argv=None) -> int:
     ap.add_argument("--monitor", choices=("contact", "wrench"), default="contact")
     ap.add_argument("--controller", default="table",
                     help="a net controller of deca run: table (default), online-exact, ...")
-    ap.add_argument("--latency", type=float, default=None,
-                    help="a fixed decision time in s (default: measured, as deca run)")
+    ap.add_argument("--latency", type=parse_time, default=None,
+                    help="a fixed decision time, in s or with a unit (20us; default: "
+                    "measured, as deca run)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     speed = parse_speed(a.speed)
