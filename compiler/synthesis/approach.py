@@ -11,10 +11,13 @@ segment-distance gradient along the unit command), the speed must satisfy
     V r <= touch_speed + d / brake_time,
 
 a closing speed of at most touch_speed at the moment of contact, growing linearly with
-distance so the robot can brake in time (a control-barrier-style bound). The part follows
-the robot through the compliant wrist, with a lag of about 1 / (zeta omega) = 14 ms
-(5 N/mm, 0.5 kg, zeta 0.7): the default brake_time, 40 ms, is three of those. With 20 ms,
-6 of 30 dual-peg insertions at 150 cm/s hit at 100-115 N; with 40 ms none did. The cap is the
+distance so the robot can brake in time (a control-barrier-style bound). The default
+brake_time, 40 ms, is set by the loop's delay, not by the wrist alone: on the dual peg at
+150 cm/s (wrench monitor, 30 trials per point, the wedge rule below on) 20 ms inserts 29,
+23 and 9 of 30 with 2, 8 and 12 ms of interface delay, where 40 ms inserts 29, 30 and 29
+(as without the rule); with 2 ms and the contact
+monitor 20 ms is faster (0.34 against 0.42 s, 30 of 30) and 15 ms too short (25 of 30: the
+part lands at up to 3x the cap it is braking to). The cap is the
 largest V that satisfies every pair: it is a property of (marking, q, command) and is
 precomputed into the tables with the command, like the command itself. The default
 touch_speed keeps the impact force at half the damage limit:
@@ -33,6 +36,18 @@ pass hole 2's at 0.1-0.4 mm, closing on hole 2's corner at 1.06 of the speed by 
 rule and reaching leg 2's side at 0.06 of it. At 150 cm/s (30 seeds, contact monitor)
 the dual peg's median went 0.493 -> 0.470 s with the behind rule and -> 0.436 s with both.
 
+A landing that closes a two-point wedge (wedge.static_wedge: with one contact kept, the
+two contacts' friction cones see each other, Whitney's wedging) stops the contact point
+whole, not only its motion along the normal: the part cannot slide on in a wedge. There
+the closing rate r is the point's full speed per unit command (_wedge_cap). Why: on the
+dual peg, leg 1 slides down hole 1 with e on corner 2 and corner b 0.01-0.1 mm from wall
+12, nearly parallel to it, until b touches at 2-3 mm depth, where the pair wedges (it does
+not from 4 mm on, friction 0.3). b closes on the wall at 35-50 mm/s, below the touch
+speed, but the part moves down at 250-400 mm/s, and that motion stops: 46-82 N on 2-e at
+150 cm/s, the peak force of 8 of 8 runs traced, and each of the 6 damaging landings in 30
+(100-115 N) with a 30 ms brake time, once read as the wrist's lag. With the rule: 30 of 30
+at 30 ms; at 40 ms the median peak 71 -> 57 N and the median time 0.413 -> 0.419 s.
+
 numpy only (the online controller evaluates it at every decision).
 """
 from __future__ import annotations
@@ -43,7 +58,7 @@ from compiler.model import geometry
 from compiler.model.contact import closing_rate
 from compiler.synthesis.impact import (IMPACT_SHARE, IMPACT_WINDOW, force_bound, force_rate,
                                        impedance_of, inverse_mass)
-from compiler.synthesis.wedge import contact_rows, contact_rows_at, two_point_force_rate
+from compiler.synthesis.wedge import contact_rows, contact_rows_at, static_wedge, two_point_force_rate
 
 BLOCK = 2048             # configurations per block (all pairs at once: (pairs, BLOCK) arrays
 #                          that stay in cache; 4096 was 10% slower)
@@ -98,6 +113,9 @@ def speed_cap(model, marking, Q, qdot, touch_speed: float, brake_time: float,
         # the slide at 136-260 mm/s, where corner 2 on the tip n allows 280-330)
         closing = (rate > 1e-9) & (geom.line > -BEHIND) & apart & ~miss
         allowed = np.where(closing, allowed, NO_CAP)
+        if len(kept) == 1 and model.task.friction > 0.0:
+            _wedge_cap(model, kept, Q[s:s + BLOCK], qdot[s:s + BLOCK], geom, dist, closing,
+                       allowed, touch_speed, brake_time)
         if force:
             _force_cap(model, kept, checked, Q[s:s + BLOCK], qdot[s:s + BLOCK], geom, dist,
                        rate, closing, allowed, brake_time)
@@ -180,3 +198,27 @@ def _force_cap(model, kept, checked, Q, U, geom, dist, rate, closing, allowed, b
         kappa = force_rate(imp, A, U[n], Minv)
     allowed[pj, n] = np.minimum(allowed[pj, n], force_bound(imp, kappa, dist[pj, n],
                                                             rate[pj, n], brake_time))
+
+
+def _wedge_cap(model, kept, Q, U, geom, dist, closing, allowed, touch_speed, brake_time):
+    """Lower `allowed` (pairs, N) in place where a closing pair would land in a two-point
+    wedge with the one kept contact: its closing rate becomes its contact point's speed
+    (the module docstring). Only pairs whose full-speed bound is below their
+    configuration's cap so far are tested for the wedge (the bound is never above the
+    plain one: the point's speed is at least its closing rate)."""
+    pj, n = np.nonzero(closing)
+    if not len(n):
+        return
+    V0 = U[n, 0] + U[n, 2] * geom.l0[pj, n]
+    V1 = U[n, 1] + U[n, 2] * geom.l1[pj, n]
+    full = (touch_speed + np.maximum(dist[pj, n], 0.0) / brake_time) / np.maximum(
+        np.sqrt(V0 * V0 + V1 * V1), 1e-300)
+    lower = full < allowed.min(0)[n]
+    if not lower.any():
+        return
+    pj, n, full = pj[lower], n[lower], full[lower]
+    A_kept, T_kept = contact_rows(model.closing_geometry(Q[n], which=kept))
+    A_land, T_land = contact_rows_at(geom, pj, n)
+    wedged = static_wedge(np.stack([A_kept[0], A_land], 1), np.stack([T_kept[0], T_land], 1),
+                          float(model.task.friction))
+    allowed[pj[wedged], n[wedged]] = full[wedged]

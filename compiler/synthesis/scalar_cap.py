@@ -12,7 +12,8 @@ import numpy as np
 from compiler.synthesis.approach import BEHIND, MISS, NO_CAP, PINNED
 from compiler.synthesis.approach import speed_cap as _speed_cap_batch
 from compiler.synthesis.impact import Kept, landing_force_rate
-from compiler.synthesis.wedge_scalar import KeptSide, contact_point, landing_two_point, tangent_row
+from compiler.synthesis.wedge_scalar import (KeptSide, contact_point, landing_two_point,
+                                             static_wedge_one, tangent_row)
 
 from compiler.synthesis.scalar_geometry import geometry
 
@@ -27,7 +28,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
     px, py, ad = qd
     behind = -BEHIND
     pinned = sum(1 for p in marking if p in geom.index) >= PINNED
-    hits = []                      # (distance mm, closing rate, pair) of every pair ahead
+    hits = []                      # (distance mm, closing rate, pair, point speed^2) ahead
     for (v0, v1), surfaces in wv:                 # a workpiece vertex, rotated once
         Rv0, Rv1 = c * v0 - s * v1, s * v0 + c * v1
         P0, P1 = x + Rv0, y + Rv1
@@ -55,7 +56,7 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                 if rate <= 1e-9:
                     continue
             if dist > behind:
-                hits.append((dist, rate, i))
+                hits.append((dist, rate, i, w0 * w0 + w1 * w1))
     for (d0, d1, u0, u1, n0, n1, L), vertices in fs:   # a workpiece surface, rotated once
         U0, U1 = c * u0 - s * u1, s * u0 + c * u1
         N0, N1 = c * n0 - s * n1, s * n0 + c * n1
@@ -87,18 +88,44 @@ def cap_one(geom, marking, q, qd, touch_speed, brake_time, pairs=None, force=Tru
                 if rate <= 1e-9:
                     continue
             if dist > behind:
-                hits.append((dist, rate, i))
+                hits.append((dist, rate, i, w0 * w0 + w1 * w1))
     cap = ceiling
     near = [] if force and geom.impedance is not None else None  # (distance term, pair)
-    for dist, rate, i in hits:
+    for dist, rate, i, _ in hits:
         dpos = dist if dist > 0.0 else 0.0
         allowed = (touch_speed + dpos / brake_time) / rate
         if allowed < cap:
             cap = allowed
         if near is not None:
             near.append((dpos / (brake_time * rate), i))
+    if geom.mu > 0.0 and hits:
+        held = geom.sorted_pairs(marking)
+        if len(held) == 1:
+            cap = _wedge_cap_one(geom, held[0], q, hits, cap, touch_speed, brake_time)
     if near:
         cap = _force_cap_one(geom, marking, q, qd, near, cap)
+    return cap
+
+
+def _wedge_cap_one(geom, k, q, hits, cap, touch_speed, brake_time):
+    """approach._wedge_cap for one configuration and the one kept pair k: a pair ahead
+    (hits: distance, rate, pair, the point's squared speed per unit command) that would land
+    in a two-point wedge with k is capped at its contact point's full speed."""
+    x, y, al = q
+    c, s = math.cos(al), math.sin(al)
+    kept = None
+    for dist, _, i, speed2 in hits:
+        full = (touch_speed + (dist if dist > 0.0 else 0.0) / brake_time) / max(
+            math.sqrt(speed2), 1e-300)
+        if full >= cap:
+            continue
+        if kept is None:
+            a0 = _closing_row(geom, k, c, s, x, y)
+            kept = (a0, tangent_row(a0, contact_point(geom, k, c, s, x, y)))
+        a1 = _closing_row(geom, i, c, s, x, y)
+        if static_wedge_one((kept[0], a1), (kept[1], tangent_row(
+                a1, contact_point(geom, i, c, s, x, y))), geom.mu):
+            cap = full
     return cap
 
 

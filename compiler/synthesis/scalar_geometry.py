@@ -42,6 +42,7 @@ class Geometry:
         self.tol_h = float(model.tol_h)
         self.lever = float(model.task.lever)
         self.impedance = impedance(model.task) if model.task.force_bound else None
+        self.mu = float(model.task.friction)      # for the wedge test (approach._wedge_cap)
         self._plans: dict = {}
         self._caps: dict = {}
         self._sorted: dict = {}

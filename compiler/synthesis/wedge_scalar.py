@@ -32,6 +32,18 @@ def tangent_row(row, r):
     return (-row[1], row[0], r[0] * row[0] + r[1] * row[1])
 
 
+def static_wedge_one(rows, tangents, mu: float) -> bool:
+    """wedge.static_wedge for one instance: rows and tangents 2 x 3-tuples. The null
+    vector of the 3 x 4 matrix of columns (a0, a1, t0, t1), by the same signed minors."""
+    c0, c1, c2, c3 = rows[0], rows[1], tangents[0], tangents[1]
+    triple = lambda a, b, c: _dot(a, _cross(b, c))
+    lam0, lam1 = triple(c1, c2, c3), -triple(c0, c2, c3)
+    f0, f1 = triple(c0, c1, c3), -triple(c0, c1, c2)
+    if lam0 < 0:
+        lam0, lam1, f0, f1 = -lam0, -lam1, -f0, -f1
+    return lam0 > 0 and lam1 > 0 and abs(f0) <= mu * lam0 and abs(f1) <= mu * lam1
+
+
 def two_point_force_rate_one(imp: Impedance, rows, tangents, u, alpha, mu: float,
                              kept=None) -> float:
     """two_point_force_rate for one instance in plain floats (the online controllers' cap,
