@@ -44,9 +44,10 @@ dual peg, leg 1 slides down hole 1 with e on corner 2 and corner b 0.01-0.1 mm f
 12, nearly parallel to it, until b touches at 2-3 mm depth, where the pair wedges (it does
 not from 4 mm on, friction 0.3). b closes on the wall at 35-50 mm/s, below the touch
 speed, but the part moves down at 250-400 mm/s, and that motion stops: 46-82 N on 2-e at
-150 cm/s, the peak force of 8 of 8 runs traced, and each of the 6 damaging landings in 30
-(100-115 N) with a 30 ms brake time, once read as the wrist's lag. With the rule: 30 of 30
-at 30 ms; at 40 ms the median peak 71 -> 57 N and the median time 0.413 -> 0.419 s.
+150 cm/s, the peak force of 7 of 8 runs traced (seeds 0-7; seed 1's, 71 N, is e landing
+on corner 2), and each of the 6 damaging landings in 30 (100-115 N) with a 30 ms brake
+time, once read as the wrist's lag. With the rule: 30 of 30 at 30 ms; at 40 ms the median
+peak 71 -> 57 N and the median time 0.413 -> 0.419 s.
 
 numpy only (the online controller evaluates it at every decision).
 """
