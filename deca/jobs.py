@@ -10,11 +10,17 @@ machine and only the missing work runs; the journal is removed once the output i
 """
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 
 from compiler.engine import Journal
 from compiler.errors import DecaError
+
+try:
+    import fcntl
+except ImportError:                  # pragma: no cover - not POSIX: runs are not locked
+    fcntl = None
 
 
 def add_arguments(p, what: str):
@@ -26,12 +32,52 @@ def add_arguments(p, what: str):
                    help="discard the results kept from an interrupted run and start over")
 
 
+class _LockedJournal(Journal):
+    """A Journal holding PATH.lock while its job runs. Two runs of one job in one directory
+    (two `deca compare` of the same table, two compiles to the same output) would share
+    the kept results, and the --fresh of one deleted the other's files as it wrote them
+    (a traceback, found running two comparisons side by side). remove() releases it."""
+
+    def __init__(self, path, lock):
+        super().__init__(path)
+        self._lock = lock                # (fd, lock file path)
+
+    def remove(self) -> None:
+        super().remove()
+        fd, lock_path = self._lock
+        try:
+            os.unlink(lock_path)
+        except OSError:
+            pass
+        os.close(fd)
+
+
+def _acquire(lock_path):
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    if fcntl is not None:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise DecaError(f"another deca run is using {lock_path.with_suffix('')} (the same "
+                            "job, started in this directory): let it finish, or run this one "
+                            "from another directory") from None
+    return fd
+
+
 def journal(path, fresh: bool) -> Journal:
+    """The job's journal at `path`, locked for this process (--fresh: emptied first)."""
+    try:
+        fd = _acquire(path.with_name(path.name + ".lock"))
+    except OSError as exc:
+        raise DecaError(f"cannot keep partial results in {path}: {exc.strerror}") from None
     if fresh and path.exists():
         shutil.rmtree(path)
     try:
-        return Journal(path)
+        return _LockedJournal(path, (fd, path.with_name(path.name + ".lock")))
     except OSError as exc:
+        os.close(fd)
         raise DecaError(f"cannot keep partial results in {path}: {exc.strerror}") from None
 
 
