@@ -170,10 +170,11 @@ def test_no_overlap_is_the_separation_test(model):
 
 
 @pytest.mark.parametrize("model", MODELS[:3], ids=NAMES[:3])
-def test_speed_cap_is_the_closing_formula(model):
+def test_speed_cap_is_the_closing_formula(model, monkeypatch):
     """speed_cap's closing-speed bound (closing_geometry, closing_rate, the marking masked;
-    the force bound off) against the cap formula on the einsum form of
-    ContactModel.closing, for the pairs in front of their surface's line (h of eq. (10))."""
+    the force bound and the wedge rule off) against the cap formula on the einsum form of
+    ContactModel.closing, for the pairs in front of their surface's line (h of eq. (10)).
+    The wedge rule (tests/test_wedge_cap.py) only ever lowers it."""
     from compiler.synthesis import approach
     rng = np.random.default_rng(10)
     q = _random_q(model, 5000, rng)
@@ -182,7 +183,10 @@ def test_speed_cap_is_the_closing_formula(model):
     # one kept pair: with PINNED (two) the pairs beyond a segment's end are judged by where
     # they cross its line (approach.beside_the_end, tests/test_beside_the_end.py)
     marking = frozenset(pairs[:approach.PINNED - 1])
+    with_rule = approach.speed_cap(model, marking, q, qd, 50.0, 0.04, pairs, force=False)
+    monkeypatch.setattr(approach, "_wedge_cap", lambda *args: None)
     got = approach.speed_cap(model, marking, q, qd, 50.0, 0.04, pairs, force=False)
+    assert np.all(with_rule <= got)
     d, r = _einsum_closing(model, q, qd)
     cols = [model.index[p] for p in pairs if p not in marking]
     d, r = d[:, cols], r[:, cols]
