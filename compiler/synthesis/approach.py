@@ -15,11 +15,11 @@ distance so the robot can brake in time (a control-barrier-style bound). The def
 brake_time, 40 ms, is set by the loop's delay, not by the wrist alone: on the dual peg at
 150 cm/s (wrench monitor, 30 trials per point, the wedge rule below on) 20 ms inserts 29,
 23 and 9 of 30 with 2, 8 and 12 ms of interface delay, where 40 ms inserts 29, 30 and 29
-(as without the rule); with 2 ms and the contact
-monitor 20 ms is faster (0.34 against 0.42 s, 30 of 30) and 15 ms too short (25 of 30: the
-part lands at up to 3x the cap it is braking to). The cap is the
-largest V that satisfies every pair: it is a property of (marking, q, command) and is
-precomputed into the tables with the command, like the command itself. The default
+(as without the rule); with 2 ms and the contact monitor 20 ms is faster (0.34 against
+0.42 s, 30 of 30) and 15 ms too short (25 of 30: the part lands at up to 3x the cap it is
+braking to). The cap is the largest V that satisfies every pair: it is a property of
+(marking, q, command) and is precomputed into the tables with the command, like the
+command itself. The default
 touch_speed keeps the impact force at half the damage limit:
     touch_speed = 0.5 * damage_force * 1 ms / mass.
 
@@ -59,7 +59,8 @@ from compiler.model import geometry
 from compiler.model.contact import closing_rate
 from compiler.synthesis.impact import (IMPACT_SHARE, IMPACT_WINDOW, force_bound, force_rate,
                                        impedance_of, inverse_mass)
-from compiler.synthesis.wedge import contact_rows, contact_rows_at, static_wedge, two_point_force_rate
+from compiler.synthesis.wedge import (contact_rows, contact_rows_at, static_wedge,
+                                      two_point_force_rate)
 
 BLOCK = 2048             # configurations per block (all pairs at once: (pairs, BLOCK) arrays
 #                          that stay in cache; 4096 was 10% slower)
