@@ -52,7 +52,8 @@ class _LockedJournal(Journal):
         os.close(fd)
 
 
-def _acquire(lock_path):
+def _acquire(path, lock_path):
+    """An open descriptor of lock_path, locked for the job at `path` (DecaError if taken)."""
     lock_path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
     if fcntl is not None:
@@ -60,22 +61,23 @@ def _acquire(lock_path):
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            raise DecaError(f"another deca run is using {lock_path.with_suffix('')} (the same "
-                            "job, started in this directory): let it finish, or run this one "
-                            "from another directory") from None
+            raise DecaError(f"another deca run is using {path} (the same job, started in "
+                            "this directory): let it finish, or run this one from another "
+                            "directory") from None
     return fd
 
 
 def journal(path, fresh: bool) -> Journal:
     """The job's journal at `path`, locked for this process (--fresh: emptied first)."""
+    lock_path = path.with_name(path.name + ".lock")
     try:
-        fd = _acquire(path.with_name(path.name + ".lock"))
+        fd = _acquire(path, lock_path)
     except OSError as exc:
         raise DecaError(f"cannot keep partial results in {path}: {exc.strerror}") from None
     if fresh and path.exists():
         shutil.rmtree(path)
     try:
-        return _LockedJournal(path, (fd, path.with_name(path.name + ".lock")))
+        return _LockedJournal(path, (fd, lock_path))
     except OSError as exc:
         os.close(fd)
         raise DecaError(f"cannot keep partial results in {path}: {exc.strerror}") from None

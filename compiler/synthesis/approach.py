@@ -47,7 +47,8 @@ speed, but the part moves down at 250-400 mm/s, and that motion stops: 46-82 N o
 150 cm/s, the peak force of 7 of 8 runs traced (seeds 0-7; seed 1's, 71 N, is e landing
 on corner 2), and each of the 6 damaging landings in 30 (100-115 N) with a 30 ms brake
 time, once read as the wrist's lag. With the rule: 30 of 30 at 30 ms; at 40 ms the median
-peak 71 -> 57 N and the median time 0.413 -> 0.419 s.
+peak 71 -> 57 N and the median time 0.413 -> 0.419 s (the commands: docs/results.md, the
+brake time's real limit).
 
 numpy only (the online controller evaluates it at every decision).
 """
@@ -219,8 +220,9 @@ def _wedge_cap(model, kept, Q, U, geom, dist, closing, allowed, touch_speed, bra
     if not lower.any():
         return
     pj, n, full = pj[lower], n[lower], full[lower]
-    A_kept, T_kept = contact_rows(model.closing_geometry(Q[n], which=kept))
+    at, where = np.unique(n, return_inverse=True)   # the kept pair's rows once per configuration
+    A_kept, T_kept = contact_rows(model.closing_geometry(Q[at], which=kept))
     A_land, T_land = contact_rows_at(geom, pj, n)
-    wedged = static_wedge(np.stack([A_kept[0], A_land], 1), np.stack([T_kept[0], T_land], 1),
-                          float(model.task.friction))
+    wedged = static_wedge(np.stack([A_kept[0, where], A_land], 1),
+                          np.stack([T_kept[0, where], T_land], 1), float(model.task.friction))
     allowed[pj[wedged], n[wedged]] = full[wedged]
