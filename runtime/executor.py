@@ -161,6 +161,8 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         # policy marking -> (S & T, S | T) when its planned transition is a multi-pair event
         # S -> T (the markings in between are that event under way), else None
         self._multi = {m: _between(m, plan.targets.get(t)) for m, t in plan.policy.items()}
+        # s: the goal turn's allowance grows by the angle left over this (goal_turn_cap)
+        self._brake_time = model.task.brake_time if model is not None else inf
         self._preload = (PRELOAD * model.task.damage_force if model is not None and PRELOAD
                          else None)       # N: the wrist force the commands stop winding up
         self.localiser = localiser        # runtime/localise.py: the calibration estimate
@@ -309,7 +311,8 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         if marking and self._preload is not None:
             ux, uy, ua = self._wind_up(marking, q, ux, uy, ua, obs.wrench)
         if self._to_goal.get(tname) and self._tol is not None:
-            turned = goal_turn_cap(speed, ua, self.lever, self._tol[2], lead)
+            turned = goal_turn_cap(speed, ua, self.lever, self._tol[2], lead,
+                                   abs(a - self._goal[2]), self._brake_time)
             if turned < speed:
                 speed = turned
                 self._count("goal_turn")

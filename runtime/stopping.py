@@ -2,7 +2,7 @@
 (the `seat` and `goal` events of runtime/executor.py's docstring)."""
 from __future__ import annotations
 
-from math import sqrt
+from math import inf as INF, sqrt
 
 from .records import Decision, _decision
 
@@ -13,7 +13,7 @@ SEAT_LAGS = 3.0      # with a contact model, the seat slows down over its last S
 #                      delays of travel (a first-order approach with a delay stays
 #                      overshoot-free for gain x delay <= 1/e: 3 delays is inside that)
 SEAT_MIN_TIME = 0.005  # s: but over no less than this (a loop modelled without delay)
-GOAL_TURN = 0.5      # x the goal's angular tolerance: the most a command bound for the goal
+GOAL_TURN = 0.2      # x the goal's angular tolerance: the most a command bound for the goal
 #                      marking may turn the part during one loop delay (goal_turn_cap)
 
 
@@ -24,19 +24,29 @@ def seat_time(lead: float) -> float:
 
 
 def goal_turn_cap(speed: float, ua: float, lever: float, tol_angle: float,
-                  lead: float) -> float:
+                  lead: float, gap: float = 0.0, brake_time: float = INF) -> float:
     """mm/s: `speed` lowered so that the unit command's turn (ua, u-space: lever x rad per
-    mm of travel) carries the part at most GOAL_TURN x tol_angle (rad) during `lead` s.
+    mm of travel) carries the part at most GOAL_TURN x tol_angle (rad) during `lead` s, plus
+    gap / brake_time rad/s: `gap` (rad) is the angle left to the goal pose, so the turn
+    brakes toward the landing as the approach cap does toward a contact (V r <= touch +
+    d / brake_time) and is slow only where the last goal pair lands.
 
     Why: a landing that completes the goal by a turn about a kept contact (the dual peg's b
     onto the bottom, turning about a) is followed, after the new contact is made, by the
     command in force for one loop delay; that turn then pivots the part about the new
     contact and lifts the kept one. With 8 ms of interface delay the dual peg turned 1 deg
     past flush, against a tolerance of 0.5, rocked between a-11 and b-11 and wedged on
-    c-17 and 6-g at 923 N. Bounding the turn per delay makes the last landing a seat."""
+    c-17 and 6-g at 923 N. Bounding the turn per delay makes the last landing a seat.
+    GOAL_TURN 0.5 still rocked with a 2 ms interface: b landed at 70 deg/s with the wrist
+    wound 600-900 N mm ahead of the part (its lag, 2 zeta / omega = 14 ms, times the turn),
+    more than the bottom's two corners hold, so the part tipped onto b, lifted a, and the
+    next command turned it back: a-11 / b-11 half-cycles of 12-15 ms for up to 250 ms in 9
+    of 30 runs at 150 cm/s (20 ms brake time). 0.2 without the gap term ended the rocking
+    and cost every run 20-60 ms of slow turning; with it the median is 0.339 -> 0.333 s
+    and the slowest 0.572 -> 0.388 s (docs/results.md, the goal turn)."""
     if lead <= 0.0 or ua == 0.0:
         return speed
-    turn = GOAL_TURN * tol_angle / lead * lever / abs(ua)
+    turn = (GOAL_TURN * tol_angle / lead + gap / brake_time) * lever / abs(ua)
     return turn if turn < speed else speed
 
 

@@ -4,6 +4,13 @@ marking turns the part at most GOAL_TURN of the goal's angular tolerance per loo
   law       for every speed, turn, lever, tolerance and delay the capped command's turn
             over one delay is within GOAL_TURN x the tolerance (to rounding), and the
             speed is never raised;
+  braking   with the angle left to the goal pose (gap), the turn per delay may grow by
+            gap x delay / brake_time, exactly where it binds, and the gap never lowers
+            the speed;
+  rocking   the dual peg at 150 cm/s behind the default 2 ms interface: with GOAL_TURN
+            0.5 and no gap term (the rule before) the part rocks between a-11 and b-11,
+            six to sixteen changes of a-11 with b-11 involved (seeds 1, 15), and takes
+            0.52 and 0.65 s; with the rule, at most two, and 0.39 and 0.43 s;
   scenario  the dual peg's end game behind an 8 ms robot interface (wrench monitor,
             0.5 N noise, a fixed 100 us decision, so the run is deterministic): without
             the rule the part rocks between a-11 and b-11 -- each landing's turn carries
@@ -35,6 +42,49 @@ def test_the_turn_per_delay_is_bounded(speed, ua, lever, tol, lead):
     assert turn <= GOAL_TURN * tol * (1.0 + 1e-12)
     if capped < speed:                                   # where it binds, exactly at it
         assert math.isclose(turn, GOAL_TURN * tol, rel_tol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(speed=positive, ua=st.floats(-1.0, 1.0).filter(lambda v: abs(v) > 1e-6),
+       lever=st.floats(1.0, 500.0), tol=st.floats(1e-4, 0.5), lead=st.floats(1e-4, 0.05),
+       gap=st.floats(0.0, 1.0), brake=st.floats(1e-3, 0.2))
+def test_the_turn_brakes_toward_the_goal_angle(speed, ua, lever, tol, lead, gap, brake):
+    capped = goal_turn_cap(speed, ua, lever, tol, lead, gap, brake)
+    assert capped <= speed
+    assert capped >= goal_turn_cap(speed, ua, lever, tol, lead) * (1.0 - 1e-12)
+    turn = capped * abs(ua) / lever * lead               # rad during one delay
+    allowed = GOAL_TURN * tol + gap * lead / brake
+    assert turn <= allowed * (1.0 + 1e-12)
+    if capped < speed:
+        assert math.isclose(turn, allowed, rel_tol=1e-12)
+
+
+def _rule_before(speed, ua, lever, tol_angle, lead, *_):
+    if lead <= 0.0 or ua == 0.0:
+        return speed
+    return min(0.5 * tol_angle / lead * lever / abs(ua), speed)
+
+
+def _flips(res) -> int:
+    """True changes of contact state that make or break a-11 with b-11 in either state."""
+    ms = [frozenset(m) for _, m in res.true_trace]
+    return sum(1 for x, y in zip(ms, ms[1:])
+               if ("a-11" in x) != ("a-11" in y) and ("b-11" in x or "b-11" in y))
+
+
+def test_the_last_turn_lands_without_rocking(dual_table_32, monkeypatch):
+    def run(seed):
+        return run_insertion(dual_table_32, RunConfig(speed=1500.0, seed=seed,
+                                                      latency=LatencyConfig(fixed=2e-5)))
+    now = {seed: run(seed) for seed in (1, 15)}
+    monkeypatch.setattr(executor, "goal_turn_cap", _rule_before)
+    before = {seed: run(seed) for seed in (1, 15)}
+    for seed in (1, 15):
+        assert now[seed].success and before[seed].success
+        assert _flips(before[seed]) >= 6, _flips(before[seed])      # measured 10 and 16
+        assert _flips(now[seed]) <= 2, _flips(now[seed])            # measured 0 and 2
+        assert now[seed].time_s < before[seed].time_s - 0.1         # 0.52 -> 0.39 s and
+        #                                                             0.65 -> 0.43 s
 
 
 def test_no_delay_or_no_turn_leaves_the_speed():

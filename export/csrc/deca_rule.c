@@ -248,7 +248,7 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     if (mode < 0) mode = interpolated ? DECA_MODE_INTERP : DECA_MODE_NEAREST;
     if (!empty) wind_up(&e->marking, q, u, wrench);
     if (DECA_HAS_TOLERANCE && marking_equal(&e->target, &DECA_GOAL)) {
-        double turned = goal_turn_cap(speed, u[2], s->lead);
+        double turned = goal_turn_cap(speed, u[2], s->lead, fabs(a - DECA_GOAL_POSE[2]));
         if (turned < speed) {
             speed = turned;
             s->events[DECA_EV_GOAL_TURN]++;

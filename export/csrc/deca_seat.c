@@ -4,12 +4,14 @@
 
 
 /* the speed at which a command bound for the goal turns the part at most GOAL_TURN of the
- * goal's angular tolerance during one loop delay (stopping.py: goal_turn_cap) */
-static double goal_turn_cap(double speed, double ua, double lead)
+ * goal's angular tolerance during one loop delay, plus gap / BRAKE_TIME rad/s with gap the
+ * angle left to the goal pose (stopping.py: goal_turn_cap) */
+static double goal_turn_cap(double speed, double ua, double lead, double gap)
 {
     double turn;
     if (lead <= 0.0 || ua == 0.0) return speed;
-    turn = DECA_GOAL_TURN * DECA_GOAL_TOL[2] / lead * DECA_LEVER / fabs(ua);
+    turn = (DECA_GOAL_TURN * DECA_GOAL_TOL[2] / lead + gap / DECA_BRAKE_TIME) * DECA_LEVER
+           / fabs(ua);
     return turn < speed ? turn : speed;
 }
 
