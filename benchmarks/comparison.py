@@ -29,9 +29,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
 
-from deca_cli import compare
+from deca_cli import compare, compile_for_reaction
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results"
@@ -70,32 +71,42 @@ def scale_search(table, profile_file, trials) -> dict:
     return {"rows": rows, "chosen_scale": chosen, "reaches_75": bool(reach)}
 
 
-def tolerance(table, trials) -> dict:
+def tolerance(table, trials, out_dir) -> dict:
+    """The delay ladder twice: the given table (compiled for the task's reaction_time, a
+    robot slower than that is off its design) and, at each delay, the task compiled for
+    that robot (contact.reaction_time = interface + one servo cycle, so its default brake
+    time follows the delay: compiler/synthesis/approach.py default_brake_time)."""
     rows = []
     for ms in DELAYS_MS:
-        r = compare(table, "--controllers", "table", "--speeds", TOLERANCE_SPEEDS,
-                    "--angles", ANGLES, "--trials", str(trials), "--monitor", "wrench",
-                    "--noise", "0.5", "--robot-latency", f"{ms}ms")
-        med = r["latency_profile"]["table"]["median"] * 1e-3
-        for e in r["results"]:
-            rows.append({"robot_latency_ms": ms, "total_delay_ms": ms + med,
-                         "speed": e["speed"], "successes": e["successes"],
-                         "trials": e["trials"], "wilson95": e["wilson95"],
-                         "median_peak_force_n": e["median_peak_force_n"],
-                         "causes": e["causes"]})
-        print(f"  interface {ms} ms: " + ", ".join(
-            f"{e['speed']} {e['successes']}/{e['trials']}" for e in r["results"]),
-            file=sys.stderr, flush=True)
+        own = compile_for_reaction(table, (ms + 1.0) * 1e-3, out_dir)
+        for compiled_for, path in (("task", table), ("delay", own)):
+            r = compare(path, "--controllers", "table", "--speeds", TOLERANCE_SPEEDS,
+                        "--angles", ANGLES, "--trials", str(trials), "--monitor", "wrench",
+                        "--noise", "0.5", "--robot-latency", f"{ms}ms")
+            med = r["latency_profile"]["table"]["median"] * 1e-3
+            for e in r["results"]:
+                rows.append({"robot_latency_ms": ms, "total_delay_ms": ms + med,
+                             "compiled_for": compiled_for, "speed": e["speed"],
+                             "successes": e["successes"], "trials": e["trials"],
+                             "wilson95": e["wilson95"],
+                             "median_time_s": e["median_time_s"],
+                             "median_peak_force_n": e["median_peak_force_n"],
+                             "causes": e["causes"]})
+            print(f"  interface {ms} ms, compiled for the {compiled_for}: " + ", ".join(
+                f"{e['speed']} {e['successes']}/{e['trials']}" for e in r["results"]),
+                file=sys.stderr, flush=True)
     best = {}
-    for sp in TOLERANCE_SPEEDS.split(","):
-        ok = [r for r in rows if r["speed"] == sp]
-        keep = None
-        for r in ok:                                  # in order of delay
-            if r["successes"] >= 0.95 * r["trials"]:
-                keep = r["total_delay_ms"]
-            else:
-                break
-        best[sp] = keep
+    for compiled_for in ("task", "delay"):
+        for sp in TOLERANCE_SPEEDS.split(","):
+            keep = None
+            for r in rows:                            # in order of delay
+                if r["speed"] != sp or r["compiled_for"] != compiled_for:
+                    continue
+                if r["successes"] >= 0.95 * r["trials"]:
+                    keep = r["total_delay_ms"]
+                else:
+                    break
+            best.setdefault(compiled_for, {})[sp] = keep
     return {"rows": rows, "largest_total_delay_ms_at_95": best}
 
 
@@ -149,17 +160,23 @@ def markdown(cpu1, slow, search, tol=None, paper=None) -> str:
         f"{(t90 / PAPER_MAX_CM_S) if t90 else 0:.1f}x the paper's 75 cm/s.", "",
         *([] if tol is None else [
             "Delay tolerance of the tables (wrench monitor at 300 Hz, 0.5 N noise; total "
-            "delay = robot interface + the table's median decision time):", "",
-            "| interface delay | speed | success [Wilson 95 %] | median peak force | causes |",
-            "|---|---|---|---|---|",
-            "\n".join(f"| {r['robot_latency_ms']} ms | {r['speed']} | {r['successes']}/"
-                      f"{r['trials']} [{r['wilson95'][0]:.2f}, {r['wilson95'][1]:.2f}] | "
-                      f"{r['median_peak_force_n']:.0f} N | "
+            "delay = robot interface + the table's median decision time). `task`: the "
+            "table compiled for the task file's reaction_time; `delay`: compiled for the "
+            "robot's (interface + 1 ms servo cycle), as a user of that robot would:", "",
+            "| interface delay | compiled for | speed | success [Wilson 95 %] | median time "
+            "| median peak force | causes |",
+            "|---|---|---|---|---|---|---|",
+            "\n".join(f"| {r['robot_latency_ms']} ms | {r['compiled_for']} | {r['speed']} | "
+                      f"{r['successes']}/{r['trials']} [{r['wilson95'][0]:.2f}, "
+                      f"{r['wilson95'][1]:.2f}] | "
+                      + ("-" if r["median_time_s"] is None else f"{r['median_time_s']:.2f} s")
+                      + f" | {r['median_peak_force_n']:.0f} N | "
                       + ", ".join(f"{k} {v}" for k, v in r["causes"].items()) + " |"
                       for r in tol["rows"]), "",
-            "Largest total delay with >= 95 % success: " + ", ".join(
-                f"{sp}: {'-' if v is None else f'{v:.1f} ms'}"
-                for sp, v in tol["largest_total_delay_ms_at_95"].items()) + "."])])
+            "Largest total delay with >= 95 % success: " + "; ".join(
+                f"compiled for the {cf}: " + ", ".join(
+                    f"{sp} {'-' if v is None else f'{v:.1f} ms'}" for sp, v in by.items())
+                for cf, by in tol["largest_total_delay_ms_at_95"].items()) + "."])])
 
 
 def main(argv=None):
@@ -205,7 +222,8 @@ def main(argv=None):
         args.table, "--speeds", SPEEDS, "--angles", ANGLES, "--controllers", "table",
         "--trials", str(args.trials), "--cpu-scale", str(search["chosen_scale"]),
         "--latency-profile", profile))
-    tol = step("delay_tolerance", lambda: tolerance(args.table, args.trials))
+    tol = step("delay_tolerance", lambda: tolerance(args.table, args.trials,
+                                                   Path(tempfile.gettempdir()) / "deca-delay-tables"))
     md = markdown(cpu1, slow, search, tol, paper)
     (OUT / "comparison.md").write_text(md)
     if args.json:

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -150,6 +151,10 @@ def run(args) -> int:
     if args.plot:
         check_output(args.plot, FIGURE, "--plot", make_parents=True)       # before any work (deca/outputs.py)
     tables, task = load(args.table)                # refuse a bad table before any work
+    from runtime.robot import slower_than_compiled
+    reaction_warning = slower_than_compiled(robot, task)
+    if reaction_warning:
+        print(f"warning: {reaction_warning}", file=sys.stderr)
     workers = args.workers or os.cpu_count() or 1
 
     from runtime.run import LatencyConfig, MonitorConfig, RunConfig
@@ -217,6 +222,7 @@ def run(args) -> int:
         "noise_n": args.noise,
         "robot": {"servo_rate_hz": robot.servo_rate, "latency_s": robot.latency,
                   "accel_m_s2": robot.accel * 1e-3},
+        "reaction_warning": reaction_warning,
         "cpu_scale": args.cpu_scale, "latency_s": fixed, "t_max_s": args.t_max,
         "latency_profile": {k: p.to_json() for k, p in profiles.items()},
         "calibration": args.calibration,

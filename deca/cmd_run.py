@@ -212,6 +212,10 @@ def run(args) -> int:
     robot = robot_args(args)
     fixed, given = latency_args(args)
     tables, task = load(args.table)
+    from runtime.robot import slower_than_compiled
+    reaction_warning = slower_than_compiled(robot, task)
+    if reaction_warning:
+        print(f"warning: {reaction_warning}", file=sys.stderr)
     q_noise = length_arg(args.q_noise, task, "--q-noise")
     offset = offset_arg(args.offset, task) if args.offset is not None else None
     error = calibration_args(args, task)
@@ -260,6 +264,7 @@ def _trace(trace, order):
 
 
 def run_report(result, task, tables, cfg, args, order, profiles) -> dict:
+    from runtime.robot import slower_than_compiled
     from runtime.run import latency_summary
     return {
         "task": task.name, "table": str(args.table), "controller": cfg.controller,
@@ -275,6 +280,7 @@ def run_report(result, task, tables, cfg, args, order, profiles) -> dict:
         "start_lift_mm": cfg.start_lift,
         "robot": {"servo_rate_hz": cfg.robot.servo_rate, "latency_s": cfg.robot.latency,
                   "accel_m_s2": cfg.robot.accel * 1e-3},
+        "reaction_warning": slower_than_compiled(cfg.robot, task),
         "cpu_scale": cfg.latency.cpu_scale, "latency_s": cfg.latency.fixed,
         "latency_mode": result.latency_mode,
         "latency_profile": {k: p.to_json() for k, p in profiles.items()},

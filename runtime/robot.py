@@ -35,6 +35,26 @@ class RobotConfig:
             raise ValueError(f"robot latency must be >= 0, got {self.latency} s")
 
 
+def reaction_time(robot: RobotConfig) -> float:
+    """s: how long the robot keeps its last command after a contact -- its interface delay
+    and one servo cycle (a task's contact.reaction_time, for which its tables are compiled)."""
+    return robot.latency + 1.0 / robot.servo_rate
+
+
+def slower_than_compiled(robot: RobotConfig, task) -> str | None:
+    """A warning when `robot` reacts more slowly than the task's tables were compiled for
+    (their default brake time follows contact.reaction_time: approach.default_brake_time),
+    else None. 2 % of slack for rounding in the task file."""
+    have = reaction_time(robot)
+    if have <= task.reaction_time * 1.02:
+        return None
+    return (f"this robot reacts in {have * 1e3:.1f} ms ({robot.latency * 1e3:g} ms interface + "
+            f"{1e3 / robot.servo_rate:g} ms servo cycle), the tables were compiled for "
+            f"contact.reaction_time {task.reaction_time * 1e3:g} ms (brake time "
+            f"{task.brake_time * 1e3:.1f} ms): landings may overshoot the touch speed; "
+            f"recompile with contact.reaction_time: {have:.4g}")
+
+
 class Interface:
     """Commands in flight between the controller and the servo (FIFO: they arrive in the
     order sent, since every command has the same interface delay)."""

@@ -1,6 +1,7 @@
 """Fixtures shared by several test modules (built lazily, inside fixtures)."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -23,6 +24,34 @@ def compiled_table(tmp_path_factory):
                                             grid=(n, n, n)))
             cache[name, n] = str(path)
         return cache[name, n]
+
+    return build
+
+
+@pytest.fixture(scope="session")
+def compiled_with_brake_time(tmp_path_factory):
+    """compiled_with_brake_time(name, n, seconds) -> path (str) of tasks/NAME.yaml with
+    contact.brake_time given, compiled at an n^3 grid: a scenario measured at a brake time
+    other than the task's default (compiler/synthesis/approach.py default_brake_time)."""
+    from compiler.compile import compile_task, write_result
+    from compiler.task.load import load_task
+    cache: dict = {}
+
+    def build(name: str, n: int, seconds: float) -> str:
+        key = (name, n, seconds)
+        if key not in cache:
+            text = (ROOT / "tasks" / f"{name}.yaml").read_text()
+            text, count = re.subn(r"(?m)^contact:.*\n", lambda m: m.group(0)
+                                  + f"  brake_time: {seconds!r}\n", text, count=1)
+            assert count == 1 and "brake_time" not in text.split("contact:")[0]
+            d = tmp_path_factory.mktemp(f"{name}_brake")
+            (d / f"{name}.yaml").write_text(text)
+            path = d / f"{name}_{n}.h5"
+            task = load_task(d / f"{name}.yaml")
+            assert task.brake_time == seconds
+            write_result(path, compile_task(task, grid=(n, n, n)))
+            cache[key] = str(path)
+        return cache[key]
 
     return build
 

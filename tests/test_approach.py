@@ -106,7 +106,7 @@ def test_default_touch_speed_keeps_an_impact_at_half_the_damage_force():
     # 0.5 kg stopped within 1 ms from v: F = m v / 1 ms; half of 100 N at 100 mm/s
     assert default_touch_speed(100.0, 0.5) == pytest.approx(100.0)
     task = load_task(TASKS / "dual_peg.yaml")
-    assert task.touch_speed == pytest.approx(100.0) and task.brake_time == pytest.approx(0.04)
+    assert task.touch_speed == pytest.approx(100.0)
 
 
 @settings(max_examples=60, deadline=None)

@@ -7,11 +7,11 @@ marking turns the part at most GOAL_TURN of the goal's angular tolerance per loo
   braking   with the angle left to the goal pose (gap), the turn per delay may grow by
             gap x delay / brake_time, exactly where it binds, and the gap never lowers
             the speed;
-  rocking   the dual peg at 150 cm/s behind the default 2 ms interface: with GOAL_TURN
+  rocking   the dual peg at 150 cm/s behind the default 2 ms interface (40 ms brake time): with GOAL_TURN
             0.5 and no gap term (the rule before) the part rocks between a-11 and b-11,
             six to sixteen changes of a-11 with b-11 involved (seeds 1, 15), and takes
             0.52 and 0.65 s; with the rule, at most two, and 0.39 and 0.43 s;
-  scenario  the dual peg's end game behind an 8 ms robot interface (wrench monitor,
+  scenario  the dual peg's end game behind an 8 ms robot interface (40 ms brake time) (wrench monitor,
             0.5 N noise, a fixed 100 us decision, so the run is deterministic): without
             the rule the part rocks between a-11 and b-11 -- each landing's turn carries
             on for the delay, past flush -- and wedges above the damage force; with it,
@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import pytest
 from hypothesis import given, settings, strategies as st
 
 import runtime.executor as executor
@@ -72,9 +73,17 @@ def _flips(res) -> int:
                if ("a-11" in x) != ("a-11" in y) and ("b-11" in x or "b-11" in y))
 
 
-def test_the_last_turn_lands_without_rocking(dual_table_32, monkeypatch):
+@pytest.fixture(scope="module")
+def dual_40(compiled_with_brake_time):
+    """The dual peg at its 32^3 grid with the 40 ms brake time both scenarios were measured
+    at (the default until the brake time followed the loop: 21.6 ms, where seeds 1 and 15
+    do not rock and the 8 ms end game seats without the rule too)."""
+    return compiled_with_brake_time("dual_peg", 32, 0.04)
+
+
+def test_the_last_turn_lands_without_rocking(dual_40, monkeypatch):
     def run(seed):
-        return run_insertion(dual_table_32, RunConfig(speed=1500.0, seed=seed,
+        return run_insertion(dual_40, RunConfig(speed=1500.0, seed=seed,
                                                       latency=LatencyConfig(fixed=2e-5)))
     now = {seed: run(seed) for seed in (1, 15)}
     monkeypatch.setattr(executor, "goal_turn_cap", _rule_before)
@@ -100,12 +109,12 @@ def _end_game(table):
     return run_insertion(table, cfg)
 
 
-def test_the_end_game_behind_a_long_delay_seats(dual_table_32, monkeypatch):
-    res = _end_game(dual_table_32)
+def test_the_end_game_behind_a_long_delay_seats(dual_40, monkeypatch):
+    res = _end_game(dual_40)
     assert res.success, (res.cause, res.peak_force_n)
     assert res.events.get("goal_turn", 0) > 0
     assert res.peak_force_n < 100.0
     monkeypatch.setattr(executor, "goal_turn_cap", lambda speed, *_: speed)
-    without = _end_game(dual_table_32)
+    without = _end_game(dual_40)
     assert not without.success and without.cause == "damage", without.cause
     assert without.peak_force_n > 300.0     # wedged on c-17 and 6-g (923 N when measured)

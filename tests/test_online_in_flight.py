@@ -2,9 +2,12 @@
 
 With the force bound a landing's force depends on the robot's motion when the pair lands,
 and for the interface delay and the servo's ramp that motion is the last few commands, not
-the one being decided. The single peg at 150 cm/s, seed 0, online-exact with a fixed 3 us
-decision: bounding only the current command it pivots on corner 2 onto the right wall at
-76 N (limit 50 N); bounding the in-flight commands too, it inserts."""
+the one being decided. The single peg at 150 cm/s, seed 13, online-exact with a fixed 3 us
+decision: bounding only the current command it lands at 169 N (limit 50 N); bounding the
+in-flight commands too, it inserts (28 N). Over seeds 0-23 at the default brake time
+(20 ms, following the loop) 3 fail with the current command alone (9 leaves the region,
+13 and 22 are damaged) and none with the rule. Seed 0 showed it at the 40 ms of before,
+pivoting on corner 2 onto the right wall at 76 N."""
 from __future__ import annotations
 
 import numpy as np
@@ -24,7 +27,7 @@ def single(compiled_table):
 
 def _cfg(**kw):
     # the pose known (no localiser): the in-flight rule alone
-    return RunConfig(controller="online-exact", speed=1500.0, seed=0, record=False,
+    return RunConfig(controller="online-exact", speed=1500.0, seed=13, record=False,
                      latency=LatencyConfig(fixed=3e-6), calibration_box=(0.0, 0.0, 0.0), **kw)
 
 
@@ -71,10 +74,8 @@ def test_bounding_the_in_flight_commands_saves_a_landing(single, monkeypatch):
     r = run_insertion(single, _cfg())
     assert not r.success and r.cause == "damage", r.cause
     assert r.peak_force_n > single.task.damage_force
-    # bounding only the current command: b-6 landed at 114 N (128 N peak) after a turn from
-    # {2-h} at up to 1800 deg/s. From the guarded seat (issue 23, runtime/seat.py) until the
-    # goal turn (runtime/stopping.py) this seed inserted that way too (35.4 N); the goal
-    # turn's slower goal-bound commands put it back on the path the module docstring tells
+    # seed 0 at the 40 ms brake time of before showed it (b-6 landed at 114 N, 128 N peak,
+    # after a turn from {2-h} at up to 1800 deg/s); at the default 20 ms it inserts either way
 
 
 def test_without_the_force_bound_nothing_is_kept(dual_table_8):

@@ -42,9 +42,10 @@ def test_the_regain_brings_the_peg_back_onto_its_contacts(single, seed):
 
 
 def test_without_it_the_peg_leaves_the_region(single):
-    # seed 0 (seed 1 until the goal turn, which changed its path): over seeds 0-39 all 40
-    # insert with the regain and 16 leave the region without it (0, 5, 10, 11, 14, 16, ...)
-    r, ctl = _run(single, 0, regain=False)
+    # seed 2 (0 until the default brake time followed the loop, 1 until the goal turn: each
+    # changed its path): over seeds 0-39 all 40 insert with the regain and 21 leave the
+    # region without it (2, 3, 8, 9, 10, 11, 13, 14, ...)
+    r, ctl = _run(single, 2, regain=False)
     assert not r.success and r.cause == "left_workspace"
     assert "regain_move" not in ctl.events
 

@@ -7,7 +7,9 @@ hole's corner the executor follows the last contact state's table off its manifo
 whole floor and lands above the damage limit; with the gap rule it is brought back onto its
 contacts and inserts. With the pose known, seed 241 showed it until the goal turn
 (runtime/stopping.py: 148 N); since then none of seeds 0-114 and 230-399 fails with the
-rule off. (Seed 71 showed it before the single peg's force bound.)"""
+rule off. (Seed 71 showed it before the single peg's force bound.) All of it at a 40 ms
+brake time, the default until the brake time followed the loop; at the new default (20 ms)
+none of seeds 230-299 fails with the gap rule on or off, so the tables here keep 40 ms."""
 from __future__ import annotations
 
 import pytest
@@ -20,8 +22,10 @@ SEED = 241
 
 
 @pytest.fixture(scope="module")
-def single_table(compiled_table):
-    return TableSet.load(compiled_table("single_peg", 24))
+def single_table(compiled_with_brake_time):
+    # at the 40 ms brake time this was measured at: at the default (20 ms, the brake time
+    # following the loop) none of seeds 230-299 fails with the gap rule on or off
+    return TableSet.load(compiled_with_brake_time("single_peg", 24, 0.04))
 
 
 def _run(tables):

@@ -90,11 +90,12 @@ def test_a_regain_decision_looks_up_what_it_would_compute(single):
     # the cell minimum is conservative almost everywhere; where a corner's cap is higher
     # than at q (a pair closing faster between nodes), by a few per cent at most. The
     # largest: a pair that crosses its surface's line inside the cell (approach.py's
-    # behind rule), measured 1.34 once in these 1,920 ({a-7, c-7}, alpha -0.05 deg: a hole
-    # corner on the line of the peg's flush bottom face); 1.14 the next
+    # behind rule), measured 1.69 once in these 1,920 ({a-7, c-7}, alpha -0.05 deg: a hole
+    # corner on the line of the peg's flush bottom face; 1.34 at a 40 ms brake time, where
+    # the distance term d / brake_time that the corner's cap adds was half); 1.22 the next
     assert np.median(ratios) <= 1.0 + 1e-9
     assert np.percentile(ratios, 99) <= 1.05
-    assert ratios.max() <= 1.4
+    assert ratios.max() <= 1.8
 
 
 def test_replayed_passes_start_from_a_reset_controller(dual_table_8):

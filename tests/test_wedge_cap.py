@@ -133,18 +133,9 @@ def test_the_scalar_wedge_test_is_the_batch_test(a0, a1, t0, t1, mu):
 
 
 @pytest.fixture(scope="module")
-def dual_brake_20(tmp_path_factory):
+def dual_brake_20(compiled_with_brake_time):
     """The dual peg compiled at its 32^3 grid with brake_time 20 ms (the rule's scenario)."""
-    from compiler.compile import compile_task, write_result
-    from compiler.task.load import load_task
-    text = (ROOT / "tasks" / "dual_peg.yaml").read_text()
-    text = text.replace("  damage_force: 100 ", "  brake_time: 0.02\n  damage_force: 100 ", 1)
-    assert "brake_time: 0.02" in text
-    d = tmp_path_factory.mktemp("dual_brake_20")
-    (d / "dual_peg.yaml").write_text(text)
-    path = str(d / "dual_peg.h5")
-    write_result(path, compile_task(load_task(d / "dual_peg.yaml"), grid=(32, 32, 32)))
-    return path
+    return compiled_with_brake_time("dual_peg", 32, 0.02)
 
 
 def _online_runs(table, seeds):

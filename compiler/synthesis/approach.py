@@ -11,13 +11,16 @@ segment-distance gradient along the unit command), the speed must satisfy
     V r <= touch_speed + d / brake_time,
 
 a closing speed of at most touch_speed at the moment of contact, growing linearly with
-distance so the robot can brake in time (a control-barrier-style bound). The default
-brake_time, 40 ms, is set by the loop's delay, not by the wrist alone: on the dual peg at
-150 cm/s (wrench monitor, 30 trials per point, the wedge rule below on) 20 ms inserts 29,
-23 and 9 of 30 with 2, 8 and 12 ms of interface delay, where 40 ms inserts 29, 30 and 29
-(as without the rule); with 2 ms and the contact monitor 20 ms is faster (0.34 against
-0.42 s, 30 of 30) and 15 ms too short (25 of 30: the part lands at up to 3x the cap it is
-braking to). The cap is the largest V that satisfies every pair: it is a property of
+distance so the robot can brake in time (a control-barrier-style bound). The brake time is
+the loop's, not the wrist's alone: by default (default_brake_time) the robot's
+reaction_time plus the wrist's lag over pi / 4, a 45 deg phase margin for the landing's
+first-order loop, not below 20 ms. On the dual peg at 150 cm/s (wrench monitor, 30 trials
+per point, the wedge rule below on) 20 ms inserts 29, 23 and 9 of 30 with 2, 8 and 12 ms of
+interface delay, where 40 ms inserts 29, 30 and 29; 15 ms with 2 ms is too short (25 of 30
+with the contact monitor: the part lands at up to 3x the cap it is braking to). So the
+tables are compiled for a loop (contact.reaction_time, 3 ms: a 2 ms interface and a 1 kHz
+servo; deca run and compare warn on a slower robot): the dual peg's default is 21.6 ms,
+0.42 -> 0.35 s at 150 cm/s against the 40 ms of before (docs/results.md). The cap is the largest V that satisfies every pair: it is a property of
 (marking, q, command) and is precomputed into the tables with the command, like the
 command itself. The default
 touch_speed keeps the impact force at half the damage limit:
@@ -71,7 +74,28 @@ BEHIND = 0.05            # mm: a pair this far behind its surface's line is not 
 PINNED = 2               # kept contacts that pin the part's pose to the fixture up to one
 #                          degree of freedom: then where a vertex passes a segment's end is
 #                          geometry, not belief (beside_the_end)
+BRAKE_FLOOR = 0.02       # s: the shortest default brake time (default_brake_time)
 MISS = 0.1               # mm: a vertex passing this close to a segment's end may strike it
+
+
+def default_brake_time(task) -> float:
+    """s: the brake time for a task whose brake_time is not given: the loop's effective
+    delay -- the robot's reaction_time plus the wrist's lag, the slower axis' 2 zeta /
+    omega_n = c / k -- over pi / 4, and not below BRAKE_FLOOR.
+
+    Why: V r <= touch_speed + d / brake_time closes each landing as a first-order loop of
+    bandwidth 1 / brake_time, and the delay and the wrist's lag take a phase of
+    (delay + lag) / brake_time from it at that bandwidth; pi / 4 of it leaves a 45 deg
+    margin. On the dual peg (lag 14 ms; wrench monitor, 0.5 N, 3 angles x 10, 100 us
+    decisions) that is 21.6 ms for a 2 ms interface (reaction 3 ms: 30 and 30 of 30 at 37
+    and 150 cm/s), 29.3 ms for 8 ms (30, 30); the brake times below it failed where it
+    was measured: 15 ms with 2 ms (25 of 30, the part landing at up to 3x its cap, a phase
+    margin of 25 deg), 20 ms with 8 ms (29, 23). BRAKE_FLOOR: below 20 ms no task was
+    measured (at 20 ms every gallery task inserted 10 of 10 at 37 and 150 cm/s)."""
+    from compiler.synthesis.impact import wrist_gains
+    k, kr, c, cr = wrist_gains(task)
+    lag = max(c / k if k > 0.0 else np.inf, cr / kr if kr > 0.0 else np.inf)  # inf: no spring
+    return max(BRAKE_FLOOR, (task.reaction_time + lag) / (np.pi / 4.0))
 
 
 def default_touch_speed(damage_force: float, mass: float) -> float:

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from compiler.model import geometry
 from compiler.errors import TaskError
-from compiler.synthesis.approach import default_touch_speed
+from compiler.synthesis.approach import default_brake_time, default_touch_speed
 from compiler.task.records import Body, ListedTransition, Polygon, Task, Wrist
 from compiler.task.schema import TaskSpec
 from compiler.task.units import Units
@@ -125,7 +125,7 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         friction=float(spec.contact.friction),
         damage_force=float(spec.contact.damage_force) * units.newton,
         touch_speed=touch_speed,
-        brake_time=float(spec.contact.brake_time),
+        brake_time=float(spec.contact.brake_time or 0.0),   # 0: derived below
         lever=lever, lever_auto=lever_auto,
         initial_pose=initial,
         initial_uncertainty=tuple(float(v) * s for v, s in
@@ -139,6 +139,15 @@ def parse_task(text: str, file: str = "<task>") -> Task:
         force_bound=bool(spec.contact.force_bound),
         calibration=tuple(float(v) * s for v, s in zip(spec.calibration, (mm, mm, rad))),
     )
+    if spec.contact.brake_time is None:
+        from dataclasses import replace
+        brake_time = default_brake_time(task)
+        if not math.isfinite(brake_time):
+            raise doc.error(("contact",), "the default brake_time, (reaction_time + the "
+                            "wrist's lag) / (pi / 4), is not finite: the wrist's stiffness, "
+                            "or stiffness x lever^2 about the grip, is too small for its "
+                            "damping; give contact.brake_time")
+        task = replace(task, brake_time=brake_time)
     return _check_against_geometry(task, doc)
 
 

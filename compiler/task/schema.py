@@ -62,7 +62,7 @@ class ContactSpec(Raw):
     friction: NonNeg
     damage_force: Pos
     touch_speed: Pos | None = None     # length unit / s; None: derived (compiler/synthesis/approach.py)
-    brake_time: Pos = 0.04             # s
+    brake_time: Pos | None = None      # s; None: from the wrist and reaction_time (approach.py)
     reaction_time: Pos = 0.003         # s: the robot keeps its command this long after a contact
     force_bound: bool = False          # also cap by the predicted landing force (impact.py)
 
