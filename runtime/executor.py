@@ -90,6 +90,10 @@ Defined behaviour off the map, each counted in `events`:
                   segment distance fastest, at the approach-speed cap (needs the contact
                   model: run.build_controller passes it; without it, as below). The table
                   source has the cap tabulated (compiler/tables/regain.py).
+  regain_brake    a regain move (or the seat's) whose part, by its last two poses, moves
+                  along the move faster than the capped speed: the command is lowered by
+                  the excess, not below zero (runtime/regain.py: the wrist's spring
+                  carried parts that start at rest back onto the fixture at 50-54 N)
   lost_contact    no contact after a contact was made (a bounce, or the part dropped off
                   an edge into the hole): the command of the state the plan is in, at the
                   current q: the last contact state if its planned transition is a gain
@@ -117,6 +121,7 @@ __all__ = ["Command", "Decision", "FREE_ANGLE", "Observation", "Plan", "SEAT_FLO
            "_decision"]
 
 BACKOFF = 0.02       # s of reversing after an unknown state (unknown_state, no_command)
+_STILL = (0.0, 0.0, 0.0)
 REGAIN = 0.05        # s of keeping the last command after losing contact (lost_contact)
 REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
 REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)
@@ -179,6 +184,8 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         self._backing = False
         self._lost_since = None
         self._kept = (0.0, 0.0, 0.0)
+        self._prev_pose = None            # (x, y, alpha, t) of the last observation
+        self._moved = _STILL              # the part's velocity from the last two (decide)
         self._off_since = None            # s: when an unplanned loss of contact began
         self._touched = False             # any contact seen yet (no contact before it is the
         #                                   approach, after it a loss)
@@ -204,10 +211,18 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         applied in the fixture's frame as estimated, the command turned back."""
         if self.speed_log is not None:
             self.speed_log.append((obs.t, None, None, None))   # not a table-path decision
+        q, t, prev = obs.q, obs.t, self._prev_pose
+        # the part's velocity from the last two poses, in the robot's frame (a localise
+        # update moves the corrected pose, not this): the regain move's brake (regain.py)
+        self._moved = ((float(q[0]) - prev[0]) / (t - prev[3]),
+                       (float(q[1]) - prev[1]) / (t - prev[3]),
+                       (float(q[2]) - prev[2]) / (t - prev[3])) if prev and t > prev[3] else _STILL
+        self._prev_pose = (float(q[0]), float(q[1]), float(q[2]), float(t))
         loc = self.localiser
         if loc is None:
             return self._decide(obs)
         loc.update(obs.marking, obs.q, obs.t)
+        self._moved = loc.to_corrected(self._moved)
         seen = Observation(obs.marking, loc.correct(obs.q), obs.t, loc.to_corrected(obs.qdot),
                            loc.to_corrected(obs.wrench))
         d = self._decide(seen)

@@ -67,6 +67,20 @@ class RegainMoves:
         if self.localiser is not None:
             cap = self._spread_cap(cap, (x, y, a), (ux, uy, ua / lever))
         speed = min(self.speed, cap)
+        # the cap bounds the command; the part follows through the wrist. Reversed onto
+        # its contacts after a loss (the chamfered, single and tight pegs start resting on
+        # the fixture, and the wrench monitor reads no contact there until the wrist
+        # presses), the wrist's stored spring carries the part back faster than the move
+        # commands: it landed at 50-54 N (limit 50) in 27 of 30 chamfered starts at 37 cm/s
+        # with a 20 ms brake time. A part ahead of the speed along the move is braked by
+        # as much: the command is lowered by its excess, not below zero.
+        vx, vy, va = self._moved
+        along = vx * ux + vy * uy + va * lever * ua
+        if along > speed:
+            speed = 2.0 * speed - along
+            if speed < 0.0:
+                speed = 0.0
+            self._count("regain_brake")
         return self._put((ux * speed, uy * speed, ua / lever * speed), None, mode)
 
     def _regain(self, t) -> Decision:

@@ -66,3 +66,18 @@ def dual_table_8(compiled_table):
 def dual_table_32(compiled_table):
     """The dual peg compiled at the task file's 32^3 grid (about 25 s on one core)."""
     return compiled_table("dual_peg", 32)
+
+
+@pytest.fixture
+def no_regain_brake(monkeypatch):
+    """The executor without the regain brake (runtime/regain.py): each decision sees the
+    part at rest. For a counterfactual measured before the brake, which also catches it:
+    the rule under test alone, on and off."""
+    from runtime.executor import NetController
+    decide = NetController.decide
+
+    def at_rest(self, obs):
+        self._prev_pose = None
+        return decide(self, obs)
+
+    monkeypatch.setattr(NetController, "decide", at_rest)

@@ -117,10 +117,11 @@ def test_every_task_replays_bit_for_bit(recorded, precision):
             turned += py.events.get("goal_turn", 0)
     # the replays meet the executor's rules, not only the table lookup: a nearest corner
     # replaced by one whose command closes the planned pair among them (all six tasks in
-    # float64; float32's three reach the goal without a `goal` decision since the cap's
-    # behind and beside-the-end rules)
+    # float64). Since the regain brake no replay reaches a `goal` decision before the
+    # Judge ends it (float32's three had not since the cap's behind and beside-the-end
+    # rules): tests/test_seat_c.py holds the goal decision to the bit
     rules = {"interp", "nearest", "seat", "regain", "regain_move"}
-    assert rules | ({"goal"} if precision == "float64" else set()) <= modes, modes
+    assert rules <= modes, modes
     assert closing > 0
     assert turned > 0, "no command bound for the goal was slowed by its turn per delay"
 
@@ -170,9 +171,12 @@ def test_int16_stays_within_its_derived_bound(recorded):
                     continue
                 d = np.subtract(a.qdot, b.qdot) * (1.0, 1.0, lever)
                 err = float(np.sqrt(d @ d))
-                worst = max(worst, err / bound)
+                # the regain brake (regain.py) sets the speed to 2 cap - the part's speed
+                # along the move: twice the cap's rounding on a guarded move back
+                allowed = bound * (2.0 if a.mode in ("regain_move", "seat") else 1.0)
+                worst = max(worst, err / allowed)
                 compared += 1
-                assert err <= bound, (name, a, b)
+                assert err <= allowed, (name, a, b)
             same = sum(a.mode == b.mode for a, b in zip(expect, got))
             assert same >= 0.98 * len(stream), name
     assert compared > 1000 and worst > 0.0     # the int16 rounding is really there

@@ -11,6 +11,8 @@ marking turns the part at most GOAL_TURN of the goal's angular tolerance per loo
             0.5 and no gap term (the rule before) the part rocks between a-11 and b-11,
             six to sixteen changes of a-11 with b-11 involved (seeds 1, 15), and takes
             0.52 and 0.65 s; with the rule, at most two, and 0.39 and 0.43 s;
+  (both scenarios without the regain brake, which also damps the rocking: measured before
+  it, each shows the goal turn alone)
   scenario  the dual peg's end game behind an 8 ms robot interface (40 ms brake time) (wrench monitor,
             0.5 N noise, a fixed 100 us decision, so the run is deterministic): without
             the rule the part rocks between a-11 and b-11 -- each landing's turn carries
@@ -81,7 +83,7 @@ def dual_40(compiled_with_brake_time):
     return compiled_with_brake_time("dual_peg", 32, 0.04)
 
 
-def test_the_last_turn_lands_without_rocking(dual_40, monkeypatch):
+def test_the_last_turn_lands_without_rocking(dual_40, no_regain_brake, monkeypatch):
     def run(seed):
         return run_insertion(dual_40, RunConfig(speed=1500.0, seed=seed,
                                                       latency=LatencyConfig(fixed=2e-5)))
@@ -109,7 +111,7 @@ def _end_game(table):
     return run_insertion(table, cfg)
 
 
-def test_the_end_game_behind_a_long_delay_seats(dual_40, monkeypatch):
+def test_the_end_game_behind_a_long_delay_seats(dual_40, no_regain_brake, monkeypatch):
     res = _end_game(dual_40)
     assert res.success, (res.cause, res.peak_force_n)
     assert res.events.get("goal_turn", 0) > 0

@@ -3,7 +3,6 @@ compile says of it: the numbers against the scalar force rate, the warning where
 speed lands above it, and its absence where the force bound caps the tables by it."""
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from pathlib import Path

@@ -63,9 +63,10 @@ def test_the_cap_is_the_minimum_over_the_commands_in_flight(single):
         assert got <= free[0]
 
 
-def test_bounding_the_in_flight_commands_saves_a_landing(single, monkeypatch):
+def test_bounding_the_in_flight_commands_saves_a_landing(single, no_regain_brake, monkeypatch):
     """The same seed inserts with the commands in flight bounded, and is damaged with only
-    the current command bounded."""
+    the current command bounded (without the regain brake, which also saves it: measured
+    before the brake, the in-flight rule alone)."""
     import runtime.run as run
     r = run_insertion(single, _cfg())
     assert r.success, (r.cause, r.detail)

@@ -52,3 +52,25 @@ def test_the_close_in_the_box_keeps_off_the_made_pair_in_c_too(compiled_table):
         assert (_bits(a.qdot), a.mode) == (_bits(b.qdot), b.mode)
     loc = py.localiser.events if py.localiser is not None else {}
     assert c.all_events() == {k: v for k, v in {**py.events, **loc}.items() if v}
+
+
+@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+def test_the_goal_decision_in_c_too(compiled_table):
+    # the goal's contacts made at the goal pose: both stop (mode goal), to the bit. The
+    # replays of tests/test_export_replay.py end before a `goal` decision since the regain
+    # brake (the Judge sees the seat first), so the goal path is held here
+    tables = TableSet.load(compiled_table("single_peg", 8))
+    setup = setup_of(tables)
+    cfg = RunConfig(speed=1500.0, latency=LatencyConfig(fixed=3e-6))
+    rule = load_rule(build_export(tables, setup, "float64", "dense").files)
+    py = build_controller("table", setup, cfg, LEAD)
+    c = CController(rule, Plan.of(tables), cfg.speed, lead=LEAD, box=localiser_box(setup, cfg))
+    py.reset()
+    c.reset()
+    goal = tuple(float(v) for v in setup.task.goal_pose)
+    stream = [Observation(py.goal, goal, 0.001 * k) for k in range(3)]
+    expect = [py.decide(o) for o in stream]
+    got, _ = c.replay(stream)
+    assert [d.mode for d in expect] == ["goal"] * len(stream)
+    for a, b in zip(expect, got):
+        assert (_bits(a.qdot), a.mode) == (_bits(b.qdot), b.mode)

@@ -77,7 +77,6 @@ def two_point_force_rate(imp: Impedance, A, T, u, Minv, mu: float):
     following the unit command u (E, 3); T (E, 2, 3) the tangent rows, Minv (E, 3, 3).
     kappa is inf where the landing wedges."""
     A, T, u, Minv = (np.asarray(a, float) for a in (A, T, u, Minv))
-    E = len(A)
     a0, a1 = A[:, 0], A[:, 1]
     Ma0 = np.einsum("eij,ej->ei", Minv, a0)
     s00 = np.einsum("ei,ei->e", a0, Ma0)

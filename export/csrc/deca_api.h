@@ -58,7 +58,7 @@ enum {  /* counted in deca_state.events, as the Python executor counts its event
     DECA_EV_LOCALISE_REJECT, DECA_EV_LOCALISE_SEARCH, DECA_EV_LOCALISE_INFLATE,
     DECA_EV_LOCALISE_SLID_OFF, DECA_EV_NOT_STORED, DECA_EV_OUTSIDE_BAND, DECA_EV_BAD_INPUT,
     DECA_EV_IN_REGION, DECA_EV_ENTRY, DECA_EV_CLOSING_CORNER, DECA_EV_GOAL_TURN,
-    DECA_N_EVENTS
+    DECA_EV_REGAIN_BRAKE, DECA_N_EVENTS
 };
 
 typedef struct {            /* the calibration estimate's memory of one contact pair      */
@@ -79,6 +79,9 @@ typedef struct {
     int last_contact, acting;            /* policy entries, -1: none                      */
     double last[3], reverse[3], kept[3];
     double q_now[3];        /* the configuration of the decision under way (the region)   */
+    double prev_pose[4];    /* x, y, alpha, t of the last observation (robot's frame) ...   */
+    int has_prev_pose;
+    double moved[3];        /* ... and the part's velocity from the last two (fixture's)    */
     double backoff_until, lost_since, off_since;
     deca_marking route_marking;          /* cache: the last marking looked up ...         */
     int route_entry;                     /* ... and its policy entry (-1: none)           */

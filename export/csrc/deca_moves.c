@@ -102,6 +102,34 @@ static double spread_cap(deca_state *s, double cap, const double q[3],
     return shifted > floor ? shifted : floor;
 }
 
+/* the part's velocity from the last two poses (robot's frame), the pose kept for the next
+ * (executor.decide) */
+static void note_pose(deca_state *s, const double q[3], double t, double moved[3])
+{
+    int k;
+    if (s->has_prev_pose && t > s->prev_pose[3]) {
+        for (k = 0; k < 3; ++k) moved[k] = (q[k] - s->prev_pose[k]) / (t - s->prev_pose[3]);
+    } else {
+        moved[0] = moved[1] = moved[2] = 0.0;
+    }
+    for (k = 0; k < 3; ++k) s->prev_pose[k] = q[k];
+    s->prev_pose[3] = t;
+    s->has_prev_pose = 1;
+}
+
+/* the regain move's speed with the part braked back to it: lowered by the part's excess
+ * along the move (u, u-space) over it, not below zero (regain.py _regain_toward) */
+static double regain_brake(deca_state *s, const double u[3], double speed)
+{
+    double along = s->moved[0] * u[0] + s->moved[1] * u[1] + s->moved[2] * DECA_LEVER * u[2];
+    if (along > speed) {
+        speed = 2.0 * speed - along;
+        if (speed < 0.0) speed = 0.0;
+        s->events[DECA_EV_REGAIN_BRAKE]++;
+    }
+    return speed;
+}
+
 /* the unit command without its component into each pair of m whose normal carries more
  * than the preload of the wrist wrench (runtime/loading.py wind_up) */
 static void wind_up(const deca_marking *m, const double q[3], double u[3], const double wr[3])

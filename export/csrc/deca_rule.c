@@ -128,7 +128,7 @@ static int regain_toward(deca_state *s, int lost, const double q[3], deca_comman
         cap = py_min(cap_free(q, unit, s->speed), cap_free(p, unit, s->speed));
     }
     cap = spread_cap(s, cap, q, unit);
-    speed = py_min(s->speed, cap);
+    speed = regain_brake(s, u, py_min(s->speed, cap));
     put(s, c, u[0] * speed, u[1] * speed, u[2] / DECA_LEVER * speed, DECA_MODE_REGAIN_MOVE);
     return DECA_OK;
 }
@@ -298,6 +298,8 @@ void deca_reset(deca_state *s)
         s->last_contact = DECA_START;
     }
     s->has_t = 0;
+    s->has_prev_pose = 0;
+    for (k = 0; k < 3; ++k) s->moved[k] = 0.0;
     if (s->localise) loc_reset(s);
 }
 
@@ -338,8 +340,8 @@ unsigned long deca_state_size(void)
 
 int deca_decide(deca_state *s, const deca_observation *o, deca_command *c)
 {
-    double q[3], w[3], qdot[3];
-    int status;
+    double q[3], w[3], qdot[3], moved[3];
+    int status, k;
     if (!s || !o || !c) return DECA_BAD_INPUT;
     if (!observation_ok(s, o)) {
         s->events[DECA_EV_BAD_INPUT]++;
@@ -348,10 +350,15 @@ int deca_decide(deca_state *s, const deca_observation *o, deca_command *c)
         c->mode = DECA_MODE_HOLD;
         return DECA_BAD_INPUT;
     }
-    if (!s->localise) return decide_core(s, &o->marking, o->q, o->t, o->wrench, c);
+    note_pose(s, o->q, o->t, moved);
+    if (!s->localise) {
+        for (k = 0; k < 3; ++k) s->moved[k] = moved[k];
+        return decide_core(s, &o->marking, o->q, o->t, o->wrench, c);
+    }
     loc_update(s, &o->marking, o->q, o->t);
     loc_correct(s, o->q, q);
     loc_rotate(s, -1, o->wrench, w);
+    loc_rotate(s, -1, moved, s->moved);
     status = decide_core(s, &o->marking, q, o->t, w, c);
     loc_rotate(s, 1, c->qdot, qdot);
     c->qdot[0] = qdot[0];
@@ -422,7 +429,7 @@ const char *deca_event_name(int event)
         "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
         "localise_update", "localise_reject", "localise_search", "localise_inflate",
         "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region", "entry",
-        "closing_corner", "goal_turn"};
+        "closing_corner", "goal_turn", "regain_brake"};
     return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
 }
 
