@@ -21,8 +21,8 @@ inserts the dual peg at 10-1000 cm/s from 20, 30 and 45 deg with seeded position
 Results: docs/results/compare_cpu1.json, scale_search.json, compare_slow.json,
 compare_paper_scale.json, delay_tolerance.json,
 docs/img/success_vs_speed.png (both scales) and docs/results/comparison.md (the tables
-pasted into the README and docs/experiments.md). About 2,200 trials: 29 minutes measured
-on 2 cores (December 2026).
+pasted into the README and docs/experiments.md). About 2,400 trials: 29 minutes measured
+on 2 cores of a shared machine, 10 minutes on a quiet one (December 2026).
 """
 from __future__ import annotations
 

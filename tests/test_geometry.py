@@ -125,7 +125,8 @@ def _min_overlap(P, Q, n=20000) -> float:
     return float(np.min(np.minimum(pp.max(0) - qq.min(0), qq.max(0) - pp.min(0))))
 
 
-angles = st.lists(st.floats(0, 2 * math.pi), min_size=3, max_size=8,
+# 2 pi excluded: with 0 it would be one vertex twice, an edge of zero length (no normal)
+angles = st.lists(st.floats(0, 2 * math.pi, exclude_max=True), min_size=3, max_size=8,
                   unique_by=lambda a: round(a, 2))
 
 
