@@ -30,10 +30,8 @@ def test_the_c_close_angle_is_the_python_one(compiled_table):
     assert float(value) == CLOSE_ANGLE
 
 
-@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
-def test_the_close_in_the_box_keeps_off_the_made_pair_in_c_too(compiled_table):
-    # the single peg's pose-rule close with 1-e made and b-6 open (tests/test_seat.py), then
-    # tilting on toward the wall: the C turns about the corner with the Python, to the bit
+def _single_peg_pair(compiled_table):
+    """(setup, the Python executor, the exported C) on the single peg's 8^3 tables, reset."""
     tables = TableSet.load(compiled_table("single_peg", 8))
     setup = setup_of(tables)
     cfg = RunConfig(speed=1500.0, latency=LatencyConfig(fixed=3e-6))
@@ -42,6 +40,14 @@ def test_the_close_in_the_box_keeps_off_the_made_pair_in_c_too(compiled_table):
     c = CController(rule, Plan.of(tables), cfg.speed, lead=LEAD, box=localiser_box(setup, cfg))
     py.reset()
     c.reset()
+    return setup, py, c
+
+
+@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+def test_the_close_in_the_box_keeps_off_the_made_pair_in_c_too(compiled_table):
+    # the single peg's pose-rule close with 1-e made and b-6 open (tests/test_seat.py), then
+    # tilting on toward the wall: the C turns about the corner with the Python, to the bit
+    setup, py, c = _single_peg_pair(compiled_table)
     stream = [Observation(py.goal, (10.671, 24.016, 0.0062), 0.0)]
     stream += [Observation(frozenset({"1-e"}), (10.171 - 0.01 * k, 24.016, 0.0062 - 4e-4 * k),
                            0.001 * (k + 1)) for k in range(8)]
@@ -59,14 +65,7 @@ def test_the_goal_decision_in_c_too(compiled_table):
     # the goal's contacts made at the goal pose: both stop (mode goal), to the bit. The
     # replays of tests/test_export_replay.py end before a `goal` decision since the regain
     # brake (the Judge sees the seat first), so the goal path is held here
-    tables = TableSet.load(compiled_table("single_peg", 8))
-    setup = setup_of(tables)
-    cfg = RunConfig(speed=1500.0, latency=LatencyConfig(fixed=3e-6))
-    rule = load_rule(build_export(tables, setup, "float64", "dense").files)
-    py = build_controller("table", setup, cfg, LEAD)
-    c = CController(rule, Plan.of(tables), cfg.speed, lead=LEAD, box=localiser_box(setup, cfg))
-    py.reset()
-    c.reset()
+    setup, py, c = _single_peg_pair(compiled_table)
     goal = tuple(float(v) for v in setup.task.goal_pose)
     stream = [Observation(py.goal, goal, 0.001 * k) for k in range(3)]
     expect = [py.decide(o) for o in stream]
