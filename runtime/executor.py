@@ -121,7 +121,7 @@ __all__ = ["Command", "Decision", "FREE_ANGLE", "Observation", "Plan", "SEAT_FLO
            "_decision"]
 
 BACKOFF = 0.02       # s of reversing after an unknown state (unknown_state, no_command)
-_STILL = (0.0, 0.0, 0.0)
+_STILL = (0.0, 0.0, 0.0)   # the part's velocity before a second observation (decide)
 REGAIN = 0.05        # s of keeping the last command after losing contact (lost_contact)
 REGAIN_AFTER = 2.0   # mm of travel off contact before the geometric regain (regain_move)
 REGAIN_FLOOR = 0.02  # s: but never sooner (a brief bounce is not a loss)

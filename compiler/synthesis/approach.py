@@ -20,10 +20,10 @@ interface delay, where 40 ms inserts 29, 30 and 29; 15 ms with 2 ms is too short
 with the contact monitor: the part lands at up to 3x the cap it is braking to). So the
 tables are compiled for a loop (contact.reaction_time, 3 ms: a 2 ms interface and a 1 kHz
 servo; deca run and compare warn on a slower robot): the dual peg's default is 21.6 ms,
-0.42 -> 0.35 s at 150 cm/s against the 40 ms of before (docs/results.md). The cap is the largest V that satisfies every pair: it is a property of
-(marking, q, command) and is precomputed into the tables with the command, like the
-command itself. The default
-touch_speed keeps the impact force at half the damage limit:
+0.42 -> 0.34 s at 150 cm/s against the 40 ms of before (the gallery; docs/results.md).
+The cap is the largest V that satisfies every pair: it is a property of (marking, q,
+command) and is precomputed into the tables with the command, like the command itself.
+The default touch_speed keeps the impact force at half the damage limit:
     touch_speed = 0.5 * damage_force * 1 ms / mass.
 
 Which pairs can land at all: a vertex behind its surface's line (more than BEHIND) is not
@@ -91,7 +91,9 @@ def default_brake_time(task) -> float:
     and 150 cm/s), 29.3 ms for 8 ms (30, 30); the brake times below it failed where it
     was measured: 15 ms with 2 ms (25 of 30, the part landing at up to 3x its cap, a phase
     margin of 25 deg), 20 ms with 8 ms (29, 23). BRAKE_FLOOR: below 20 ms no task was
-    measured (at 20 ms every gallery task inserted 10 of 10 at 37 and 150 cm/s)."""
+    measured; at 20 ms every gallery task inserts >= 29 of 30 at 10, 37 and 150 cm/s with
+    both monitors (with the regain brake, runtime/regain.py: without it three light parts
+    that start at rest were damaged under the wrench monitor)."""
     from compiler.synthesis.impact import wrist_gains
     k, kr, c, cr = wrist_gains(task)
     lag = max(c / k if k > 0.0 else np.inf, cr / kr if kr > 0.0 else np.inf)  # inf: no spring
