@@ -214,9 +214,12 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
         q, t, prev = obs.q, obs.t, self._prev_pose
         # the part's velocity from the last two poses, in the robot's frame (a localise
         # update moves the corrected pose, not this): the regain move's brake (regain.py)
-        self._moved = ((float(q[0]) - prev[0]) / (t - prev[3]),
-                       (float(q[1]) - prev[1]) / (t - prev[3]),
-                       (float(q[2]) - prev[2]) / (t - prev[3])) if prev and t > prev[3] else _STILL
+        if prev is not None and t > prev[3]:
+            dt = t - prev[3]
+            self._moved = ((float(q[0]) - prev[0]) / dt, (float(q[1]) - prev[1]) / dt,
+                           (float(q[2]) - prev[2]) / dt)
+        else:
+            self._moved = _STILL
         self._prev_pose = (float(q[0]), float(q[1]), float(q[2]), float(t))
         loc = self.localiser
         if loc is None:

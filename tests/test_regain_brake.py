@@ -53,7 +53,6 @@ def test_the_part_ahead_of_the_move_is_braked_by_its_excess(controller, vx, vy, 
     free = ctl._regain_toward(marking, q1)      # the capped speed, the part at rest
     ctl.reset()
     ctl.decide(Observation(frozenset(), q0, 0.0))
-    ctl._prev_pose = (*q0, 0.0)
     ctl._moved = ((q1[0] - q0[0]) / dt, (q1[1] - q0[1]) / dt, (q1[2] - q0[2]) / dt)
     before = ctl.events.get("regain_brake", 0)
     braked = ctl._regain_toward(marking, q1)

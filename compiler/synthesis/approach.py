@@ -62,7 +62,7 @@ import numpy as np
 from compiler.model import geometry
 from compiler.model.contact import closing_rate
 from compiler.synthesis.impact import (IMPACT_SHARE, IMPACT_WINDOW, force_bound, force_rate,
-                                       impedance_of, inverse_mass)
+                                       impedance_of, inverse_mass, wrist_gains)
 from compiler.synthesis.wedge import (contact_rows, contact_rows_at, static_wedge,
                                       two_point_force_rate)
 
@@ -94,7 +94,6 @@ def default_brake_time(task) -> float:
     measured; at 20 ms every gallery task inserts >= 29 of 30 at 10, 37 and 150 cm/s with
     both monitors (with the regain brake, runtime/regain.py: without it three light parts
     that start at rest were damaged under the wrench monitor)."""
-    from compiler.synthesis.impact import wrist_gains
     k, kr, c, cr = wrist_gains(task)
     lag = max(c / k if k > 0.0 else np.inf, cr / kr if kr > 0.0 else np.inf)  # inf: no spring
     return max(BRAKE_FLOOR, (task.reaction_time + lag) / (np.pi / 4.0))
