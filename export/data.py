@@ -17,9 +17,10 @@ from compiler.plan.entry import ALIGN_TOL, ENTRY, RETREAT_MARGIN
 from compiler.synthesis.approach import BEHIND
 from compiler.synthesis.impact import IMPACT_WINDOW, impedance
 from compiler.synthesis.scalar_geometry import geometry
+from compiler.tables import interp
 from runtime import corners, executor, localise, loading, seat, stopping
 
-FEASIBLE, REGAIN, SMOOTH, REGAIN_SMOOTH = 1, 2, 4, 8     # per-node flags (deca_lookup.c)
+FEASIBLE, REGAIN, SMOOTH, REGAIN_SMOOTH, FULL = 1, 2, 4, 8, 16   # per-node flags (deca_lookup.c)
 
 
 @dataclass(frozen=True)
@@ -35,7 +36,7 @@ class Grid:
     u: np.ndarray                # (N, 3) float64: the unit command at each node
     v: np.ndarray                # (N,) float64, mm/s: its approach-speed cap
     rv: np.ndarray               # (N,) float64, mm/s: the regain move's cap
-    flags: np.ndarray            # (N,) uint8: FEASIBLE | REGAIN | SMOOTH | REGAIN_SMOOTH
+    flags: np.ndarray            # (N,) uint8: FEASIBLE | REGAIN | SMOOTH | REGAIN_SMOOTH | FULL
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,7 @@ def _grid(entry) -> Grid:
     flags = np.zeros((nx, ny, na), np.uint8)
     flags |= np.where(t.feasible.reshape(nx, ny, na), FEASIBLE, 0).astype(np.uint8)
     flags |= np.where(r.feasible.reshape(nx, ny, na), REGAIN, 0).astype(np.uint8)
+    flags |= np.where(t.full.reshape(nx, ny, na), FULL, 0).astype(np.uint8)
     if min(nx, ny, na) > 1:
         flags[:-1, :-1, :-1] |= np.where(t.smooth, SMOOTH, 0).astype(np.uint8)
         flags[:-1, :-1, :-1] |= np.where(r.smooth, REGAIN_SMOOTH, 0).astype(np.uint8)
@@ -145,7 +147,7 @@ def gather(tables, setup) -> ExportModel:
         "PRELOAD_N": float(loading.PRELOAD * task.damage_force), "BEHIND": float(BEHIND),
         "SEAT_TIME": stopping.SEAT_TIME, "SEAT_FLOOR": stopping.SEAT_FLOOR,
         "SEAT_LAGS": stopping.SEAT_LAGS, "SEAT_MIN_TIME": stopping.SEAT_MIN_TIME,
-        "GOAL_TURN": stopping.GOAL_TURN,
+        "GOAL_TURN": stopping.GOAL_TURN, "FULL_WEIGHT": interp.FULL_WEIGHT,
         "FREE_ANGLE": executor.FREE_ANGLE, "CLOSE_ANGLE": seat.CLOSE_ANGLE,
         "REGAIN_AFTER": executor.REGAIN_AFTER, "REGAIN_FLOOR": executor.REGAIN_FLOOR,
         "REGAIN_GAP": executor.REGAIN_GAP,

@@ -109,7 +109,7 @@ typedef struct {            /* one state's velocity table */
     const DECA_U_T *u;      /* 3 per node: the unit command (u-space) */
     const DECA_V_T *v;      /* per node: its approach-speed cap, mm/s */
     const DECA_V_T *rv;     /* per node: the regain move's cap, mm/s */
-    const uint8_t *flags;   /* per node: feasible, regain, smooth cell, regain-smooth cell */
+    const uint8_t *flags;   /* per node: feasible, regain, smooth cell, regain-smooth cell, full */
     int axis;               /* sparse: the axis of the columns; -1: dense */
     const uint8_t *col_lo;  /* sparse, per column: its first stored node along the axis */
     const uint8_t *col_n;   /*   how many are stored (0: none) */

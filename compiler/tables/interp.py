@@ -5,8 +5,17 @@ executor can run it without cvxpy.
 
 numpy only. Trilinear interpolation of the unit command inside cells flagged smooth at
 compile time, renormalised; elsewhere (infeasible or relaxed corners, a jump of the
-optimal direction) the nearest feasible node. Queries outside the grid are clamped to its
-edge and flagged.
+optimal direction) the nearest feasible node -- of the corners solved with every row
+(nothing dropped, `full`) where one weighs above FULL_WEIGHT (on a relaxed node itself, its
+own exact command). Queries outside the grid are clamped to its edge and flagged.
+
+Why the full corners first: a relaxed node is where the max-min problem could not disable
+every unwanted transition; its optimum may be a retreat along which no pair closes, so
+uncapped. On the dual peg's {2-e} at 1 mm cells, a cell with six full corners (the command
+down into the hole, 143-223 mm/s) and two relaxed ones (the retreat) answered the retreat
+where it was nearest: 1 ms pulses of 1.5 m/s against the descent wound the wrist to
+1,660 N mm and landed b on wall 12 at 248 N (wrench monitor, 150 cm/s, seed 12). Taking the
+nearest full corner: 90 of 90 (docs/results.md).
 """
 from __future__ import annotations
 
@@ -17,6 +26,8 @@ from math import inf as INF, sqrt
 import numpy as np
 
 INTERP, NEAREST, NONE = "interp", "nearest", "none"
+FULL_WEIGHT = 1e-6   # the least weight of a full corner preferred to a relaxed nearest:
+#                      a query on a relaxed node (1e-16 of a cell off) keeps its own command
 
 
 @dataclass(frozen=True)
@@ -42,6 +53,7 @@ class Table:
         self.t = np.asarray(t, float).ravel()
         self.feasible = np.asarray(feasible, bool).ravel()
         self.dropped = np.asarray(dropped).ravel()
+        self.full = self.feasible & (self.dropped == 0)   # solved with every row
         self.smooth = np.asarray(smooth, bool)
         self.vmax = (np.full(self.t.shape, np.inf) if vmax is None
                      else np.asarray(vmax, float).ravel())
@@ -111,7 +123,8 @@ class Table:
         ok = self.feasible[idx]
         if not ok.any():
             return Lookup(np.zeros(3), 0.0, NONE, clamped, 0)
-        best = idx[np.argmax(np.where(ok, weights, -1.0))]
+        full = self.full[idx] & (weights > FULL_WEIGHT)
+        best = idx[np.argmax(np.where(full if full.any() else ok, weights, -1.0))]
         return Lookup(self.u[best].copy(), float(self.t[best]), NEAREST, clamped,
                       int(self.dropped[best]), float(self.vmax[best]))
 
@@ -168,13 +181,10 @@ def _scalar_queries(table: Table):
     nx, ny, na = (int(n) for n in table.shape)
     U = memoryview(table.u.reshape(-1))                      # node n's u at 3n .. 3n + 2
     V = memoryview(np.ascontiguousarray(table.vmax, float))
-    # per cell: bit c set when its corner c (lookup()'s order) is feasible
-    ok = np.asarray(table.feasible, bool).reshape(nx, ny, na)
-    fmask = np.zeros((nx, ny, na), np.uint8)
-    if min(nx, ny, na) > 1:
-        for c, (i, j, k) in enumerate((i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)):
-            fmask[:-1, :-1, :-1] |= ok[i:nx - 1 + i, j:ny - 1 + j, k:na - 1 + k].astype(np.uint8) << c
-    fmask = fmask.tobytes()
+    # per cell: bit c set when its corner c (lookup()'s order) is feasible (fmask), and
+    # when it is full, solved with every row (umask)
+    fmask = _corner_mask(table.feasible, (nx, ny, na)).tobytes()
+    umask = _corner_mask(table.full, (nx, ny, na)).tobytes()
     smooth = np.zeros((nx, ny, na), np.uint8)
     vmin = np.full((nx, ny, na), np.inf)
     if min(nx, ny, na) > 1:
@@ -200,16 +210,13 @@ def _scalar_queries(table: Table):
 
     o1, o2, o3, o4, o5, o6, o7 = offsets[1:]
 
-    def nearest(base, wx, wy, wa) -> int:
-        # lookup()'s nearest node: the feasible corner of largest weight (the first of
-        # equal ones), or -1 when no corner is feasible (corners in lookup()'s order)
-        m = fmask[base]
-        if not m:
-            return -1
+    def heaviest(m, base, wx, wy, wa, top) -> int:
+        # the corner of bits m (lookup()'s order) of largest weight above top, the first
+        # of equal ones; -1 when none is
         vx, vy, va = 1.0 - wx, 1.0 - wy, 1.0 - wa
-        best, top = -1, -1.0
+        best = -1
         p = vx * vy
-        if m & 1:
+        if m & 1 and p * va > top:
             best, top = base, p * va
         if m & 2 and p * wa > top:
             best, top = base + o1, p * wa
@@ -229,6 +236,19 @@ def _scalar_queries(table: Table):
         if m & 128 and p * wa > top:
             best = base + o7
         return best
+
+    def nearest(base, wx, wy, wa) -> int:
+        # lookup()'s nearest node: the full corner of largest weight above FULL_WEIGHT,
+        # else the feasible corner of largest weight; -1 when no corner is feasible
+        m = fmask[base]
+        if not m:
+            return -1
+        full = umask[base]
+        if full:
+            best = heaviest(full, base, wx, wy, wa, FULL_WEIGHT)
+            if best >= 0:
+                return best
+        return heaviest(m, base, wx, wy, wa, -1.0)
 
     # command_at and cap_at repeat the per-axis cell location on purpose: a Python call
     # (or a loop over the three axes) costs about as much as one axis's arithmetic, and
@@ -378,6 +398,18 @@ def _scalar_queries(table: Table):
         return V[best] if best >= 0 else INF
 
     return command_at, cap_at
+
+
+def _corner_mask(flags, shape) -> np.ndarray:
+    """uint8 per cell (at its first corner): bit c set when corner c (lookup()'s order)
+    has the per-node flag."""
+    nx, ny, na = shape
+    ok = np.asarray(flags, bool).reshape(nx, ny, na)
+    mask = np.zeros((nx, ny, na), np.uint8)
+    if min(nx, ny, na) > 1:
+        for c, (i, j, k) in enumerate((i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)):
+            mask[:-1, :-1, :-1] |= ok[i:nx - 1 + i, j:ny - 1 + j, k:na - 1 + k].astype(np.uint8) << c
+    return mask
 
 
 def _edge(f: float, top: float):

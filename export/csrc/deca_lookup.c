@@ -1,9 +1,10 @@
 /* ---- one velocity table at one configuration -------------------------------------------
  * compiler/tables/interp.py (_scalar_queries): trilinear interpolation of the unit command
  * in a cell flagged smooth, renormalised, and the cell's smallest cap; elsewhere the
- * feasible corner of largest weight (the first of equal ones) with its own cap. A cell is
- * found with a multiply and a floor per axis, no search; a query outside the grid is
- * clamped to its edge. A grid stored sparsely (export/storage.py: an interval per column
+ * feasible corner of largest weight (the first of equal ones) with its own cap -- of the
+ * corners solved with every row (FLAG_FULL) where one weighs above DECA_FULL_WEIGHT. A
+ * cell is found with a multiply and a floor per axis, no search; a query outside the grid
+ * is clamped to its edge. A grid stored sparsely (export/storage.py: an interval per column
  * near the state's contact manifold) moves a query beyond the interval onto it, and
  * answers NOT_STORED where a cell's columns share no interval.
  */
@@ -16,6 +17,7 @@
 #define FLAG_REGAIN 2u       /* per node: the regain direction is defined                */
 #define FLAG_SMOOTH 4u       /* per cell (at its first corner): interpolate the command  */
 #define FLAG_REGAIN_SMOOTH 8u
+#define FLAG_FULL 16u        /* per node: feasible with no disabling row dropped         */
 
 typedef struct {
     long node[8];            /* the cell's corners' storage indices, interp.py's order   */
@@ -131,16 +133,18 @@ static void cell_weights(const deca_cell *cell, double w[8])
     w[7] = p * wa;
 }
 
-/* the feasible corner (flag bit) of largest weight, the first of equal ones; -1: none */
-static long cell_nearest(const deca_grid *g, const deca_cell *cell, unsigned flag)
+/* the corner with every bit of `flag` of largest weight above `above`, the first of equal
+ * ones; -1: none */
+static long cell_nearest(const deca_grid *g, const deca_cell *cell, unsigned flag,
+                         double above)
 {
-    double top = -1.0, wc[8];
+    double top = above, wc[8];
     long best = -1;
     int c;
     cell_weights(cell, wc);
     for (c = 0; c < 8; ++c) {
-        if (!(g->flags[cell->node[c]] & flag)) continue;
-        if (best < 0 || wc[c] > top) {
+        if ((g->flags[cell->node[c]] & flag) != flag) continue;
+        if (wc[c] > top) {
             best = cell->node[c];
             top = wc[c];
         }
@@ -189,7 +193,8 @@ static int grid_command(const deca_grid *g, double x, double y, double a, double
         *interpolated = 1;
         return LOOK_OK;
     } else {
-        long b = cell_nearest(g, &cell, FLAG_FEASIBLE);
+        long b = cell_nearest(g, &cell, FLAG_FEASIBLE | FLAG_FULL, DECA_FULL_WEIGHT);
+        if (b < 0) b = cell_nearest(g, &cell, FLAG_FEASIBLE, -1.0);
         if (b < 0) return LOOK_NONE;
         u[0] = DECA_U(g->u[3 * b]);
         u[1] = DECA_U(g->u[3 * b + 1]);
@@ -216,7 +221,8 @@ static double grid_cap(const deca_grid *g, int regain, double x, double y, doubl
     if (cell.band) *moved |= 1;
     if (g->flags[cell.node[0]] & (regain ? FLAG_REGAIN_SMOOTH : FLAG_SMOOTH))
         return cell_min_cap(regain ? g->rv : g->v, &cell);
-    b = cell_nearest(g, &cell, regain ? FLAG_REGAIN : FLAG_FEASIBLE);
+    b = regain ? -1 : cell_nearest(g, &cell, FLAG_FEASIBLE | FLAG_FULL, DECA_FULL_WEIGHT);
+    if (b < 0) b = cell_nearest(g, &cell, regain ? FLAG_REGAIN : FLAG_FEASIBLE, -1.0);
     if (b < 0) return HUGE_VAL;
     return DECA_V(regain ? g->rv[b] : g->v[b]);
 }
