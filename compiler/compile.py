@@ -28,7 +28,7 @@ from compiler.synthesis.pipeline import synthesize_batch
 from compiler.tables.tablefile import TableRecord, write_table_file
 from compiler.engine import run_units
 from compiler.tables.grid import (JUMP_DEG, GridSpec, Manifold, assemble, compute_block,
-                                  cell_length, grid_for, manifold_of)
+                                  grid_for, manifold_of)
 
 SOLVER_TOL = 1e-9
 
@@ -203,13 +203,13 @@ def _table_units(an: Analysis, plan: Plan, shape) -> list:
     """The work units: blocks of x-slices of each policy marking's table."""
     reach = recoverable_set(an, plan)
     pairs = set().union(*an.space.markings)
+    per_slice = int(shape[1]) * int(shape[2])
+    step = max(1, BLOCK_NODES // per_slice)
     units = []
     for m, tname in sorted(plan.policy.items(), key=lambda kv: _marking_key(kv[0])):
         if tname == ENTRY:
             continue              # the aligned entry is a move, not a table (plan/entry.py)
-        g = grid_for(plan.support[m], an.task.region, shape, an.task.initial_uncertainty,
-                     an.task.lever, cell_length(an.task))
-        step = max(1, BLOCK_NODES // (g.shape[1] * g.shape[2]))
+        g = grid_for(plan.support[m], an.task.region, shape, an.task.initial_uncertainty)
         outgoing = controlled_transitions(an, plan, m)
         where = manifold_of(an.model, m, plan.support[m], an.task.lever)
         for i0 in range(0, g.shape[0], step):

@@ -28,12 +28,10 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     # regain delays), and the cap itself costs most of the run (293 of 393 ms at 20 us)
     assert 0.5 * out["time_s"] < out["at_cap_s"] < out["time_s"]
     # the slide on surface 10 is capped by corner 2 closing on the tip n, not by corner a
-    # behind wall 13's line nor by corner 2 behind side e (approach.py's behind rule): 2-e
-    # sets it only in the last millisecond, as a reaches corner 2 (1.0 of 37.6 ms on the
-    # refined cells of grid.py's cell_length)
+    # behind wall 13's line nor by corner 2 behind side e (approach.py's behind rule)
     slide = states[("a-10",)]["limiting_pairs_ms"]
     assert max(slide, key=slide.get) == "2-n"
-    assert slide.get("a-13", 0.0) + slide.get("2-e", 0.0) < 0.1 * sum(slide.values())
+    assert "a-13" not in slide and "2-e" not in slide
     # the time near contact (the limiting pair within touch_speed x brake_time = 4 mm) is
     # part of the time at the cap, state by state, and most of it on this task
     assert all(0.0 <= r["near_ms"] <= r["at_cap_ms"] + 1e-9 for r in out["states"])

@@ -75,9 +75,8 @@ def test_run_text(table, capsys):
 @pytest.mark.parametrize("json_flag", [(), ("--json",)])
 def test_run_exit_status_success_and_failure(table, capsys, json_flag):
     """0: the insertion succeeded; 1: it failed, the outcome still printed; 2: bad input."""
-    ok = ["run", table, "--speed", "37cm/s", "--angle", "30deg", "--latency", "0", *json_flag]
-    assert main(ok) == 0                                 # succeeds at the 8^3 grid (at 20 deg
-    #                                    the refined cells (grid.py) land n on corner 3: 112 N)
+    ok = ["run", table, "--speed", "37cm/s", "--angle", "20deg", "--latency", "0", *json_flag]
+    assert main(ok) == 0                                 # succeeds at the 8^3 grid
     out = capsys.readouterr().out
     assert ('"success": true' in out) if json_flag else ("outcome: SUCCESS" in out)
     assert main(["run", table, "--speed", "37cm/s", "--angle", "20deg", *FAST, *json_flag]) == 1

@@ -187,10 +187,7 @@ def test_compile_cli_json(tmp_path, capsys):
     t = r["tables"][0]
     for key in ("from", "to", "grid", "feasible_fraction", "dropped"):
         assert key in t
-    # --grid 6 is each table's least: a long box gets up to twice that (grid.py cell_length)
-    assert all(6 <= n <= 12 for n in t["grid"]) and all(
-        all(6 <= n <= 12 for n in u["grid"]) for u in r["tables"])
-    assert any(u["grid"] != [6, 6, 6] for u in r["tables"])     # 2.5 mm cells on the peg
+    assert t["grid"] == [6, 6, 6]
     assert r["policy"]["b-5"] == "b-5,1-e"
 
 

@@ -9,9 +9,8 @@ marking turns the part at most GOAL_TURN of the goal's angular tolerance per loo
             the speed;
   rocking   the dual peg at 150 cm/s behind the default 2 ms interface (40 ms brake time): with GOAL_TURN
             0.5 and no gap term (the rule before) the part rocks between a-11 and b-11,
-            eight changes of a-11 with b-11 involved (seeds 5, 13; 10 and 16 on seeds 1
-            and 15 before the cells of grid.py's cell_length), and takes 0.50 s; with the
-            rule, at most two, and 0.40 and 0.41 s;
+            six to sixteen changes of a-11 with b-11 involved (seeds 1, 15), and takes
+            0.52 and 0.65 s; with the rule, at most two, and 0.39 and 0.43 s;
   (both scenarios without the regain brake, which also damps the rocking: measured before
   it, each shows the goal turn alone)
   scenario  the dual peg's end game behind an 8 ms robot interface (40 ms brake time) (wrench monitor,
@@ -79,10 +78,8 @@ def _flips(res) -> int:
 @pytest.fixture(scope="module")
 def dual_40(compiled_with_brake_time):
     """The dual peg at its 32^3 grid with the 40 ms brake time both scenarios were measured
-    at (the default until the brake time followed the loop: 21.6 ms, where those seeds
-    do not rock and the 8 ms end game seats without the rule too). Its seeds were chosen
-    again on the cells of grid.py's cell_length (seeds 0-29 and 0-23 searched: rocking in
-    5 and 13 as in 1 and 15 before; the end game wedges without the rule in 2, 5, 7, 23)."""
+    at (the default until the brake time followed the loop: 21.6 ms, where seeds 1 and 15
+    do not rock and the 8 ms end game seats without the rule too)."""
     return compiled_with_brake_time("dual_peg", 32, 0.04)
 
 
@@ -90,15 +87,15 @@ def test_the_last_turn_lands_without_rocking(dual_40, no_regain_brake, monkeypat
     def run(seed):
         return run_insertion(dual_40, RunConfig(speed=1500.0, seed=seed,
                                                       latency=LatencyConfig(fixed=2e-5)))
-    now = {seed: run(seed) for seed in (5, 13)}
+    now = {seed: run(seed) for seed in (1, 15)}
     monkeypatch.setattr(executor, "goal_turn_cap", _rule_before)
-    before = {seed: run(seed) for seed in (5, 13)}
-    for seed in (5, 13):
+    before = {seed: run(seed) for seed in (1, 15)}
+    for seed in (1, 15):
         assert now[seed].success and before[seed].success
-        assert _flips(before[seed]) >= 6, _flips(before[seed])      # measured 8 and 8
+        assert _flips(before[seed]) >= 6, _flips(before[seed])      # measured 10 and 16
         assert _flips(now[seed]) <= 2, _flips(now[seed])            # measured 0 and 2
-        assert now[seed].time_s < before[seed].time_s - 0.05        # 0.500 -> 0.396 s and
-        #                                                             0.501 -> 0.406 s
+        assert now[seed].time_s < before[seed].time_s - 0.1         # 0.52 -> 0.39 s and
+        #                                                             0.65 -> 0.43 s
 
 
 def test_no_delay_or_no_turn_leaves_the_speed():
@@ -107,7 +104,7 @@ def test_no_delay_or_no_turn_leaves_the_speed():
 
 
 def _end_game(table):
-    cfg = RunConfig(speed=370.0, seed=5, angle=math.radians(30.0),
+    cfg = RunConfig(speed=370.0, seed=6, angle=math.radians(30.0),
                     monitor=MonitorConfig(kind="wrench", noise=0.5),
                     latency=LatencyConfig(fixed=1e-4),
                     robot=dataclasses.replace(RobotConfig(), latency=0.008))
@@ -122,5 +119,4 @@ def test_the_end_game_behind_a_long_delay_seats(dual_40, no_regain_brake, monkey
     monkeypatch.setattr(executor, "goal_turn_cap", lambda speed, *_: speed)
     without = _end_game(dual_40)
     assert not without.success and without.cause == "damage", without.cause
-    assert without.peak_force_n > 300.0     # wedged (1,099 N; 923 N on c-17 and 6-g on
-    #                                         seed 6 before the refined cells)
+    assert without.peak_force_n > 300.0     # wedged on c-17 and 6-g (923 N when measured)

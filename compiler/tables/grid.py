@@ -25,7 +25,6 @@ from compiler.synthesis.pipeline import ExactBatch, run
 from compiler.tables.regain import corner_cells, regain_nodes
 
 REGAIN = ("regain_feasible", "regain_vmax")     # compiler/tables/regain.py
-REFINE_MAX = 2           # x the task's grid: the most nodes per axis grid_for adds
 JUMP_DEG = 20.0          # 60 was tried as a backstop only: the single peg's insertions fell
 #                          (interpolating across a jump of 20-60 deg averages two commands)
 
@@ -44,35 +43,15 @@ class GridSpec:
         return np.stack([X.ravel(), Y.ravel(), A.ravel()], 1)
 
 
-def grid_for(samples: np.ndarray, region, shape, uncertainty, lever: float = 1.0,
-             cell: float | None = None) -> GridSpec:
-    """A box around a marking's sample configurations, padded, clipped to the region, with
-    `shape` nodes per axis -- or more, up to REFINE_MAX x shape, where the box is longer
-    than (shape - 1) cells of `cell` mm (u-space: angles x `lever` mm).
-
-    Why the cell bound: a cell's cap is the smallest of its corners' (the runtime's margin
-    for interpolating a cap inside a cell), and the cap's distance term d / brake_time
-    changes by a cell's length over brake_time across it. A cell no longer than
-    touch_speed x brake_time / 2 (cell_length) costs at most half the touch speed there.
-    The dual peg's states that span the region (a cell of 2 mm and 1.8 deg: 124 mm/s over
-    a touch speed of 100) spent 0.34 s at 150 cm/s, against 0.30 s with these cells."""
+def grid_for(samples: np.ndarray, region, shape, uncertainty) -> GridSpec:
+    """A box around a marking's sample configurations, padded, clipped to the region."""
     lo, hi = samples.min(0), samples.max(0)
     span = np.array([r[1] - r[0] for r in region])
     floor = np.maximum(np.asarray(uncertainty, float), 0.02 * span)  # never a flat box
     pad = np.maximum(0.1 * (hi - lo), floor)
     lo = np.maximum(lo - pad, [r[0] for r in region])
     hi = np.minimum(hi + pad, [r[1] for r in region])
-    base = np.asarray(shape, int)
-    if cell is not None and cell > 0.0:
-        length = (hi - lo) * np.array([1.0, 1.0, float(lever)])    # mm, u-space
-        need = np.ceil(length / cell).astype(int) + 1
-        base = np.clip(need, base, REFINE_MAX * base)
-    return GridSpec(tuple(lo.tolist()), tuple(hi.tolist()), tuple(int(n) for n in base))
-
-
-def cell_length(task) -> float:
-    """mm (u-space): the longest grid cell grid_for allows, touch_speed x brake_time / 2."""
-    return 0.5 * task.touch_speed * task.brake_time
+    return GridSpec(tuple(lo.tolist()), tuple(hi.tolist()), tuple(int(n) for n in shape))
 
 
 # --- where a state occurs: the manifold a table's nodes are mapped onto ------------------
