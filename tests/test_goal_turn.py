@@ -9,8 +9,9 @@ marking turns the part at most GOAL_TURN of the goal's angular tolerance per loo
             the speed;
   rocking   the dual peg at 150 cm/s behind the default 2 ms interface (40 ms brake time): with GOAL_TURN
             0.5 and no gap term (the rule before) the part rocks between a-11 and b-11,
-            six to sixteen changes of a-11 with b-11 involved (seeds 1, 15), and takes
-            0.52 and 0.65 s; with the rule, at most two, and 0.39 and 0.43 s;
+            six to sixteen changes of a-11 with b-11 involved (seeds 15, 28; seed 1 rocked
+            too before the full corner of compiler/tables/interp.py), and takes 0.65 and
+            0.45 s; with the rule, at most two, and 0.43 and 0.39 s;
   (both scenarios without the regain brake, which also damps the rocking: measured before
   it, each shows the goal turn alone)
   scenario  the dual peg's end game behind an 8 ms robot interface (40 ms brake time) (wrench monitor,
@@ -78,8 +79,9 @@ def _flips(res) -> int:
 @pytest.fixture(scope="module")
 def dual_40(compiled_with_brake_time):
     """The dual peg at its 32^3 grid with the 40 ms brake time both scenarios were measured
-    at (the default until the brake time followed the loop: 21.6 ms, where seeds 1 and 15
-    do not rock and the 8 ms end game seats without the rule too)."""
+    at (the default until the brake time followed the loop: 21.6 ms, where seeds 15 and 28
+    do not rock and the 8 ms end game seats without the rule too). Seeds 0-29 searched
+    again with the full corner (compiler/tables/interp.py): seed 1 no longer rocks."""
     return compiled_with_brake_time("dual_peg", 32, 0.04)
 
 
@@ -87,15 +89,15 @@ def test_the_last_turn_lands_without_rocking(dual_40, no_regain_brake, monkeypat
     def run(seed):
         return run_insertion(dual_40, RunConfig(speed=1500.0, seed=seed,
                                                       latency=LatencyConfig(fixed=2e-5)))
-    now = {seed: run(seed) for seed in (1, 15)}
+    now = {seed: run(seed) for seed in (15, 28)}
     monkeypatch.setattr(executor, "goal_turn_cap", _rule_before)
-    before = {seed: run(seed) for seed in (1, 15)}
-    for seed in (1, 15):
+    before = {seed: run(seed) for seed in (15, 28)}
+    for seed in (15, 28):
         assert now[seed].success and before[seed].success
-        assert _flips(before[seed]) >= 6, _flips(before[seed])      # measured 10 and 16
-        assert _flips(now[seed]) <= 2, _flips(now[seed])            # measured 0 and 2
-        assert now[seed].time_s < before[seed].time_s - 0.1         # 0.52 -> 0.39 s and
-        #                                                             0.65 -> 0.43 s
+        assert _flips(before[seed]) >= 6, _flips(before[seed])      # measured 16 and 6
+        assert _flips(now[seed]) <= 2, _flips(now[seed])            # measured 2 and 0
+        assert now[seed].time_s < before[seed].time_s - 0.05        # 0.648 -> 0.427 s and
+        #                                                             0.451 -> 0.386 s
 
 
 def test_no_delay_or_no_turn_leaves_the_speed():

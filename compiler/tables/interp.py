@@ -11,11 +11,12 @@ own exact command). Queries outside the grid are clamped to its edge and flagged
 
 Why the full corners first: a relaxed node is where the max-min problem could not disable
 every unwanted transition; its optimum may be a retreat along which no pair closes, so
-uncapped. On the dual peg's {2-e} at 1 mm cells, a cell with six full corners (the command
-down into the hole, 143-223 mm/s) and two relaxed ones (the retreat) answered the retreat
-where it was nearest: 1 ms pulses of 1.5 m/s against the descent wound the wrist to
-1,660 N mm and landed b on wall 12 at 248 N (wrench monitor, 150 cm/s, seed 12). Taking the
-nearest full corner: 90 of 90 (docs/results.md).
+uncapped. On the dual peg's {2-e} tabulated at 1 mm cells (a trial of finer grids), a cell
+with six full corners (the command down into the hole, 143-223 mm/s) and two relaxed ones
+(the retreat) answered the retreat where it was nearest: 1 ms pulses of 1.5 m/s against
+the descent wound the wrist to 1,660 N mm and landed b on wall 12 at 248 N (wrench monitor,
+150 cm/s, seed 12); with the full corner, 90 of 90. On its 32^3 tables, seeds 0-89 at
+150 cm/s: 0.340 -> 0.334 s (contact), 0.362 -> 0.355 s (wrench, 88 of 90 both) (docs/results.md).
 """
 from __future__ import annotations
 
