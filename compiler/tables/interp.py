@@ -16,7 +16,8 @@ with six full corners (the command down into the hole, 143-223 mm/s) and two rel
 (the retreat) answered the retreat where it was nearest: 1 ms pulses of 1.5 m/s against
 the descent wound the wrist to 1,660 N mm and landed b on wall 12 at 248 N (wrench monitor,
 150 cm/s, seed 12); with the full corner, 90 of 90. On its 32^3 tables, seeds 0-89 at
-150 cm/s: 0.340 -> 0.334 s (contact), 0.362 -> 0.355 s (wrench, 88 of 90 both) (docs/results.md).
+150 cm/s: 0.340 -> 0.334 s (contact), 0.362 -> 0.355 s (wrench, 88 of 90 both;
+docs/results.md).
 """
 from __future__ import annotations
 
