@@ -15,7 +15,7 @@ import numpy as np
 from .storage import U_SCALE, V_STEP, Stored
 
 RULE_SOURCES = ("deca_geometry.c", "deca_lookup.c", "deca_localise.c", "deca_moves.c",
-                "deca_seat.c", "deca_entry.c", "deca_rule.c")
+                "deca_seat.c", "deca_entry.c", "deca_rule.c", "deca_interface.c")
 Q_LIMIT = 1e6            # mm: a |x| or |y| beyond it is a bad input, not a clamp
 ANGLE_LIMIT = 1e3        # rad
 WRENCH_LIMIT = 1e9       # N, N mm

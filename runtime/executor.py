@@ -75,6 +75,10 @@ Defined behaviour off the map, each counted in `events`:
                   left the region).
   slowed          the command followed at the approach-speed cap, below the commanded
                   speed (compiler/synthesis/approach.py).
+  loss_ahead      a policy state whose planned transition is a loss to the policy state T,
+                  where T's command at q (inside its grid) already opens every pair the
+                  loss drops: T's command, as if the loss had happened (runtime/ahead.py:
+                  the dual peg's leg, spanning hole 1, could not move off corner 2).
   closing_corner  a table cell of two regimes (nearest mode) whose nearest corner's command
                   does not close the planned pair where its vertex projects past its
                   surface's end: the heaviest feasible corner whose command does
@@ -109,6 +113,7 @@ from math import inf
 from .loading import PRELOAD, spread_cap, wind_up
 from .records import Command, Decision, Observation, Plan, _NOTHING, _decision
 from .sources import TableSource, _SourceField
+from .ahead import LossAhead
 from .corners import CornerChoice
 from .entry import AlignedEntry
 from .regain import RegainMoves
@@ -129,7 +134,8 @@ REGAIN_GAP = 1.0     # mm: or as soon as a lost pair is this far apart (at 150 c
 #                      alone let the part follow a table 30 mm off its manifold)
 
 
-class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopping):
+class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, LossAhead,
+                    _Stopping):
     """The discrete-event executor: the one decision rule for every command source."""
 
     def __init__(self, plan: Plan, source, speed: float, backoff: float = BACKOFF,
@@ -281,6 +287,10 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, _Stopp
             if tname is None or not self._covers(marking):
                 return self._regain(obs.t) if not marking else self._back_off(obs.t, "unknown_state")
             route = self._routes[marking] = self._route(marking, tname)
+        if mode is None and marking:
+            ahead = self._loss_ahead(marking, route, q)
+            if ahead is not None:
+                marking, route = ahead
         tname, field, contact, pair = route
         if marking and mode != "regain":
             self._last_contact = contact

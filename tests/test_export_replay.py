@@ -94,7 +94,7 @@ SOME = ("dual_peg", "single_peg", "tight_peg")   # the paper's two tasks and the
 def test_every_task_replays_bit_for_bit(recorded, precision):
     # float64 on every task; float32 holds the same values (the compiler's own precision),
     # so three tasks show it
-    modes, closing, turned = set(), 0, 0
+    modes, closing, turned, ahead = set(), 0, 0, 0
     for name, (tables, setup, runs) in recorded.items():
         if precision == "float32" and name not in SOME:
             continue
@@ -115,6 +115,7 @@ def test_every_task_replays_bit_for_bit(recorded, precision):
             modes |= {d.mode for d in expect}
             closing += py.events.get("closing_corner", 0)
             turned += py.events.get("goal_turn", 0)
+            ahead += py.events.get("loss_ahead", 0)
     # the replays meet the executor's rules, not only the table lookup: a nearest corner
     # replaced by one whose command closes the planned pair among them (all six tasks in
     # float64). Since the regain brake no replay reaches a `goal` decision before the
@@ -124,6 +125,7 @@ def test_every_task_replays_bit_for_bit(recorded, precision):
     assert rules <= modes, modes
     assert closing > 0
     assert turned > 0, "no command bound for the goal was slowed by its turn per delay"
+    assert ahead > 0, "no planned loss was made by its target's command"
 
 
 def test_a_sparse_export_is_the_dense_one_on_its_band(recorded):
