@@ -9,16 +9,19 @@ marking turns the part at most GOAL_TURN of the goal's angular tolerance per loo
             the speed;
   rocking   the dual peg at 150 cm/s behind the default 2 ms interface (40 ms brake time): with GOAL_TURN
             0.5 and no gap term (the rule before) the part rocks between a-11 and b-11,
-            six to sixteen changes of a-11 with b-11 involved (seeds 15, 28; seed 1 rocked
-            too before the full corner of compiler/tables/interp.py), and takes 0.65 and
-            0.45 s; with the rule, at most two, and 0.43 and 0.39 s;
+            six to sixteen changes of a-11 with b-11 involved (seeds 18, 23 since the loss
+            made by the next command, runtime/ahead.py: 14 and 10 changes, 0.59 and
+            0.54 s; 15 and 28 before it), with the rule at most two, 0.42 and 0.41 s;
   (both scenarios without the regain brake, which also damps the rocking: measured before
   it, each shows the goal turn alone)
   scenario  the dual peg's end game behind an 8 ms robot interface (40 ms brake time) (wrench monitor,
             0.5 N noise, a fixed 100 us decision, so the run is deterministic): without
             the rule the part rocks between a-11 and b-11 -- each landing's turn carries
             on for the delay, past flush -- and wedges above the damage force; with it,
-            it seats.
+            it seats. Since the loss made by the next command (runtime/ahead.py) the end
+            game turns from {2-e, a-11} already and seats without the goal turn too (seeds
+            0-29; seed 10 is damaged with and without it): the counterfactual is the goal
+            turn alone, with that rule off, as it was measured.
 """
 from __future__ import annotations
 
@@ -28,7 +31,9 @@ import math
 import pytest
 from hypothesis import given, settings, strategies as st
 
+import runtime.ahead as ahead
 import runtime.executor as executor
+from runtime.ahead import LossAhead
 from runtime.robot import RobotConfig
 from runtime.run import LatencyConfig, MonitorConfig, RunConfig, run_insertion
 from runtime.stopping import GOAL_TURN, goal_turn_cap
@@ -79,25 +84,30 @@ def _flips(res) -> int:
 @pytest.fixture(scope="module")
 def dual_40(compiled_with_brake_time):
     """The dual peg at its 32^3 grid with the 40 ms brake time both scenarios were measured
-    at (the default until the brake time followed the loop: 21.6 ms, where seeds 15 and 28
-    do not rock and the 8 ms end game seats without the rule too). Seeds 0-29 searched
-    again with the full corner (compiler/tables/interp.py): seed 1 no longer rocks."""
+    at (the default until the brake time followed the loop: 21.6 ms, where the seeds do
+    not rock and the 8 ms end game seats without the rule too). Seeds 0-29 searched again
+    with the loss made by the next command (runtime/ahead.py): 2, 17, 18 and 23 rock under
+    the rule before and not under the rule."""
     return compiled_with_brake_time("dual_peg", 32, 0.04)
+
+
+SEEDS = (18, 23)
 
 
 def test_the_last_turn_lands_without_rocking(dual_40, no_regain_brake, monkeypatch):
     def run(seed):
         return run_insertion(dual_40, RunConfig(speed=1500.0, seed=seed,
                                                       latency=LatencyConfig(fixed=2e-5)))
-    now = {seed: run(seed) for seed in (15, 28)}
+    now = {seed: run(seed) for seed in SEEDS}
     monkeypatch.setattr(executor, "goal_turn_cap", _rule_before)
-    before = {seed: run(seed) for seed in (15, 28)}
-    for seed in (15, 28):
+    monkeypatch.setattr(ahead, "goal_turn_cap", _rule_before)   # the speed loss_ahead compares
+    before = {seed: run(seed) for seed in SEEDS}
+    for seed in SEEDS:
         assert now[seed].success and before[seed].success
-        assert _flips(before[seed]) >= 6, _flips(before[seed])      # measured 16 and 6
+        assert _flips(before[seed]) >= 6, _flips(before[seed])      # measured 14 and 10
         assert _flips(now[seed]) <= 2, _flips(now[seed])            # measured 2 and 0
-        assert now[seed].time_s < before[seed].time_s - 0.05        # 0.648 -> 0.427 s and
-        #                                                             0.451 -> 0.386 s
+        assert now[seed].time_s < before[seed].time_s - 0.05        # 0.589 -> 0.415 s and
+        #                                                             0.540 -> 0.414 s
 
 
 def test_no_delay_or_no_turn_leaves_the_speed():
@@ -118,6 +128,9 @@ def test_the_end_game_behind_a_long_delay_seats(dual_40, no_regain_brake, monkey
     assert res.success, (res.cause, res.peak_force_n)
     assert res.events.get("goal_turn", 0) > 0
     assert res.peak_force_n < 100.0
+    monkeypatch.setattr(LossAhead, "_loss_ahead", lambda self, marking, route, q: None)
+    alone = _end_game(dual_40)               # the goal turn alone, as it was measured
+    assert alone.success and alone.peak_force_n < 100.0, (alone.cause, alone.peak_force_n)
     monkeypatch.setattr(executor, "goal_turn_cap", lambda speed, *_: speed)
     without = _end_game(dual_40)
     assert not without.success and without.cause == "damage", without.cause
