@@ -28,13 +28,12 @@ from __future__ import annotations
 from math import cos, inf, sin
 
 from .corners import CLOSING_EPS
-from .stopping import goal_turn_cap
 
 
 class LossAhead:
     """NetController's look ahead at a planned loss (needs: _model, _geom, _geometry,
-    lever, speed, _covers, _policy, _routes, _route, _to_goal, _tol, _goal, lead,
-    _brake_time, _count). Without a contact model: off."""
+    lever, speed, _covers, _policy, _routes, _route, _to_goal, _goal_turned, _count).
+    Without a contact model: off."""
 
     def _loss_ahead(self, marking, route, q):
         """(T, T's route) when `marking`'s planned transition is a loss to the policy
@@ -77,11 +76,8 @@ class LossAhead:
         speed = self.speed
         if cmd[3] < speed:
             speed = cmd[3]
-        if self._to_goal.get(tname) and self._tol is not None:
-            turned = goal_turn_cap(speed, cmd[2], self.lever, self._tol[2], self.lead,
-                                   abs(a - self._goal[2]), self._brake_time)
-            if turned < speed:
-                speed = turned
+        if self._to_goal.get(tname):
+            speed = self._goal_turned(speed, cmd[2], a)
         return speed
 
 

@@ -77,8 +77,9 @@ Defined behaviour off the map, each counted in `events`:
                   speed (compiler/synthesis/approach.py).
   loss_ahead      a policy state whose planned transition is a loss to the policy state T,
                   where T's command at q (inside its grid) already opens every pair the
-                  loss drops: T's command, as if the loss had happened (runtime/ahead.py:
-                  the dual peg's leg, spanning hole 1, could not move off corner 2).
+                  loss drops, and faster than the state's own command: T's command, as if
+                  the loss had happened (runtime/ahead.py: the dual peg's leg, spanning
+                  hole 1, could not move off corner 2).
   closing_corner  a table cell of two regimes (nearest mode) whose nearest corner's command
                   does not close the planned pair where its vertex projects past its
                   surface's end: the heaviest feasible corner whose command does
@@ -338,13 +339,22 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, LossAh
         mode = mode or cmode                     # subset | regain | the source's
         if marking and self._preload is not None:
             ux, uy, ua = self._wind_up(marking, q, ux, uy, ua, obs.wrench)
-        if self._to_goal.get(tname) and self._tol is not None:
-            turned = goal_turn_cap(speed, ua, self.lever, self._tol[2], lead,
-                                   abs(a - self._goal[2]), self._brake_time)
+        if self._to_goal.get(tname):
+            turned = self._goal_turned(speed, ua, a)
             if turned < speed:
                 speed = turned
                 self._count("goal_turn")
         return self._put((ux * speed, uy * speed, ua / self.lever * speed), tname, mode)
+
+    def _goal_turned(self, speed, ua, a) -> float:
+        """mm/s: `speed` of a command bound for the goal (unit turn ua, u-space, at angle
+        a) lowered by the goal turn (runtime/stopping.py goal_turn_cap); unchanged
+        without a goal tolerance."""
+        if self._tol is None:
+            return speed
+        turned = goal_turn_cap(speed, ua, self.lever, self._tol[2], self.lead,
+                               abs(a - self._goal[2]), self._brake_time)
+        return turned if turned < speed else speed
 
     def _route(self, marking, tname) -> tuple:
         """What decide needs of a policy marking the source covers, fixed by the plan:

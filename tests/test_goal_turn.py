@@ -31,7 +31,6 @@ import math
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import runtime.ahead as ahead
 import runtime.executor as executor
 from runtime.ahead import LossAhead
 from runtime.robot import RobotConfig
@@ -99,8 +98,7 @@ def test_the_last_turn_lands_without_rocking(dual_40, no_regain_brake, monkeypat
         return run_insertion(dual_40, RunConfig(speed=1500.0, seed=seed,
                                                       latency=LatencyConfig(fixed=2e-5)))
     now = {seed: run(seed) for seed in SEEDS}
-    monkeypatch.setattr(executor, "goal_turn_cap", _rule_before)
-    monkeypatch.setattr(ahead, "goal_turn_cap", _rule_before)   # the speed loss_ahead compares
+    monkeypatch.setattr(executor, "goal_turn_cap", _rule_before)   # loss_ahead's speed too
     before = {seed: run(seed) for seed in SEEDS}
     for seed in SEEDS:
         assert now[seed].success and before[seed].success

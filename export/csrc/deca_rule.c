@@ -102,18 +102,23 @@ static void closing_corner(deca_state *s, const deca_entry *e, const deca_grid *
     s->events[DECA_EV_CLOSING_CORNER]++;
 }
 
+/* `speed` of entry e's command (unit turn ua at angle a) lowered by the goal turn where e's
+ * transition is bound for the goal (executor._goal_turned) */
+static double goal_turned(const deca_state *s, const deca_entry *e, double speed, double ua,
+                          double a)
+{
+    double turned;
+    if (!DECA_HAS_TOLERANCE || !marking_equal(&e->target, &DECA_GOAL)) return speed;
+    turned = goal_turn_cap(speed, ua, s->lead, fabs(a - DECA_GOAL_POSE[2]));
+    return turned < speed ? turned : speed;
+}
+
 /* the speed the rule sends entry e's command (direction u, cell cap vmax) at angle a:
  * the commanded speed, the cell's cap, the goal turn's (decide_core; ahead.py _sent_speed) */
 static double sent_speed(const deca_state *s, const deca_entry *e, const double u[3],
                          double vmax, double a)
 {
-    double speed = s->speed;
-    if (vmax < speed) speed = vmax;
-    if (DECA_HAS_TOLERANCE && marking_equal(&e->target, &DECA_GOAL)) {
-        double turned = goal_turn_cap(speed, u[2], s->lead, fabs(a - DECA_GOAL_POSE[2]));
-        if (turned < speed) speed = turned;
-    }
-    return speed;
+    return goal_turned(s, e, vmax < s->speed ? vmax : s->speed, u[2], a);
 }
 
 /* the slowest rate at which the unit command u opens the pairs of e not in t (ahead.py
@@ -309,8 +314,8 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     }
     if (mode < 0) mode = interpolated ? DECA_MODE_INTERP : DECA_MODE_NEAREST;
     if (!empty) wind_up(&e->marking, q, u, wrench);
-    if (DECA_HAS_TOLERANCE && marking_equal(&e->target, &DECA_GOAL)) {
-        double turned = goal_turn_cap(speed, u[2], s->lead, fabs(a - DECA_GOAL_POSE[2]));
+    {
+        double turned = goal_turned(s, e, speed, u[2], a);
         if (turned < speed) {
             speed = turned;
             s->events[DECA_EV_GOAL_TURN]++;
