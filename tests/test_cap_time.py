@@ -47,6 +47,13 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     # there (the wrist and the servo's share; 356 against 365 ms)
     assert out["table_s"] > 0.6 * out["time_s"]
     assert out["spread_s"] == pytest.approx(out["table_s"], rel=0.25)
+    # the model's floor only adds margins to the exact cap (the delay's lead point, the
+    # spread, the goal turn), tick by tick: never faster than the cap, in every state;
+    # and the executor, whose cells add one more, takes longer than the floor over the run
+    # (seeds 0-7 at 20 us: the floor 297 ms against 315 taken, 237 at the cap)
+    for r in out["states"]:
+        assert r["floor_ms"] >= r["at_cap_ms"] - 1e-6
+    assert out["at_cap_s"] < out["floor_s"] < out["time_s"]
 
 
 def test_an_online_controller_is_split_the_same_way(dual_table_32):

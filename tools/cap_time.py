@@ -38,6 +38,7 @@ import numpy as np
 from compiler.synthesis.approach import speed_cap
 from compiler.task.units import parse_speed, parse_time
 from runtime.latency import DecisionClock
+from runtime.loading import spread_cap
 from runtime.run import (LatencyConfig, MonitorConfig, RunConfig, build_controller, loop_delay,
                          run_insertion, setup_of)
 from runtime.tableset import TableSet
@@ -66,7 +67,9 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
         raise ValueError(f"--controller {controller}: its caps are not recorded (give a net "
                          f"controller run in Python: table, online-exact, online-daqp, online)")
     ctl.speed_log = log = []
+    ctl.decide = _observed(ctl, seen := [])
     res = run_insertion(tables, cfg, controller=ctl)
+    at = [e[0] for e in seen]
     logged = [e[0] for e in log]
     model, task = setup.analysis.model, setup.task
     pairs = sorted(set().union(*setup.analysis.space.markings))
@@ -80,7 +83,7 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
         m = frozenset(s["marking"][k])
         rec = states.setdefault(m, {"taken_ms": 0.0, "at_cap_ms": 0.0, "near_ms": 0.0,
                                     "table_ms": 0.0, **{st: 0.0 for st in STAGES},
-                                    "by_pair": Counter()})
+                                    "floor_ms": 0.0, "by_pair": Counter()})
         rec["taken_ms"] += (t[k + 1] - t[k]) * 1e3
         dq = q[k + 1] - q[k]
         ds = float(np.sqrt(dq[0] ** 2 + dq[1] ** 2 + (dq[2] * lever) ** 2))
@@ -96,6 +99,14 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
         rec["by_pair"][pairs[j] if caps[j] < speed else "speed"] += ds / cap * 1e3
         if caps[j] < speed and _near(model, m, q[k], pairs[j], task):
             rec["near_ms"] += ds / cap * 1e3
+        i = bisect_right(at, t[k] + 1e-12) - 1
+        spread, to_goal = seen[i][1:] if i >= 0 else (0.0, False)
+        ahead = q[k] + qd[k] * ctl.lead
+        floor = spread_cap(min(cap, speed_cap(model, m, ahead[None], u, task.touch_speed,
+                                              task.brake_time, pairs=pairs)[0]), spread, task)
+        if to_goal:
+            floor = ctl._goal_turned(floor, float(u[0, 2]) * lever, float(q[k, 2]))
+        rec["floor_ms"] += ds / max(floor, 1e-9) * 1e3
         # the decision in force at this tick: the last one sampled at or before it
         d = bisect_right(logged, t[k] + 1e-12) - 1
         if d >= 0 and log[d][1] is not None:
@@ -111,7 +122,23 @@ def cap_time(table_path: str, speed: float, seed: int = 0, monitor: str = "conta
             "time_s": res.time_s,
             "at_cap_s": total("at_cap_ms"), "near_s": total("near_ms"),
             "table_s": total("table_ms"), **{st[:-3] + "_s": total(st) for st in STAGES},
-            "states": rows}
+            "floor_s": total("floor_ms"), "states": rows}
+
+
+def _observed(ctl, seen: list):
+    """ctl.decide, also appending (t, the estimate's spread along the command in mm --
+    runtime/loading.py spread_cap's margin, 0 without a localiser --, whether the decision
+    is bound for the goal) to `seen` at every decision. The decision is unchanged."""
+    decide = ctl.decide
+
+    def observed(obs):
+        d = decide(obs)
+        loc = ctl.localiser
+        moving = any(v != 0.0 for v in d.qdot)
+        seen.append((obs.t, loc.margin(obs.q, d.qdot) if loc is not None and moving else 0.0,
+                     d.transition is not None and bool(ctl._to_goal.get(d.transition))))
+        return d
+    return observed
 
 
 def _near(model, marking, q, pair, task) -> bool:
@@ -122,7 +149,7 @@ def _near(model, marking, q, pair, task) -> bool:
     return float(dist[0, 0]) <= task.touch_speed * task.brake_time
 
 
-COLUMNS = ("taken_ms", "at_cap_ms", "near_ms", "table_ms") + STAGES
+COLUMNS = ("taken_ms", "at_cap_ms", "near_ms", "table_ms") + STAGES + ("floor_ms",)
 TOTALS = ("time_s",) + tuple(c[:-3] + "_s" for c in COLUMNS[1:])   # cap_time's totals
 
 
@@ -177,14 +204,18 @@ def main(argv=None) -> int:
     print(f"{head} {tot['time_s']:.0f} ms; at the cap along the same path "
           f"{tot['at_cap_s']:.0f} ms, {tot['near_s']:.0f} of them near contact. On the table "
           f"path {tot['table_s']:.0f} ms taken: at its cells' caps {tot['cell_s']:.0f}, with "
-          f"the delay's {tot['delay_s']:.0f}, with the estimate's spread {tot['spread_s']:.0f}"
+          f"the delay's {tot['delay_s']:.0f}, with the estimate's spread {tot['spread_s']:.0f}. "
+          f"The model's floor (the exact cap with the delay's, the spread's and the goal "
+          f"turn) {tot['floor_s']:.0f} ms"
           + (" (medians; states: mean ms over the seeds)" if many else ""))
     print(f"  {'recognised state':30s} {'taken':>6s} {'at cap':>6s} {'near':>6s} "
-          f"{'table':>6s} {'cell':>6s} {'+delay':>6s} {'+spread':>7s}  limiting pairs (ms)")
+          f"{'table':>6s} {'cell':>6s} {'+delay':>6s} {'+spread':>7s} {'floor':>6s}  "
+          f"limiting pairs (ms)")
     for r in out["states"]:
         lim = ", ".join(f"{p} {v:.0f}" for p, v in r.get("limiting_pairs_ms", {}).items())
-        cols = " ".join(f"{r[c]:6.1f}" for c in COLUMNS[:-1])
-        print(f"  {'{' + ', '.join(r['marking']) + '}':30s} {cols} {r[COLUMNS[-1]]:7.1f}  {lim}")
+        cols = " ".join(f"{r[c]:6.1f}" for c in COLUMNS[:-2])
+        print(f"  {'{' + ', '.join(r['marking']) + '}':30s} {cols} {r['spread_ms']:7.1f} "
+              f"{r['floor_ms']:6.1f}  {lim}")
     return 0
 
 
