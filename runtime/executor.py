@@ -70,9 +70,8 @@ Defined behaviour off the map, each counted in `events`:
                   than the distance to the region's face over seat_time(lead), so the part
                   approaches the face without crossing it, and turns back from outside
                   (no faster than the component was).
-                  Every command passes it (_put). Measured at 150 cm/s, 12 seeds: the
-                  L-bracket 9 -> 12 inserted, the counterbore 3 -> 12 (each failure had
-                  left the region).
+                  Every command passes it (_put). At 150 cm/s, 12 seeds: the L-bracket 9
+                  -> 12 inserted, the counterbore 3 -> 12 (each failure had left it).
   slowed          the command followed at the approach-speed cap, below the commanded
                   speed (compiler/synthesis/approach.py).
   loss_ahead      a policy state whose planned transition is a loss to the policy state T,
@@ -98,7 +97,9 @@ Defined behaviour off the map, each counted in `events`:
   regain_brake    a regain move (or the seat's) whose part, by its last two poses, moves
                   along the move faster than the capped speed: the command is lowered by
                   the excess, not below zero (runtime/regain.py: the wrist's spring
-                  carried parts that start at rest back onto the fixture at 50-54 N)
+                  carried parts that start at rest back onto the fixture at 50-54 N).
+  approach_brake  the same brake on a capped command before any contact (a part started at
+                  rest lags the command; it met a fixture at the box's edge at 2x touch).
   lost_contact    no contact after a contact was made (a bounce, or the part dropped off
                   an edge into the hole): the command of the state the plan is in, at the
                   current q: the last contact state if its planned transition is a gain
@@ -336,6 +337,8 @@ class NetController(AlignedEntry, GuardedSeat, RegainMoves, CornerChoice, LossAh
         if vmax < speed:
             speed = vmax
             self._count("slowed")
+            if not marking:                      # before any contact: approach_brake
+                speed = self._braked(speed, ux, uy, ua, "approach_brake")
         mode = mode or cmode                     # subset | regain | the source's
         if marking and self._preload is not None:
             ux, uy, ua = self._wind_up(marking, q, ux, uy, ua, obs.wrench)

@@ -74,14 +74,22 @@ class RegainMoves:
         # commands: it landed at 50-54 N (limit 50) in 27 of 30 chamfered starts at 37 cm/s
         # with a 20 ms brake time. A part ahead of the speed along the move is braked by
         # as much: the command is lowered by its excess, not below zero.
+        speed = self._braked(speed, ux, uy, ua, "regain_brake")
+        return self._put((ux * speed, uy * speed, ua / lever * speed), None, mode)
+
+    def _braked(self, speed, ux, uy, ua, event) -> float:
+        """mm/s: `speed` along the unit move u (u-space) lowered by the part's excess over
+        it along u, by its last two poses (2 speed - along, not below zero), counted as
+        `event` where it acts: the regain move's brake, and the first approach's
+        (executor.py, approach_brake)."""
         vx, vy, va = self._moved
-        along = vx * ux + vy * uy + va * lever * ua
+        along = vx * ux + vy * uy + va * self.lever * ua
         if along > speed:
             speed = 2.0 * speed - along
             if speed < 0.0:
                 speed = 0.0
-            self._count("regain_brake")
-        return self._put((ux * speed, uy * speed, ua / lever * speed), None, mode)
+            self._count(event)
+        return speed
 
     def _regain(self, t) -> Decision:
         self._count("lost_contact")

@@ -28,10 +28,12 @@ def test_the_run_at_150_cm_s_split_by_state_and_limiting_pair(dual_table_32):
     # regain delays), and the cap itself costs most of the run (293 of 393 ms at 20 us)
     assert 0.5 * out["time_s"] < out["at_cap_s"] < out["time_s"]
     # the slide on surface 10 is capped by corner 2 closing on the tip n, not by corner a
-    # behind wall 13's line nor by corner 2 behind side e (approach.py's behind rule)
+    # behind wall 13's line nor by corner 2 behind side e (approach.py's behind rule); e
+    # meets corner 2 only as a reaches it, at the slide's end (1.1 of 38 ms since the
+    # first approach's brake changed the path)
     slide = states[("a-10",)]["limiting_pairs_ms"]
     assert max(slide, key=slide.get) == "2-n"
-    assert "a-13" not in slide and "2-e" not in slide
+    assert "a-13" not in slide and slide.get("2-e", 0.0) < 0.05 * sum(slide.values())
     # the time near contact (the limiting pair within touch_speed x brake_time = 4 mm) is
     # part of the time at the cap, state by state, and most of it on this task
     assert all(0.0 <= r["near_ms"] <= r["at_cap_ms"] + 1e-9 for r in out["states"])

@@ -78,6 +78,8 @@ class _RefController:
         self._touched = False
         self._last_contact = None
         self._acting = None
+        self._prev = None                # (q, t) of the last observation
+        self._moved = np.zeros(3)        # the part's velocity from the last two
 
     def _count(self, what):
         self.events[what] = self.events.get(what, 0) + 1
@@ -110,6 +112,9 @@ class _RefController:
 
     def decide(self, obs):
         marking, q = obs.marking, np.asarray(obs.q, float)
+        prev, self._prev = self._prev, (q, obs.t)
+        self._moved = ((q - prev[0]) / (obs.t - prev[1]) if prev is not None
+                       and obs.t > prev[1] else np.zeros(3))
         done = self._at_goal(marking, q)
         if done is not None:
             return done
@@ -150,7 +155,8 @@ class _RefController:
             return self._back_off(obs.t, "no_command")
         if cmd.mode == "nearest":
             self._count("nearest_node")
-        return self._send(self._scale(cmd.u, cmd.vmax, tname), tname, mode or cmd.mode)
+        return self._send(self._scale(cmd.u, cmd.vmax, tname, not marking), tname,
+                          mode or cmd.mode)
 
     def _span(self, marking):
         # a multi-pair event S -> T under way: the markings between S & T and S | T
@@ -161,11 +167,17 @@ class _RefController:
             return None
         return marking & target, marking | target
 
-    def _scale(self, u, vmax=np.inf, tname=None):
+    def _scale(self, u, vmax=np.inf, tname=None, free=False):
         speed = self.speed
         if vmax < speed:
             speed = vmax
             self._count("slowed")
+            # the first approach's brake (issue 23, after the numpy rule): before any
+            # contact, a part ahead of the capped speed along u lowers it by its excess
+            along = float(self._moved @ np.array([u[0], u[1], u[2] * self.lever]))
+            if free and along > speed:
+                speed = max(2.0 * speed - along, 0.0)
+                self._count("approach_brake")
         # the goal turn (issue 23, after the numpy rule): bound for the goal, the part turns
         # at most GOAL_TURN of the goal's angular tolerance during one loop delay
         if (tname is not None and self.plan.targets.get(tname) == self.goal

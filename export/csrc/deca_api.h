@@ -58,7 +58,7 @@ enum {  /* counted in deca_state.events, as the Python executor counts its event
     DECA_EV_LOCALISE_REJECT, DECA_EV_LOCALISE_SEARCH, DECA_EV_LOCALISE_INFLATE,
     DECA_EV_LOCALISE_SLID_OFF, DECA_EV_NOT_STORED, DECA_EV_OUTSIDE_BAND, DECA_EV_BAD_INPUT,
     DECA_EV_IN_REGION, DECA_EV_ENTRY, DECA_EV_CLOSING_CORNER, DECA_EV_GOAL_TURN,
-    DECA_EV_REGAIN_BRAKE, DECA_EV_LOSS_AHEAD, DECA_N_EVENTS
+    DECA_EV_REGAIN_BRAKE, DECA_EV_LOSS_AHEAD, DECA_EV_APPROACH_BRAKE, DECA_N_EVENTS
 };
 
 typedef struct {            /* the calibration estimate's memory of one contact pair      */

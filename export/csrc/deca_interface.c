@@ -172,7 +172,7 @@ const char *deca_event_name(int event)
         "no_command", "outside_grid", "nearest_node", "slowed", "seat", "goal",
         "localise_update", "localise_reject", "localise_search", "localise_inflate",
         "localise_slid_off", "not_stored", "outside_band", "bad_input", "in_region", "entry",
-        "closing_corner", "goal_turn", "regain_brake", "loss_ahead"};
+        "closing_corner", "goal_turn", "regain_brake", "loss_ahead", "approach_brake"};
     return event >= 0 && event < DECA_N_EVENTS ? names[event] : 0;
 }
 

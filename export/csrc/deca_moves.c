@@ -117,15 +117,16 @@ static void note_pose(deca_state *s, const double q[3], double t, double moved[3
     s->has_prev_pose = 1;
 }
 
-/* the regain move's speed with the part braked back to it: lowered by the part's excess
- * along the move (u, u-space) over it, not below zero (regain.py _regain_toward) */
-static double regain_brake(deca_state *s, const double u[3], double speed)
+/* speed along the move u (u-space) with the part braked back to it: lowered by the part's
+ * excess along u over it, not below zero, counted as `event` where it acts (regain.py
+ * _braked: the regain move's and the seat's brake, and the first approach's) */
+static double part_brake(deca_state *s, const double u[3], double speed, int event)
 {
     double along = s->moved[0] * u[0] + s->moved[1] * u[1] + s->moved[2] * DECA_LEVER * u[2];
     if (along > speed) {
         speed = 2.0 * speed - along;
         if (speed < 0.0) speed = 0.0;
-        s->events[DECA_EV_REGAIN_BRAKE]++;
+        s->events[event]++;
     }
     return speed;
 }

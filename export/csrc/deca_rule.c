@@ -191,7 +191,7 @@ static int regain_toward(deca_state *s, int lost, const double q[3], deca_comman
         cap = py_min(cap_free(q, unit, s->speed), cap_free(p, unit, s->speed));
     }
     cap = spread_cap(s, cap, q, unit);
-    speed = regain_brake(s, u, py_min(s->speed, cap));
+    speed = part_brake(s, u, py_min(s->speed, cap), DECA_EV_REGAIN_BRAKE);
     put(s, c, u[0] * speed, u[1] * speed, u[2] / DECA_LEVER * speed, DECA_MODE_REGAIN_MOVE);
     return DECA_OK;
 }
@@ -311,6 +311,7 @@ static int decide_core(deca_state *s, const deca_marking *seen, const double q[3
     if (vmax < speed) {
         speed = vmax;
         s->events[DECA_EV_SLOWED]++;
+        if (empty) speed = part_brake(s, u, speed, DECA_EV_APPROACH_BRAKE);
     }
     if (mode < 0) mode = interpolated ? DECA_MODE_INTERP : DECA_MODE_NEAREST;
     if (!empty) wind_up(&e->marking, q, u, wrench);

@@ -130,7 +130,7 @@ static void seat_regain(deca_state *s, const deca_marking *missing, const deca_m
     unit[2] = u[2] / DECA_LEVER;
     cap = py_min(cap_free(q, unit, s->speed), cap_free(p, unit, s->speed));
     cap = spread_cap(s, cap, q, unit);
-    speed = regain_brake(s, u, py_min(s->speed, cap));
+    speed = part_brake(s, u, py_min(s->speed, cap), DECA_EV_REGAIN_BRAKE);
     put(s, c, u[0] * speed, u[1] * speed, u[2] / DECA_LEVER * speed, DECA_MODE_SEAT);
 }
 
