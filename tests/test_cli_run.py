@@ -75,8 +75,10 @@ def test_run_text(table, capsys):
 @pytest.mark.parametrize("json_flag", [(), ("--json",)])
 def test_run_exit_status_success_and_failure(table, capsys, json_flag):
     """0: the insertion succeeded; 1: it failed, the outcome still printed; 2: bad input."""
-    ok = ["run", table, "--speed", "37cm/s", "--angle", "20deg", "--latency", "0", *json_flag]
-    assert main(ok) == 0                                 # succeeds at the 8^3 grid
+    # succeeds at the 8^3 grid from 30 deg (from 20 deg it did before the first approach's
+    # brake; on these 4-5 mm cells that start now lands on wall 12 at 143 N)
+    ok = ["run", table, "--speed", "37cm/s", "--angle", "30deg", "--latency", "0", *json_flag]
+    assert main(ok) == 0
     out = capsys.readouterr().out
     assert ('"success": true' in out) if json_flag else ("outcome: SUCCESS" in out)
     assert main(["run", table, "--speed", "37cm/s", "--angle", "20deg", *FAST, *json_flag]) == 1

@@ -53,7 +53,11 @@ def dual(dual_table_8):
 def test_export_builds_with_make_and_its_example_decides_as_python(dual, tmp_path, capsys):
     path, tables, setup, cfg, stream, _ = dual
     out = tmp_path / "c"
-    assert main(["export", path, "-o", str(out), "--precision", "float32", "--json"]) == 0
+    # the band reaches a whole 8^3 cell (4-5 mm): with the default 2 mm a cell the run
+    # visits ({a-10} at 0.234 s, a closing-corner choice) had corners not stored, where the
+    # sparse export answers otherwise, by design (docs/export.md)
+    assert main(["export", path, "-o", str(out), "--precision", "float32", "--band", "5mm",
+                 "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert sorted(p.name for p in out.iterdir()) == ["Makefile", "deca_tables.c",
                                                      "deca_tables.h", "example.c"]
