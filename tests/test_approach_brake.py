@@ -83,10 +83,25 @@ def test_a_part_ahead_of_the_capped_approach_is_braked_by_its_excess(controller,
 
 
 def test_in_contact_the_approach_brake_does_not_act(controller):
-    ctl = controller
+    """In {a-10} the cap binds too (about 640 mm/s here); a part moving along the command
+    at three times that is not braked: the command keeps its capped speed at that q."""
+    ctl, lever = controller, controller.lever
     marking = frozenset({"a-10"})
-    _, braked = _decide_moving(ctl, marking, (0.0, 2000.0, 0.0))
+    first, _ = _decide_moving(ctl, marking, (0.0, 0.0, 0.0))
+    ahead = tuple(3.0 * v for v in first.qdot)             # along the command, 3x its speed
+    q1 = tuple(START[i] + ahead[i] * DT for i in range(3))
+    ctl.reset()
+    ctl.decide(Observation(marking, START, 0.0))
+    ctl._moved = (0.0, 0.0, 0.0)
+    still = ctl._decide(Observation(marking, q1, DT))       # the same q, the part at rest
+    capped = _speed(still.qdot, lever)
+    assert 0.0 < capped < ctl.speed                        # the cap binds there as well
+    d, braked = _decide_moving(ctl, marking, ahead)
     assert braked == 0
+    assert _speed(d.qdot, lever) == pytest.approx(capped, rel=1e-12)
+    u = tuple(v / capped for v in (still.qdot[0], still.qdot[1], still.qdot[2] * lever))
+    along = sum(a * b for a, b in zip((ahead[0], ahead[1], ahead[2] * lever), u))
+    assert along > 2.0 * capped                            # in free space: braked to zero
 
 
 def _run(dual, brake: bool, monkeypatch):
